@@ -7,6 +7,7 @@ import json
 import math
 import sys
 import warnings
+from contextlib import nullcontext
 from pathlib import Path
 
 from .errors import InputError, SimulationError
@@ -72,25 +73,6 @@ def _one_line_warnings(message, category, filename, lineno, file=None, line=None
     print(f"hingebody: warning: {message}", file=sys.stderr)
 
 
-def _preload(modules: list[str]):
-    """Import ``modules`` in a background thread while the crash runs: exudyn releases the GIL while it
-    solves, so the imports cost no wall time. A failing import is left for the main thread to raise.
-    Join the thread before forking: a fork while it holds the import lock leaves the child stuck."""
-    import threading
-    from importlib import import_module
-
-    def load() -> None:
-        for name in modules:
-            try:
-                import_module(name)
-            except Exception:  # noqa: BLE001  (the main thread imports it again and reports)
-                return
-
-    thread = threading.Thread(target=load, daemon=True, name="hingebody-preload")
-    thread.start()
-    return thread
-
-
 def _check(args) -> int:
     from .engine import CrashModel
     from .table import load_vehicle
@@ -136,10 +118,15 @@ def _simulate(args) -> int:
         model.group_scales(scales)
     except (KeyError, ValueError) as e:
         raise InputError(str(e.args[0]), key="--scale") from None
-    preload = _preload(["scipy.signal", "scipy.optimize"] + (
-        ["hingebody.report", "hingebody.plots", "hingebody.pictures"] if args.out and not args.no_plots else []))
-    result = model.run(scales, progress=sys.stderr.isatty())
-    preload.join()
+    from .painters import Painters
+    from .report import invalid_because
+    with Painters(vehicle, args.frames, args.gif) if args.out and not args.no_plots else nullcontext() as painters:
+        result = model.run(scales, progress=sys.stderr.isatty())  # the painters load matplotlib meanwhile
+        _report_run(args, vehicle, scenario, result, painters)
+    return EXIT_INVALID if invalid_because(result) else 0
+
+
+def _report_run(args, vehicle, scenario, result, painters) -> None:
     s = result.summary
     print(f"{vehicle.name} / {scenario.name}: {scenario.speed * 3.6:.2f} km/h, {s['steps']} steps in "
           f"{s['wall time [s]']:.2f} s; energy balance error "
@@ -162,14 +149,12 @@ def _simulate(args) -> int:
         print(f"hingebody: INVALID RESULT: {problem}", file=sys.stderr)
     if args.out is not None:
         from .report import write_run
-        files = write_run(result, vehicle, args.out, pictures=not args.no_plots, frames_ms=args.frames,
-                          gif=args.gif)
+        files = write_run(result, vehicle, args.out, pictures=not args.no_plots, painters=painters)
         print(f"wrote {len(files)} files to {args.out}{' (marked invalid in summary.json)' if problem else ''}: "
               + ", ".join(f.name for f in files))
     if args.json:
         from .report import summary_dict
         print(json.dumps(summary_dict(result), indent=2))
-    return EXIT_INVALID if problem else 0
 
 
 def _mapping(items: list[str]) -> dict[str, str]:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .files import atomic_folder, check_out
+from .painters import Painters
 from .result import CrashResult
 from .vehicle import Vehicle
 
@@ -57,13 +58,16 @@ def summary_dict(result: CrashResult) -> dict:
 
 
 def write_run(result: CrashResult, vehicle: Vehicle, out: str | Path, *, pictures: bool = True,
-              frames_ms: list[float] | None = None, gif: bool = False) -> list[Path]:
+              frames_ms: list[float] | None = None, gif: bool = False, painters: Painters | None = None) -> list[Path]:
     """Write ``traces.csv``, ``hinges.csv``, ``cells.csv``, ``summary.json`` and plots into ``out``;
     with ``frames_ms`` a deformation-sequence sheet, with ``gif`` an animation. ``out`` is replaced as
-    a whole (see :func:`check_run_folder`)."""
+    a whole (see :func:`check_run_folder`). ``painters``, made before the crash, draw the plots
+    (their ``frames_ms`` and ``gif`` hold); without them they are forked now."""
     out = Path(out)
+    if pictures and painters is None:
+        with Painters(vehicle, frames_ms, gif) as own:
+            return write_run(result, vehicle, out, painters=own)
     with atomic_folder(out, marker=MARKER) as tmp:
-        side = _in_parallel(_side_pictures, result, vehicle, tmp, gif) if pictures else None
         _csv(tmp / "traces.csv", {"time [s]": result.time, **result.channels})
         hinge_cols = {"time [s]": result.time}
         for name, traces in result.hinges.items():
@@ -73,71 +77,10 @@ def write_run(result: CrashResult, vehicle: Vehicle, out: str | Path, *, picture
         _csv(tmp / "cells.csv", {"time [s]": result.time, **{
             f"cell r{r + 1}c{c + 1} force [N]": result.cells[:, r, c] for r in range(rows) for c in range(cols)}})
         (tmp / "summary.json").write_text(json.dumps(summary_dict(result), indent=2) + "\n")
-        if pictures:
-            from . import pictures as pictures_
-            from . import plots
-            plots.pulses(result, tmp / "pulses.png")
-            plots.energies(result, tmp / "energy.png")
-            pictures_.load_paths(result, tmp / "load_paths.png")
-            if frames_ms:
-                pictures_.deformation_sequence(result, vehicle, frames_ms, tmp / "sequence.png")
-            if side is None or not _joined(side):
-                _side_pictures(result, vehicle, tmp, gif)  # no second process, or it failed: here, with its error
+        if painters is not None:
+            painters.draw(result, tmp)
         names = sorted(f.name for f in tmp.iterdir())
     return [out / n for n in names]
-
-
-def _side_pictures(result: CrashResult, vehicle: Vehicle, tmp: Path, gif: bool) -> None:
-    """The costliest pictures (hinge sheets, animation), drawn beside the rest when a second core is free."""
-    from . import pictures as pictures_
-    from . import plots
-    plots.hinge_paths(result, vehicle, tmp / "hinges.png")
-    if gif:
-        pictures_.animation(result, vehicle, tmp / "animation.gif")
-
-
-def _in_parallel(fn, *args):
-    """``fn(*args)`` in a forked process when this one may use two cores; None otherwise. The child
-    shares the parent's memory (nothing is pickled) and writes only into the parent's hidden folder."""
-    import multiprocessing
-    import os
-    import sys
-    import threading
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    if cores < 2 or not sys.platform.startswith("linux"):  # fork is safe with these libraries on Linux only
-        return None
-    if any(t is not threading.current_thread() and type(t).__name__ != "TMonitor" for t in threading.enumerate()):
-        return None  # another thread may hold a lock (the import lock, say) that the child would inherit locked
-    if multiprocessing.current_process().daemon:  # a pool worker: it may not have children
-        return None
-    import matplotlib.figure  # noqa: F401  (loaded once, before the fork, for both processes)
-    proc = multiprocessing.get_context("fork").Process(target=_child, args=(fn, *args), daemon=True)
-    try:
-        proc.start()
-    except OSError:  # no process to spare: draw here
-        return None
-    return proc
-
-
-def _child(fn, *args) -> None:
-    """Run ``fn`` in the forked process, which dies with its parent (Linux) rather than draw for nobody."""
-    import ctypes
-    import signal
-    import sys
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-    fn(*args)
-
-
-def _joined(proc, timeout: float = 300.0) -> bool:
-    proc.join(timeout)
-    if proc.is_alive():  # stuck: draw here instead
-        proc.kill()
-        proc.join()
-    return proc.exitcode == 0
 
 
 def check_run_folder(out: str | Path | None) -> Path:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 G = 9.80665  # standard gravity [m/s^2]
@@ -48,13 +49,9 @@ def cfc_filter(x: ArrayLike, dt: float, cfc: int) -> np.ndarray:
 
     The signal is extended at both ends by a point-symmetric (inverted mirror) copy of
     max(100, 3 cutoff periods) samples (at most len(x)-1), filtered forward and then
-    backward with steady-state initial conditions, and the padding is cut off.
+    backward with steady-state initial conditions, and the padding is cut off. The recursion is
+    scipy's ``lfilter`` (direct form II transposed) compiled here: ``scipy.signal`` costs 0.6 s to import.
     """
-    from scipy.signal import (  # imported on first use: it costs half a second
-        lfilter,
-        lfilter_zi,
-    )
-
     b, a = cfc_coefficients(cfc, dt)
     x = _finite(x, "x")
     if x.ndim == 0 or x.shape[0] < 1:
@@ -64,11 +61,36 @@ def cfc_filter(x: ArrayLike, dt: float, cfc: int) -> np.ndarray:
     pre = 2.0 * x[0] - x[1 : npad + 1][::-1]
     post = 2.0 * x[-1] - x[n - 1 - npad : n - 1][::-1]
     xp = np.concatenate([pre, x, post], axis=0)
-    zi = lfilter_zi(b, a).reshape((-1,) + (1,) * (x.ndim - 1))
-    y, _ = lfilter(b, a, xp, axis=0, zi=zi * xp[0])
-    y = y[::-1]
-    y, _ = lfilter(b, a, y, axis=0, zi=zi * y[0])
-    return y[::-1][npad : npad + n]
+    y = _forward_backward(b, a, _steady_state(b, a), np.ascontiguousarray(xp.reshape(xp.shape[0], -1).T))
+    return y.T.reshape(xp.shape)[npad : npad + n]
+
+
+def _steady_state(b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Initial filter state for a unit step (scipy's ``lfilter_zi`` for two poles)."""
+    i_minus_a = np.array([[1.0 + a[1], -1.0], [a[2], 1.0]])  # I - companion(a).T
+    return np.linalg.solve(i_minus_a, b[1:] - a[1:] * b[0])
+
+
+@njit(cache=True)
+def _forward_backward(b, a, zi, rows):  # pragma: no cover  (compiled)
+    out = np.empty_like(rows)
+    for r in range(rows.shape[0]):
+        x = rows[r]
+        m = x.shape[0]
+        fwd = np.empty(m)
+        z0, z1 = zi[0] * x[0], zi[1] * x[0]
+        for k in range(m):
+            y = z0 + b[0] * x[k]
+            z0 = z1 + x[k] * b[1] - y * a[1]
+            z1 = x[k] * b[2] - y * a[2]
+            fwd[k] = y
+        z0, z1 = zi[0] * fwd[m - 1], zi[1] * fwd[m - 1]
+        for k in range(m - 1, -1, -1):
+            y = z0 + b[0] * fwd[k]
+            z0 = z1 + fwd[k] * b[1] - y * a[1]
+            z1 = fwd[k] * b[2] - y * a[2]
+            out[r, k] = y
+    return out
 
 
 def _cumulative_trapezoid(y: np.ndarray, x: np.ndarray | None = None, dx: float = 1.0, axis: int = 0,
@@ -172,8 +194,12 @@ def _olc(t: np.ndarray, v: np.ndarray, d: np.ndarray, v0: float) -> float:
     if hit.size == 0:
         return np.nan
     lo, hi = max(t1, float(t[hit[0] - 1])), float(t[hit[0]])
-    from scipy.optimize import brentq
-    t2 = brentq(gap, lo, hi, xtol=1e-14)  # gap(lo) < 0 <= gap(hi)
+    while True:  # bisection to the last bit (gap(lo) < 0 <= gap(hi)); scipy.optimize costs 0.3 s to import
+        mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break
+        lo, hi = (lo, mid) if gap(mid) >= 0.0 else (mid, hi)
+    t2 = hi
     return float((v0 - np.interp(t2, t, v)) / (t2 - t1) / G)
 
 

@@ -426,20 +426,19 @@ def _body(where: _Where, data: dict, base: Path) -> Body:
     specs = data.get("shapes", [data["shape"]] if "shape" in data else [])
     if not isinstance(specs, list):
         raise w.error(f"{key}.shapes", "expected a list of shape tables, e.g. [{type = 'box', size = [...]}]")
-    meshes = []
-    for i, spec in enumerate(specs):
-        meshes.append(_shape(w, f"{key}.shape[{i}]", spec, base))
+    solids = shapes.Shapes(tuple(_shape(w, f"{key}.shape[{i}]", spec, base) for i, spec in enumerate(specs)),
+                           base) if specs else None
     mass = _num(w, f"{key}.mass", data["mass"], "mass", positive=True) if "mass" in data else None
     density = _num(w, f"{key}.density", data["density"], "density", positive=True) if "density" in data else None
-    if mass is None and (density is None or not meshes):
+    if mass is None and (density is None or solids is None):
         raise w.error(f"{key}.mass", "give a mass, or a shape with a density")
-    if "cog" in data and "inertia" in data or not meshes:
+    if "cog" in data and "inertia" in data or solids is None:
         if "cog" not in data:
             raise w.error(f"{key}.cog", "required when no shape gives it")
         cog = _vec(w, f"{key}.cog", data["cog"])
         inertia = _inertia(w, f"{key}.inertia", data.get("inertia"), mass)
     else:
-        mass, cog, inertia = shapes.mass_properties(meshes, mass=mass, density=density)
+        mass, cog, inertia = solids.mass_properties(mass=mass, density=density)
         if "cog" in data:
             cog = _vec(w, f"{key}.cog", data["cog"])
         if "inertia" in data:
@@ -450,11 +449,7 @@ def _body(where: _Where, data: dict, base: Path) -> Body:
     guide = data.get("guide", "free")
     if guide not in GUIDES:
         raise w.error(f"{key}.guide", f"{guide!r} not allowed; allowed: {', '.join(GUIDES)}")
-    mesh = None
-    if meshes:
-        import trimesh
-        mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
-    return Body(name=name, mass=float(mass), cog=cog, inertia=inertia, guide=guide, mesh=mesh)
+    return Body(name=name, mass=float(mass), cog=cog, inertia=inertia, guide=guide, shapes=solids)
 
 
 def _inertia(where: _Where, key: str, value: object, mass: float | None) -> np.ndarray:
@@ -505,13 +500,15 @@ def _shape(where: _Where, key: str, spec: object, base: Path):
         raise where.error(f"{key}.inner_radius", "must be smaller than radius")
     if spec["type"] == "mesh" and not (base / str(clean["file"])).is_file():
         raise where.error(f"{key}.file", f"no such mesh file: {base / str(clean['file'])}")
+    if spec["type"] in ("box", "cylinder", "tube"):
+        return clean  # closed volumes by construction
     try:
         mesh = shapes.primitive(clean, base)
     except Exception as e:  # a corrupt mesh file
         raise where.error(key, f"cannot build the shape: {e}") from None
     if not mesh.is_volume:
         raise where.error(key, "shape is not a closed volume; mass properties need a watertight mesh")
-    return mesh
+    return clean
 
 
 def _scenario(where: _Where, name: str, data: object) -> Scenario:

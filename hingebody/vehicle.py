@@ -9,10 +9,16 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .laws import HingeLaw
+
+if TYPE_CHECKING:
+    import trimesh
+
+    from .shapes import Shapes
 
 JOINT_KINDS = ("revolute", "universal", "torsion", "prismatic", "rigid", "spring")
 GUIDES = ("free", "x")
@@ -25,7 +31,12 @@ class Body:
     cog: np.ndarray  # [m], global
     inertia: np.ndarray  # 3x3 about the CoG, global axes [kg·m²]
     guide: str = "free"  # "x": constrained to translate along global x (lumped-mass models)
-    mesh: object | None = None  # trimesh.Trimesh in global coordinates, for drawing
+    shapes: Shapes | None = None  # its solids, for drawing
+
+    @property
+    def mesh(self) -> trimesh.Trimesh | None:
+        """The solids as one trimesh mesh in global coordinates (built on first use), or None."""
+        return None if self.shapes is None else self.shapes.mesh
 
 
 @dataclass(frozen=True, eq=False)

@@ -27,10 +27,10 @@ marks, t0, w0 = [], T(), W()
 def mark(name):
     global t0, w0
     marks.append((name, T() - t0, W() - w0)); t0, w0 = T(), W()
-import hingebody.cli; from hingebody.table import load_vehicle; mark("import hingebody, table (trimesh)")
+import hingebody.cli; from hingebody.table import load_vehicle; mark("import hingebody, table")
 from hingebody.engine import CrashModel; mark("import engine (exudyn)")
 v = load_vehicle(sys.argv[1]); m = CrashModel(v); mark("load vehicle, build model")
-r = m.run(); mark("crash (incl. result, scipy.signal import)")
+r = m.run(); mark("crash (incl. result)")
 import matplotlib; matplotlib.use("Agg")
 from hingebody import plots, pictures; mark("import matplotlib, plots, pictures")
 from pathlib import Path
@@ -46,7 +46,7 @@ plots.pulses(r, out / "pulses.png"); mark("pulses.png")
 plots.energies(r, out / "energy.png"); mark("energy.png")
 plots.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
 pictures.load_paths(r, out / "load_paths.png"); mark("load_paths.png")
-pictures.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png"); mark("sequence.png (6 frames)")
+pictures.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png"); mark("sequence.png (6 frames; imports trimesh)")
 print(json.dumps(marks))
 """
 

@@ -69,3 +69,43 @@ def test_load_paths(frame3d, tmp_path):
     assert img.format == "PNG" and img.width > 2 * img.height > 600
     red = _pixels(img.filename)
     assert np.count_nonzero((red[..., 0] > 150) & (red[..., 1] < 80)) > 500  # loaded cells in the heat map
+
+
+def _draw(painters, result, folder):
+    folder.mkdir()
+    painters.draw(result, folder)
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_painters_forked_before_the_crash_draw_what_this_process_draws(frame3d, tmp_path):
+    """Two forked painters (Linux, two cores) give the same files, byte for byte, as drawing here."""
+    from hingebody import painters as painters_
+    vehicle, _ = frame3d
+    with painters_.Painters(vehicle, [0.0, 20.0]) as forked:
+        result = hb.simulate(vehicle)  # the painters load matplotlib meanwhile
+        theirs = _draw(forked, result, tmp_path / "forked")
+    here = painters_.Painters(vehicle, [0.0, 20.0])
+    here.close()  # no painters: draw() draws in this process
+    ours = _draw(here, result, tmp_path / "here")
+    assert set(ours) == {"hinges.png", "pulses.png", "energy.png", "load_paths.png", "sequence.png"}
+    assert theirs == ours
+
+
+def test_a_painter_that_died_has_its_part_drawn_here(frame3d, tmp_path):
+    from hingebody import painters as painters_
+    vehicle, result = frame3d
+    p = painters_.Painters(vehicle)
+    if not p._jobs:
+        pytest.skip("no second core: the painters are not forked here")
+    proc, _ = p._jobs[0]
+    proc.kill()
+    proc.join()
+    files = _draw(p, result, tmp_path / "run")
+    assert {"hinges.png", "pulses.png", "energy.png", "load_paths.png"} <= set(files)
+
+
+def test_unused_painters_end(frame3d):
+    from hingebody import painters as painters_
+    with painters_.Painters(frame3d[0]) as p:
+        procs = [proc for proc, _ in p._jobs]
+    assert all(not proc.is_alive() and proc.exitcode == 0 for proc in procs)

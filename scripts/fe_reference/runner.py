@@ -40,6 +40,10 @@ def start(name: str, run: Path, duration: float | None) -> None:
     with open(run / "ccx.log", "w") as log:
         p = subprocess.Popen(["nice", "-n", "19", "ccx", "-i", name], cwd=run, stdout=log,
                              stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    try:  # nice alone does not yield to other sessions when the kernel groups tasks per session
+        Path(f"/proc/{p.pid}/autogroup").write_text("19")
+    except OSError:
+        pass
     (run / "pid").write_text(str(p.pid))
     (run / "t0").write_text(str(int(time.time())))
     print(f"started {name} (pid {p.pid}) in {run}")
