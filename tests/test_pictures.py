@@ -77,13 +77,35 @@ def _draw(painters, result, folder):
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
-def test_painters_forked_before_the_crash_draw_what_this_process_draws(frame3d, tmp_path):
-    """Two forked painters (Linux, two cores) give the same files, byte for byte, as drawing here."""
+FORKED = """
+import sys
+from pathlib import Path
+import hingebody as hb
+from hingebody.painters import Painters
+vehicle = hb.load_vehicle(sys.argv[1])
+with Painters(vehicle, [0.0, 20.0]) as p:
+    print(len(p._jobs))
+    result = hb.simulate(vehicle)  # the painters load matplotlib meanwhile
+    Path(sys.argv[2]).mkdir()
+    p.draw(result, Path(sys.argv[2]))
+"""
+
+
+def test_painters_forked_before_the_crash_draw_what_this_process_draws(frame3d, tmp_path, vehicles_dir):
+    """Two painters forked before the crash (in a fresh process: this one may run other threads)
+    give the same files, byte for byte, as drawing in one process."""
+    import os
+    import subprocess
+    import sys
+
     from hingebody import painters as painters_
-    vehicle, _ = frame3d
-    with painters_.Painters(vehicle, [0.0, 20.0]) as forked:
-        result = hb.simulate(vehicle)  # the painters load matplotlib meanwhile
-        theirs = _draw(forked, result, tmp_path / "forked")
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: the painters are not forked")
+    out = subprocess.run([sys.executable, "-c", FORKED, str(vehicles_dir / "frame3d"), str(tmp_path / "forked")],
+                         capture_output=True, text=True, check=True).stdout
+    assert out.split()[0] == "2"
+    theirs = {p.name: p.read_bytes() for p in sorted((tmp_path / "forked").iterdir())}
+    vehicle, result = frame3d
     here = painters_.Painters(vehicle, [0.0, 20.0])
     here.close()  # no painters: draw() draws in this process
     ours = _draw(here, result, tmp_path / "here")
@@ -91,17 +113,29 @@ def test_painters_forked_before_the_crash_draw_what_this_process_draws(frame3d, 
     assert theirs == ours
 
 
-def test_a_painter_that_died_has_its_part_drawn_here(frame3d, tmp_path):
-    from hingebody import painters as painters_
-    vehicle, result = frame3d
-    p = painters_.Painters(vehicle)
-    if not p._jobs:
-        pytest.skip("no second core: the painters are not forked here")
-    proc, _ = p._jobs[0]
-    proc.kill()
-    proc.join()
-    files = _draw(p, result, tmp_path / "run")
-    assert {"hinges.png", "pulses.png", "energy.png", "load_paths.png"} <= set(files)
+DIED = """
+import sys
+from pathlib import Path
+import hingebody as hb
+from hingebody.painters import Painters
+vehicle = hb.load_vehicle(sys.argv[1])
+p = Painters(vehicle)
+proc, _ = p._jobs[0]
+proc.kill()
+proc.join()
+Path(sys.argv[2]).mkdir()
+p.draw(hb.simulate(vehicle), Path(sys.argv[2]))
+"""
+
+
+def test_a_painter_that_died_has_its_part_drawn_here(tmp_path, vehicles_dir):
+    import os
+    import subprocess
+    import sys
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: the painters are not forked")
+    subprocess.run([sys.executable, "-c", DIED, str(vehicles_dir / "frame3d"), str(tmp_path / "run")], check=True)
+    assert {"hinges.png", "pulses.png", "energy.png", "load_paths.png"} <= {p.name for p in (tmp_path / "run").iterdir()}
 
 
 def test_unused_painters_end(frame3d):
