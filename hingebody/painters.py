@@ -111,6 +111,7 @@ def _paint(conn, parent_ends: list, part: Callable, vehicle: Vehicle, frames_ms,
     import signal
     for end in parent_ends:
         end.close()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it closes the pipe
     try:
         ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
