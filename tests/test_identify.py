@@ -232,11 +232,16 @@ def test_spec_mistakes_are_one_line_errors(tmp_path, reference_run, krash5):
         problem.vector(3.0)
 
 
-def test_tube_crush_factor_returns_to_its_fe_derived_curve():
-    """The CalculiX tube-crush vehicle started from a curve scale of 0.7 comes back to the curve
-    derived from the stored FE trace (factor 1) against that trace. The stored CSV's acceleration
+@pytest.mark.parametrize("x0", [0.72, 1.3])
+def test_tube_crush_factor_returns_to_its_fe_derived_curve(x0):
+    """The CalculiX tube-crush vehicle started from a wrong curve scale (0.72: not a sum of trust
+    steps away from 1; and 1.3) comes back to the curve derived from the stored FE trace (factor 1)
+    against that trace, and fits it at least as well as that curve does. The stored CSV's acceleration
     is deceleration-positive, so it is turned to hingebody's sign (x forward) here."""
     from dataclasses import replace
+
+    from hingebody.identify.evaluate import run_point
+    from hingebody.identify.objective import objective
     tube = hb.load_vehicle(ROOT / "vehicles" / "tube_crush")
     fe = hb.read_csv(ROOT / "vehicles" / "tube_crush" / "reference" / "crush_500kg_15ms.csv")
     acc = fe["mass acceleration CFC60"]
@@ -244,9 +249,10 @@ def test_tube_crush_factor_returns_to_its_fe_derived_curve():
                  "mass: velocity x": replace(fe["mass velocity"], name="mass: velocity x"),
                  "mass: displacement x": replace(fe["mass displacement"], name="mass: displacement x")}
     problem = make_problem(tube, reference, scenario="500kg_15ms")
-    res = identify(problem, x0=0.7, workers=1)
-    assert res.x["tube"] == pytest.approx(1.0, abs=0.03)
-    assert res.maxcv <= 1e-6 and res.fun < 0.2 * res.fun0
+    res = identify(problem, x0=x0, workers=1)
+    assert res.x["tube"] == pytest.approx(1.0, abs=0.02)
+    assert res.maxcv <= 1e-6 and "tube" in repr(res)
+    assert res.fun <= 1.01 * objective(problem, run_point(problem, (1.0,))["measures"])
 
 
 def test_gcm_five_groups_come_back_from_the_raw_model(tmp_path):

@@ -81,6 +81,8 @@ def collect(name: str, run: Path, dest: Path) -> dict:
     regen = run / "regenerated.inp"
     mesh = deck.write(deck.CASES[name], regen)   # the run's own duration is in its deck
     same = _same_but_duration(regen, inp)
+    lines = inp.read_text().splitlines()
+    requested = float(lines[next(i for i, ln in enumerate(lines) if ln.startswith("*DYNAMIC")) + 1].split(",")[1])
     traces, facts = (parse.axial_traces if case.kind == "axial" else parse.bending_traces)(
         run, name, case.store_rate)
     log = (run / "ccx.log").read_text(errors="replace")
@@ -104,7 +106,7 @@ def collect(name: str, run: Path, dest: Path) -> dict:
         "time step [s]": dt, "mass scaling": "none" if "Selective Mass Scaling is active" not in log
         else "selective", "numerical damping alpha": -0.05 if case.alpha is None else case.alpha,
         "impact mass [kg]": case.mass, "speed [m/s]": case.speed, "tube length [mm]": case.length,
-        "duration requested [s]": case.duration, "completed": "Job finished" in log,
+        "duration requested [s]": requested, "completed": "Job finished" in log,
         "wall time [s]": round(t1 - t0 - paused), "cpu time [s]": cpu, "threads": 1,
         "machine": "2 cores shared with other jobs; ccx at nice 19", **facts,
         "stored": f"{inp.stem}.csv, {case.store_rate / 1e3:g} kHz (forces and moments averaged over "
