@@ -27,6 +27,7 @@ SCENARIO = {"crush_500kg_15ms": "500kg_15ms", "crush_500kg_25ms": "500kg_25ms"}
 # tolerances, stated (see the vehicles' README.md for the measured values)
 ENERGY_TOL = 0.005        # axial: |E_int + E_kin + E_contact - E_0| / E_0
 WORK_TOL = 0.001          # axial: wall-force work over the crush vs E_0 - E_kin, of E_0
+EXCESS_TOL = 0.001        # axial: element energies above E_0 - E_kin, of E_0
 IMPULSE_ABS = 3.0         # axial: wall impulse vs momentum change of mass and tube [N*s]
 MOMENT_WORK_TOL = 0.02    # bending: E_kin loss vs work of the root moment, of E_0
 CRUSH_TOL = {"crush_500kg_15ms": 0.5e-3, "crush_500kg_25ms": 1.0e-3}   # max |crush error| [m]
@@ -84,6 +85,18 @@ def test_axial_energy_balance(case):
     f, u = tr["wall force [N]"], tr["crush [m]"]
     work = np.r_[0.0, np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(u))]
     assert np.max(np.abs(work - absorbed)) <= WORK_TOL * e0
+
+
+@pytest.mark.parametrize("case", [c for c in CASES if c.startswith("crush")])
+def test_axial_elements_hold_no_more_energy_than_the_mass_gave_up(case):
+    """ccx's element (and contact) energies never exceed the kinetic energy lost by more than
+    EXCESS_TOL of E_0. Condition 1's run broke this from 7.2 ms (104 mm) on, where the folds had left
+    the contact-slave zone (the first 75 mm of tube) and energy appeared from nothing; the stored
+    trace stops at 6.95 ms (README.md)."""
+    tr, prov = fe(case)
+    e0 = prov["initial kinetic energy [J]"]
+    held = tr["internal energy [J]"] + tr["contact energy [J]"]
+    assert np.max(held - (e0 - tr["kinetic energy [J]"])) <= EXCESS_TOL * e0
 
 
 @pytest.mark.parametrize("case", [c for c in CASES if c.startswith("crush")])

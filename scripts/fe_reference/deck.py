@@ -36,7 +36,6 @@ HARDENING = [(250.0, 0.0), (320.0, 0.03), (380.0, 0.08), (430.0, 0.15), (470.0, 
 TRIGGER_DEPTH, TRIGGER_LEN = 0.6, 35.0
 WALL_HALF, WALL_EL, WALL_T = 50.0, 10.0, 10.0
 CONTACT_K = 2.0e5          # penalty slope [N/mm^3]
-SLAVE_FRAC = 0.25        # tube length (from the wall) whose faces are contact slaves
 
 
 @dataclass
@@ -55,11 +54,15 @@ class Case:
     strike: bool = False    # bending: only the tip ring moves at t = 0 (else rigid rotation)
     dent_faces: int | None = None  # dented faces: 2 (x = +-h) or 1 (x = +h); None: 2 if axial
     dent_at: float = 0.0    # dent start from the wall end / clamp [mm]
+    slave_frac: float = 0.25  # tube length (from the wall) whose faces are contact slaves: it must
+    # exceed the crush divided by ~0.7 (the folded share), or folds reach the wall unchecked
 
 
 CASES = {
     "crush_500kg_15ms": Case("crush_500kg_15ms", "axial", 500.0, 15.0, 6e-3),
     "crush_500kg_25ms": Case("crush_500kg_25ms", "axial", 500.0, 25.0, 3e-3),
+    # to 150 mm of crush: slaves over 70 % of the tube (not run yet: ~2.5 CPU-h on one core)
+    "crush_500kg_15ms_long": Case("crush_500kg_15ms_long", "axial", 500.0, 15.0, 10.6e-3, slave_frac=0.7),
     "bending_2kg_20ms": Case("bending_2kg_20ms", "bending", 2.0, 20.0, 3.5e-3, length=150.0,
                              out_dt=2e-5, store_rate=50e3),
     "bending_strike_2kg_20ms": Case("bending_strike_2kg_20ms", "bending", 2.0, 20.0, 3e-3, length=150.0,
@@ -121,7 +124,7 @@ def _tube(m: Mesh, case: Case) -> dict:
                 bot = [ids[i, k, j], ids[i, k + 1, j], ids[i, k + 1, j1], ids[i, k, j1]]
                 top = [ids[i + 1, k, j], ids[i + 1, k + 1, j], ids[i + 1, k + 1, j1], ids[i + 1, k, j1]]
                 eid = m.element(elset, bot + top)
-                if elset == "TUBE" and zs[i] < SLAVE_FRAC * case.length:
+                if elset == "TUBE" and zs[i] < case.slave_frac * case.length:
                     if k == NLAYER - 1:
                         faces["outer"].append(eid)
                     if k == 0:

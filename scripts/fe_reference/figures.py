@@ -38,6 +38,11 @@ def fe_facts(case: str) -> None:
     print(f"E0 {e0 / 1e3:.2f} kJ; energy balance max {100 * np.max(np.abs(bal)) / e0:.2f} % of E0; "
           f"KE loss vs wall-force work max {100 * np.max(np.abs(e0 - tr['kinetic energy [J]'] - work)) / e0:.3f} % of E0")
     print(f"wall impulse {impulse:.1f} N*s vs momentum change {p[0] - p[-1]:.1f} N*s")
+    absorbed = e0 - tr["kinetic energy [J]"]
+    trail = absorbed - tr["internal energy [J]"] - tr["contact energy [J]"]
+    late = absorbed > 0.05 * absorbed[-1]
+    print(f"element energies trail E0 - E_kin by {100 * trail[-1] / absorbed[-1]:.1f} % of the absorbed energy at "
+          f"the end, at most {100 * np.max(trail[late] / absorbed[late]):.1f} % (beyond the first 5 %)")
     dt = t[1] - t[0]
     pre = round(0.01 / dt)  # 10 ms of rest before the impact
     print(f"peak wall force (50 us mean) {f.max() / 1e3:.1f} kN at {u[np.argmax(f)] * 1e3:.2f} mm; CFC180 "

@@ -103,15 +103,18 @@ def resample(t: np.ndarray, y: np.ndarray, rate: float, t_end: float, average: b
     return tn, (np.interp(hi, t, c) - np.interp(lo, t, c)) / np.maximum(hi - lo, 1e-30)
 
 
-def axial_traces(run: Path, name: str, rate: float = 20e3) -> tuple[dict[str, np.ndarray], dict]:
+def axial_traces(run: Path, name: str, rate: float = 20e3, until: float | None = None
+                 ) -> tuple[dict[str, np.ndarray], dict]:
     """Axial crush: wall force, mass velocity/displacement (positive towards the wall), crush,
-    CFC60 acceleration from dV/dt, energies (SI)."""
+    CFC60 acceleration from dV/dt, energies (SI); with ``until`` [s] only the prints up to it."""
     dat = read_dat(run / f"{name}.dat")
     kd, kv, kf = ("displacements", "RP"), ("velocities", "RP"), ("total force", "NWALL")
     ki, kk = ("total internal energy", "STRUCT"), ("total kinetic energy", "STRUCT")
     log = read_log_energies(run / "ccx.log")
     t = _common(dat, kd, kv, kf, ki, kk)
     t = t[t <= log["time"][-1] * (1 + 1e-9)]   # the contact energy is only in the log
+    if until is not None:
+        t = t[t <= until * (1 + 1e-9)]
     u = -_at(dat, kd, t)[:, :, 3].mean(axis=1) * 1e-3       # node lines: id, ux, uy, uz
     v = -_at(dat, kv, t)[:, :, 3].mean(axis=1) * 1e-3
     f = _at(dat, kf, t)[:, 0, 2]

@@ -2,7 +2,7 @@
 
     python scripts/fe_reference/runner.py start CASE RUNDIR [--duration S]
     python scripts/fe_reference/runner.py stop RUNDIR
-    python scripts/fe_reference/runner.py collect CASE RUNDIR DEST
+    python scripts/fe_reference/runner.py collect CASE RUNDIR DEST [--until S]
 
 ``start`` writes the deck and launches ``nice -n 19 ccx`` on one core in the
 background (raw output stays in RUNDIR, e.g. under /tmp). ``stop`` records the run's CPU
@@ -75,7 +75,7 @@ def _ccx_version() -> str:
     return m.group(1) if m else "unknown"
 
 
-def collect(name: str, run: Path, dest: Path) -> dict:
+def collect(name: str, run: Path, dest: Path, until: float | None = None) -> dict:
     case = deck.CASES[name]
     inp = run / f"{name}.inp"
     regen = run / "regenerated.inp"
@@ -83,8 +83,10 @@ def collect(name: str, run: Path, dest: Path) -> dict:
     same = _same_but_duration(regen, inp)
     lines = inp.read_text().splitlines()
     requested = float(lines[next(i for i, ln in enumerate(lines) if ln.startswith("*DYNAMIC")) + 1].split(",")[1])
-    traces, facts = (parse.axial_traces if case.kind == "axial" else parse.bending_traces)(
-        run, name, case.store_rate)
+    if case.kind != "axial" and until is not None:
+        raise SystemExit("--until is for the axial cases")
+    traces, facts = (parse.axial_traces(run, name, case.store_rate, until) if case.kind == "axial"
+                     else parse.bending_traces(run, name, case.store_rate))
     log = (run / "ccx.log").read_text(errors="replace")
     dt = float(re.search(r"SELECTED time increment:\s*(\S+)", log).group(1))
     ref = dest / "reference"
@@ -106,7 +108,7 @@ def collect(name: str, run: Path, dest: Path) -> dict:
         "time step [s]": dt, "mass scaling": "none" if "Selective Mass Scaling is active" not in log
         else "selective", "numerical damping alpha": -0.05 if case.alpha is None else case.alpha,
         "impact mass [kg]": case.mass, "speed [m/s]": case.speed, "tube length [mm]": case.length,
-        "duration requested [s]": requested, "completed": "Job finished" in log,
+        "duration requested [s]": requested, **({"stored up to [s]": until} if until else {}), "completed": "Job finished" in log,
         "wall time [s]": round(t1 - t0 - paused), "cpu time [s]": cpu, "threads": 1,
         "machine": "2 cores shared with other jobs; ccx at nice 19", **facts,
         "stored": f"{inp.stem}.csv, {case.store_rate / 1e3:g} kHz (forces and moments averaged over "
@@ -131,13 +133,14 @@ def main() -> None:
     c.add_argument("case", choices=sorted(deck.CASES))
     c.add_argument("run", type=Path)
     c.add_argument("dest", type=Path)
+    c.add_argument("--until", type=float, help="store the traces up to this time [s] only (the rest is not valid)")
     a = p.parse_args()
     if a.cmd == "start":
         start(a.case, a.run, a.duration)
     elif a.cmd == "stop":
         stop(a.run)
     else:
-        print(json.dumps(collect(a.case, a.run, a.dest), indent=1))
+        print(json.dumps(collect(a.case, a.run, a.dest, a.until), indent=1))
 
 
 if __name__ == "__main__":
