@@ -119,14 +119,13 @@ def _simulate(args) -> int:
     except (KeyError, ValueError) as e:
         raise InputError(str(e.args[0]), key="--scale") from None
     from .painters import Painters
-    from .report import invalid_because
     with Painters(vehicle, args.frames, args.gif) if args.out and not args.no_plots else nullcontext() as painters:
         result = model.run(scales, progress=sys.stderr.isatty())  # the painters load matplotlib meanwhile
-        _report_run(args, vehicle, scenario, result, painters)
-    return EXIT_INVALID if invalid_because(result) else 0
+        return _report_run(args, vehicle, scenario, result, painters)
 
 
-def _report_run(args, vehicle, scenario, result, painters) -> None:
+def _report_run(args, vehicle, scenario, result, painters) -> int:
+    """Print the run's figures and write ``--out``; the exit code."""
     s = result.summary
     print(f"{vehicle.name} / {scenario.name}: {scenario.speed * 3.6:.2f} km/h, {s['steps']} steps in "
           f"{s['wall time [s]']:.2f} s; energy balance error "
@@ -155,6 +154,7 @@ def _report_run(args, vehicle, scenario, result, painters) -> None:
     if args.json:
         from .report import summary_dict
         print(json.dumps(summary_dict(result), indent=2))
+    return EXIT_INVALID if problem else 0
 
 
 def _mapping(items: list[str]) -> dict[str, str]:

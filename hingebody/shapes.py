@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 
 PRIMITIVES = ("box", "cylinder", "tube", "sphere", "mesh")
 SECTIONS = 24  # sides of the prism that stands for a cylinder or tube
-_CLOSED_FORM = ("box", "cylinder", "tube")
+CLOSED_FORM = ("box", "cylinder", "tube")  # closed volumes by construction, with closed-form mass properties
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,13 +29,20 @@ class Shapes:
 
     specs: tuple[dict, ...]
     base: Path
+    _parts: dict = field(default_factory=dict, repr=False)  # spec index -> its mesh, once built
     _mesh: list = field(default_factory=list, repr=False)  # the drawing mesh, once built
+
+    def part(self, i: int) -> trimesh.Trimesh:
+        """Solid ``i`` as a trimesh mesh (built once: a mesh file is read once)."""
+        if i not in self._parts:
+            self._parts[i] = primitive(self.specs[i], self.base)
+        return self._parts[i]
 
     @property
     def mesh(self) -> trimesh.Trimesh:
         """All solids as one trimesh mesh in global coordinates (built on first use)."""
         if not self._mesh:
-            meshes = [primitive(s, self.base) for s in self.specs]
+            meshes = [self.part(i) for i in range(len(self.specs))]
             if len(meshes) > 1:
                 import trimesh
                 self._mesh.append(trimesh.util.concatenate(meshes))
@@ -45,8 +52,8 @@ class Shapes:
 
     def mass_properties(self, *, mass: float | None, density: float | None) -> tuple[float, np.ndarray, np.ndarray]:
         """(mass, CoG, inertia about the CoG) of the union of the (non-overlapping) solids."""
-        solids = [_closed_form(s) if s["type"] in _CLOSED_FORM else _measured(primitive(s, self.base))
-                  for s in self.specs]
+        solids = [_closed_form(s) if s["type"] in CLOSED_FORM else _measured(self.part(i))
+                  for i, s in enumerate(self.specs)]
         volume = sum(v for v, _, _ in solids)
         rho = density if density is not None else mass / volume
         total = rho * volume

@@ -428,6 +428,9 @@ def _body(where: _Where, data: dict, base: Path) -> Body:
         raise w.error(f"{key}.shapes", "expected a list of shape tables, e.g. [{type = 'box', size = [...]}]")
     solids = shapes.Shapes(tuple(_shape(w, f"{key}.shape[{i}]", spec, base) for i, spec in enumerate(specs)),
                            base) if specs else None
+    for i, spec in enumerate(solids.specs if solids else ()):
+        if spec["type"] not in shapes.CLOSED_FORM:
+            _check_solid(w, f"{key}.shape[{i}]", solids, i)
     mass = _num(w, f"{key}.mass", data["mass"], "mass", positive=True) if "mass" in data else None
     density = _num(w, f"{key}.density", data["density"], "density", positive=True) if "density" in data else None
     if mass is None and (density is None or solids is None):
@@ -500,15 +503,17 @@ def _shape(where: _Where, key: str, spec: object, base: Path):
         raise where.error(f"{key}.inner_radius", "must be smaller than radius")
     if spec["type"] == "mesh" and not (base / str(clean["file"])).is_file():
         raise where.error(f"{key}.file", f"no such mesh file: {base / str(clean['file'])}")
-    if spec["type"] in ("box", "cylinder", "tube"):
-        return clean  # closed volumes by construction
+    return clean
+
+
+def _check_solid(where: _Where, key: str, solids: shapes.Shapes, i: int) -> None:
+    """A sphere or mesh file builds and is a closed volume (its mesh is kept for the mass properties)."""
     try:
-        mesh = shapes.primitive(clean, base)
+        mesh = solids.part(i)
     except Exception as e:  # a corrupt mesh file
         raise where.error(key, f"cannot build the shape: {e}") from None
     if not mesh.is_volume:
         raise where.error(key, "shape is not a closed volume; mass properties need a watertight mesh")
-    return clean
 
 
 def _scenario(where: _Where, name: str, data: object) -> Scenario:
