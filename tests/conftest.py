@@ -1,3 +1,6 @@
+import os
+import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -12,3 +15,16 @@ needs_10146 = pytest.mark.skipif(not (REFERENCE_10146 / "v10146.EV5").is_file(),
 @pytest.fixture(scope="session")
 def vehicles_dir() -> Path:
     return VEHICLES
+
+
+def kill_after_lines(proc, path: Path, lines: int, timeout: float = 120.0) -> None:
+    """SIGKILL ``proc``'s whole session (a run and its pool workers, as a killed job dies) once
+    ``path`` holds more than ``lines`` lines; fail if the run ends first."""
+    deadline = time.time() + timeout
+    while time.time() < deadline and proc.poll() is None:
+        if path.is_file() and path.read_text().count("\n") > lines:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()

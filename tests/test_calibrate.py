@@ -12,11 +12,8 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -32,7 +29,8 @@ from hingebody.identify.problem import Target
 from hingebody.identify.variants import ArrayCriterion, with_mass
 from hingebody.units import G0
 
-ROOT = Path(__file__).resolve().parents[1]
+from .conftest import ROOT, kill_after_lines
+
 KRASH4 = ROOT / "vehicles" / "krash" / "model4.toml"
 TRUE = {"firewall": 0.85, "frame": 1.15}
 
@@ -284,14 +282,7 @@ def test_resume_after_sigkill_ends_with_the_uninterrupted_x(calibrated, tmp_path
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     history = out / "variants" / "nominal" / "history.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None:
-        if history.is_file() and history.read_text().count("\n") > 25:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the run ended before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    kill_after_lines(proc, history, 25)
     resumed = subprocess.run(cmd + ["--resume"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     again = json.loads((out / "result.json").read_text())

@@ -10,11 +10,8 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -26,10 +23,11 @@ from hingebody.errors import InputError, SimulationError
 from hingebody.identify import Options, evaluate, identify, make_problem, split_groups
 from hingebody.identify.evaluate import SerialExecutor
 from hingebody.identify.objective import measures, objective
-from hingebody.report import write_run
 from hingebody.readers import traces_from_result
+from hingebody.report import write_run
 
-ROOT = Path(__file__).resolve().parents[1]
+from .conftest import ROOT, kill_after_lines
+
 KRASH5 = ROOT / "vehicles" / "krash" / "model4.toml"
 TRUE = {"firewall": 1.1, "frame": 0.9}  # inside the bounds, neither 1 nor a bound
 
@@ -176,14 +174,7 @@ def test_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, referen
     args = [krash5_file, "--reference", ref, "--groups", "firewall,frame", "--workers", "2", "--out", out]
     proc = _cli(*args, start_new_session=True)
     history = out / "history.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None:
-        if history.is_file() and history.read_text().count("\n") > 12:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the run ended before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)  # the run and its pool workers, as a killed job dies
-    proc.wait()
+    kill_after_lines(proc, history, 12)
     done = history.read_text().count("\n") - 1
     resumed = _cli(*args, "--resume")
     _, stderr = resumed.communicate(timeout=300)
