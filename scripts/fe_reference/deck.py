@@ -56,13 +56,20 @@ class Case:
     dent_at: float = 0.0    # dent start from the wall end / clamp [mm]
     slave_frac: float = 0.25  # tube length (from the wall) whose faces are contact slaves: it must
     # exceed the crush divided by ~0.7 (the folded share), or folds reach the wall unchecked
+    quarter: bool = False   # axial: model the quarter x >= 0, y >= 0 with symmetry planes x = 0
+    # and y = 0 (the dents are symmetric about both); forces and energies are the quarter's, x 4
 
 
 CASES = {
     "crush_500kg_15ms": Case("crush_500kg_15ms", "axial", 500.0, 15.0, 6e-3),
     "crush_500kg_25ms": Case("crush_500kg_25ms", "axial", 500.0, 25.0, 3e-3),
-    # to 150 mm of crush: slaves over 70 % of the tube (not run yet: ~2.5 CPU-h on one core)
+    # to 150 mm of crush: slaves over 70 % of the tube. Not run: ~2,000 CPU-s per crash-ms here,
+    # ~5.7 CPU-h in all, more than a session (vehicles/tube_crush/README.md)
     "crush_500kg_15ms_long": Case("crush_500kg_15ms_long", "axial", 500.0, 15.0, 10.6e-3, slave_frac=0.7),
+    # the same as a quarter with symmetry planes: 3.3x cheaper, but ccx's node-to-surface contact
+    # makes it 15 % softer over the first fold than the whole tube (README.md); not stored
+    "crush_500kg_15ms_quarter": Case("crush_500kg_15ms_quarter", "axial", 500.0, 15.0, 10.6e-3, slave_frac=0.7,
+                                     quarter=True),
     "bending_2kg_20ms": Case("bending_2kg_20ms", "bending", 2.0, 20.0, 3.5e-3, length=150.0,
                              out_dt=2e-5, store_rate=50e3),
     "bending_strike_2kg_20ms": Case("bending_strike_2kg_20ms", "bending", 2.0, 20.0, 3e-3, length=150.0,
@@ -103,10 +110,12 @@ def _tube(m: Mesh, case: Case) -> dict:
                case.length + np.linspace(0.0, RING_LEN, case.ring_nel + 1)[1:]]
     sec = [_section(k) for k in range(NLAYER + 1)]
     ids = np.zeros((len(zs), NLAYER + 1, nc), dtype=int)
+    # the quarter keeps the points from mid-face x = +h (y = 0) to mid-face y = +h (x = 0)
+    keep = range(NSIDE // 2, NSIDE // 2 + NSIDE + 1) if case.quarter else range(nc)
     h = (B - T) / 2.0
     for i, z in enumerate(zs):
         for k in range(NLAYER + 1):
-            for j in range(nc):
+            for j in keep:
                 x, y = sec[k][j]
                 on_face = abs(abs(x) - (h + (k / NLAYER - 0.5) * T)) < 1e-9
                 zd = z - case.dent_at
@@ -119,7 +128,7 @@ def _tube(m: Mesh, case: Case) -> dict:
     for i in range(len(zs) - 1):
         elset = "TUBE" if i < nz_tube else "RING"
         for k in range(NLAYER):
-            for j in range(nc):
+            for j in keep[:-1] if case.quarter else keep:
                 j1 = (j + 1) % nc
                 bot = [ids[i, k, j], ids[i, k + 1, j], ids[i, k + 1, j1], ids[i, k, j1]]
                 top = [ids[i + 1, k, j], ids[i + 1, k + 1, j], ids[i + 1, k + 1, j1], ids[i + 1, k, j1]]
@@ -134,9 +143,9 @@ def _tube(m: Mesh, case: Case) -> dict:
     return {"ids": ids, "nz_tube": nz_tube, "faces": faces}
 
 
-def _wall(m: Mesh) -> list[int]:
-    n = round(2 * WALL_HALF / WALL_EL)
-    g = np.linspace(-WALL_HALF, WALL_HALF, n + 1)
+def _wall(m: Mesh, quarter: bool) -> list[int]:
+    n = round((1 if quarter else 2) * WALL_HALF / WALL_EL)
+    g = np.linspace(0.0 if quarter else -WALL_HALF, WALL_HALF, n + 1)
     ids = {}
     for iz, z in enumerate((-WALL_T, 0.0)):
         for ix, x in enumerate(g):
@@ -183,19 +192,20 @@ def write(case: Case, path: Path) -> dict:
     m = Mesh()
     tube = _tube(m, case)
     ids, nzt = tube["ids"], tube["nz_tube"]
-    wall = _wall(m) if case.kind == "axial" else []
-    ring_nodes = sorted(set(ids[nzt:].ravel()))
-    moving = sorted(set(ids.ravel()))
+    wall = _wall(m, case.quarter) if case.kind == "axial" else []
+    ring_nodes = sorted(set(ids[nzt:].ravel()) - {0})
+    moving = sorted(set(ids.ravel()) - {0})
     ring_vol = 4 * (B - T) * T * RING_LEN
     ring_rho = case.mass * 1e-3 / ring_vol
     # output nodes: both ends of the ring, mid-wall, at mid-face of x = +h and x = -h
     sec_mid = _section(1)
     jmid = int(np.argmin(np.abs(sec_mid[:, 1]) + np.abs(sec_mid[:, 0] - sec_mid[:, 0].max())))
     jopp = int(np.argmin(np.abs(sec_mid[:, 1]) + np.abs(sec_mid[:, 0] - sec_mid[:, 0].min())))
-    rp = [ids[nzt, 1, jmid], ids[-1, 1, jmid], ids[nzt, 1, jopp], ids[-1, 1, jopp]]
+    rp = [ids[nzt, 1, jmid], ids[-1, 1, jmid]] + ([] if case.quarter else [ids[nzt, 1, jopp], ids[-1, 1, jopp]])
     out = []
     w = out.append
-    w(f"** hingebody FE reference case {case.name}: {case}")
+    # ccx reads at most 16 comma-separated entries a line, comment lines included
+    w(f"** hingebody FE reference case {case.name}: " + "; ".join(f"{k}={v}" for k, v in asdict(case).items()))
     w("*NODE, NSET=NALL")
     for n, (x, y, z) in enumerate(m.nodes, 1):
         w(f"{n}, {x:.6f}, {y:.6f}, {z:.6f}")
@@ -213,7 +223,7 @@ def write(case: Case, path: Path) -> dict:
     w(f"*MATERIAL, NAME=RINGMAT\n*ELASTIC\n{float(f'{E * ring_rho / RHO:.0e}'):.6e}, {NU}\n*DENSITY\n{ring_rho:.6e}")
     w("*SOLID SECTION, ELSET=TUBE, MATERIAL=STEEL")
     w("*SOLID SECTION, ELSET=RING, MATERIAL=RINGMAT")
-    root = sorted(set(ids[0].ravel()))
+    root = sorted(set(ids[0].ravel()) - {0})
     if case.kind == "axial":
         w("*MATERIAL, NAME=WALLMAT\n*ELASTIC\n" + f"{E}, {NU}\n*DENSITY\n{RHO}")
         w("*SOLID SECTION, ELSET=WALL, MATERIAL=WALLMAT")
@@ -229,6 +239,10 @@ def write(case: Case, path: Path) -> dict:
         w(f"{CONTACT_K:.3e}, 0.1")
         w("*CONTACT PAIR, INTERACTION=SI, TYPE=NODE TO SURFACE\nSSLAVE, SMASTER")
         w("*BOUNDARY\nNWALL, 1, 3\nRING, 1, 2")
+        if case.quarter:  # symmetry planes through the tube's axis
+            tube_nodes = sorted(set(ids[:nzt].ravel()) - {0})
+            for dof, axis in ((1, 0), (2, 1)):
+                w("\n".join(f"{n}, {dof}, {dof}" for n in tube_nodes if abs(m.nodes[n - 1][axis]) < 1e-9))
         w("*INITIAL CONDITIONS, TYPE=VELOCITY")
         w(f"MOVING, 3, {-case.speed * 1e3:.6f}")
     else:
@@ -257,6 +271,8 @@ def write(case: Case, path: Path) -> dict:
     w("*END STEP")
     path.write_text("\n".join(out) + "\n")
     mass, cog, i_root = _rigid(m, {"TUBE": RHO, "RING": ring_rho})
+    if case.quarter:  # the whole tube's
+        mass, cog = 4 * mass, cog * [0.0, 0.0, 1.0]
     return {"nodes": len(m.nodes), "elements": sum(len(v) for v in m.elsets.values()),
             "moving mass [kg]": mass, "moving cog [mm]": cog.round(3).tolist(),
             "inertia about the root [kg*m^2]": i_root,

@@ -103,10 +103,11 @@ def resample(t: np.ndarray, y: np.ndarray, rate: float, t_end: float, average: b
     return tn, (np.interp(hi, t, c) - np.interp(lo, t, c)) / np.maximum(hi - lo, 1e-30)
 
 
-def axial_traces(run: Path, name: str, rate: float = 20e3, until: float | None = None
+def axial_traces(run: Path, name: str, rate: float = 20e3, until: float | None = None, symmetry: int = 1
                  ) -> tuple[dict[str, np.ndarray], dict]:
     """Axial crush: wall force, mass velocity/displacement (positive towards the wall), crush,
-    CFC60 acceleration from dV/dt, energies (SI); with ``until`` [s] only the prints up to it."""
+    CFC60 acceleration from dV/dt, energies (SI); with ``until`` [s] only the prints up to it.
+    ``symmetry``: the deck models 1/symmetry of the tube; forces and energies are scaled up."""
     dat = read_dat(run / f"{name}.dat")
     kd, kv, kf = ("displacements", "RP"), ("velocities", "RP"), ("total force", "NWALL")
     ki, kk = ("total internal energy", "STRUCT"), ("total kinetic energy", "STRUCT")
@@ -117,10 +118,10 @@ def axial_traces(run: Path, name: str, rate: float = 20e3, until: float | None =
         t = t[t <= until * (1 + 1e-9)]
     u = -_at(dat, kd, t)[:, :, 3].mean(axis=1) * 1e-3       # node lines: id, ux, uy, uz
     v = -_at(dat, kv, t)[:, :, 3].mean(axis=1) * 1e-3
-    f = _at(dat, kf, t)[:, 0, 2]
-    ie, ke = _at(dat, ki, t)[:, 0, 0] * 1e-3, _at(dat, kk, t)[:, 0, 0] * 1e-3
-    ec = np.interp(t, log["time"], log["contact"]) * 1e-3
-    e0 = float(log["initial"][0]) * 1e-3
+    f = _at(dat, kf, t)[:, 0, 2] * symmetry
+    ie, ke = _at(dat, ki, t)[:, 0, 0] * 1e-3 * symmetry, _at(dat, kk, t)[:, 0, 0] * 1e-3 * symmetry
+    ec = np.interp(t, log["time"], log["contact"]) * 1e-3 * symmetry
+    e0 = float(log["initial"][0]) * 1e-3 * symmetry
     t = np.concatenate([[0.0], t])          # t = 0: touching the wall, unloaded, at the first
     u, v, f = np.r_[0.0, u], np.r_[v[0], v], np.r_[0.0, f]  # print's speed (the initial one)
     ie, ke, ec = np.r_[0.0, ie], np.r_[e0, ke], np.r_[0.0, ec]

@@ -85,7 +85,8 @@ def collect(name: str, run: Path, dest: Path, until: float | None = None) -> dic
     requested = float(lines[next(i for i, ln in enumerate(lines) if ln.startswith("*DYNAMIC")) + 1].split(",")[1])
     if case.kind != "axial" and until is not None:
         raise SystemExit("--until is for the axial cases")
-    traces, facts = (parse.axial_traces(run, name, case.store_rate, until) if case.kind == "axial"
+    traces, facts = (parse.axial_traces(run, name, case.store_rate, until, 4 if case.quarter else 1)
+                     if case.kind == "axial"
                      else parse.bending_traces(run, name, case.store_rate))
     log = (run / "ccx.log").read_text(errors="replace")
     dt = float(re.search(r"SELECTED time increment:\s*(\S+)", log).group(1))
@@ -104,7 +105,10 @@ def collect(name: str, run: Path, dest: Path, until: float | None = None) -> dic
         "nodes": mesh["nodes"], "elements C3D8R": mesh["elements"],
         "moving mass [kg]": mesh["moving mass [kg]"], "moving cog [mm]": mesh["moving cog [mm]"],
         "inertia about the root [kg*m^2]": mesh["inertia about the root [kg*m^2]"],
-        "mesh": "48 elements round the section (~4.9 mm), ~5 mm axially, 2 layers through the 1.5 mm wall",
+        "mesh": "48 elements round the section (~4.9 mm), ~5 mm axially, 2 layers through the 1.5 mm wall"
+                + ("; the quarter x >= 0, y >= 0 modelled (12 elements round), symmetry planes x = 0 and "
+                   "y = 0: the stored forces and energies are the quarter's x 4" if case.quarter else ""),
+        "contact slaves": f"tube faces over the first {case.slave_frac * case.length:g} mm from the wall",
         "time step [s]": dt, "mass scaling": "none" if "Selective Mass Scaling is active" not in log
         else "selective", "numerical damping alpha": -0.05 if case.alpha is None else case.alpha,
         "impact mass [kg]": case.mass, "speed [m/s]": case.speed, "tube length [mm]": case.length,
