@@ -1,10 +1,10 @@
 """Run the CalculiX reference cases and store their traces in the vehicle folders.
 
-    python scripts/fe_reference/runner.py start CASE RUNDIR [--duration S]
+    python scripts/fe_reference/runner.py start CASE RUNDIR [--duration S] [--threads N]
     python scripts/fe_reference/runner.py stop RUNDIR
     python scripts/fe_reference/runner.py collect CASE RUNDIR DEST [--until S]
 
-``start`` writes the deck and launches ``nice -n 19 ccx`` on one core in the
+``start`` writes the deck and launches ``nice -n 19 ccx`` (one thread unless ``--threads``) in the
 background (raw output stays in RUNDIR, e.g. under /tmp). ``stop`` records the run's CPU
 time and ends it (a run need not reach its requested duration). ``collect`` parses what the run
 has written so far (a run stopped early gives its traces up to the last complete print) and
@@ -30,13 +30,14 @@ import deck
 import parse
 
 
-def start(name: str, run: Path, duration: float | None) -> None:
+def start(name: str, run: Path, duration: float | None, threads: int = 1) -> None:
     case = deck.CASES[name]
     if duration:
         case.duration = duration
     run.mkdir(parents=True, exist_ok=True)
     deck.write(case, run / f"{name}.inp")
-    env = dict(os.environ, OMP_NUM_THREADS="1", NUMBER_OF_CPUS="1")
+    (run / "threads").write_text(str(threads))
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), NUMBER_OF_CPUS=str(threads))
     with open(run / "ccx.log", "w") as log:
         p = subprocess.Popen(["nice", "-n", "19", "ccx", "-i", name], cwd=run, stdout=log,
                              stderr=subprocess.STDOUT, env=env, start_new_session=True)
@@ -113,7 +114,8 @@ def collect(name: str, run: Path, dest: Path, until: float | None = None) -> dic
         else "selective", "numerical damping alpha": -0.05 if case.alpha is None else case.alpha,
         "impact mass [kg]": case.mass, "speed [m/s]": case.speed, "tube length [mm]": case.length,
         "duration requested [s]": requested, **({"stored up to [s]": until} if until else {}), "completed": "Job finished" in log,
-        "wall time [s]": round(t1 - t0 - paused), "cpu time [s]": cpu, "threads": 1,
+        "wall time [s]": round(t1 - t0 - paused), "cpu time [s]": cpu,
+        "threads": int((run / "threads").read_text()) if (run / "threads").exists() else 1,
         "machine": "2 cores shared with other jobs; ccx at nice 19", **facts,
         "stored": f"{inp.stem}.csv, {case.store_rate / 1e3:g} kHz (forces and moments averaged over "
                   "each sample interval)",
@@ -132,6 +134,7 @@ def main() -> None:
     s.add_argument("case", choices=sorted(deck.CASES))
     s.add_argument("run", type=Path)
     s.add_argument("--duration", type=float)
+    s.add_argument("--threads", type=int, default=1, help="ccx threads (two made the 150 mm deck 1.4-1.6x faster)")
     sub.add_parser("stop").add_argument("run", type=Path)
     c = sub.add_parser("collect")
     c.add_argument("case", choices=sorted(deck.CASES))
@@ -140,7 +143,7 @@ def main() -> None:
     c.add_argument("--until", type=float, help="store the traces up to this time [s] only (the rest is not valid)")
     a = p.parse_args()
     if a.cmd == "start":
-        start(a.case, a.run, a.duration)
+        start(a.case, a.run, a.duration, a.threads)
     elif a.cmd == "stop":
         stop(a.run)
     else:
