@@ -73,6 +73,29 @@ def test_stored_deck_is_the_one_run_and_deck_py_writes_it(case, tmp_path):
     assert prov["mass scaling"] == "none" and prov["ccx version"] == "2.20"
 
 
+def test_quarter_deck_is_the_whole_decks_quarter(tmp_path):
+    """The quarter case (tried for 150 mm, not stored: README.md) has exactly the whole deck's
+    nodes with x, y >= 0, a quarter of its tube elements, the whole tube's mass once scaled, and
+    a symmetry condition on every tube node in the planes x = 0 and y = 0."""
+    import parse
+    whole = deck.write(deck.CASES["crush_500kg_15ms_long"], tmp_path / "w.inp")
+    quarter = deck.write(deck.CASES["crush_500kg_15ms_quarter"], tmp_path / "q.inp")
+
+    def tube_and_ring(path) -> np.ndarray:
+        nodes, wall = parse.read_deck_nodes(path, "NWALL")
+        return np.array([c for n, c in nodes.items() if n not in set(wall)])
+
+    w, q = tube_and_ring(tmp_path / "w.inp"), tube_and_ring(tmp_path / "q.inp")
+    w = w[(w[:, 0] > -1e-9) & (w[:, 1] > -1e-9)]
+    assert {tuple(c) for c in q.round(6)} == {tuple(c) for c in w.round(6)}
+    assert (quarter["elements"] - 5 * 5) * 4 == whole["elements"] - 10 * 10   # less the wall blocks
+    assert quarter["moving mass [kg]"] == pytest.approx(whole["moving mass [kg]"], rel=1e-9)
+    text = (tmp_path / "q.inp").read_text()
+    tube = q[q[:, 2] < deck.CASES["crush_500kg_15ms_quarter"].length]   # the ring is held anyway
+    for dof, axis in ((1, 0), (2, 1)):
+        assert text.count(f", {dof}, {dof}\n") == np.sum(np.abs(tube[:, axis]) < 1e-9)
+
+
 @pytest.mark.parametrize("case", [c for c in CASES if c.startswith("crush")])
 def test_axial_energy_balance(case):
     tr, prov = fe(case)
