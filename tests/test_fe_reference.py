@@ -22,7 +22,7 @@ import derive
 CRUSH, BENDING = VEHICLES / "tube_crush", VEHICLES / "tube_bending"
 CASES = {"crush_500kg_15ms": CRUSH, "crush_500kg_25ms": CRUSH, "bending_2kg_20ms": BENDING,
          "bending_strike_2kg_20ms": BENDING}   # the last: a failed attempt, kept as evidence
-SCENARIO = {"crush_500kg_15ms": "500kg_15ms", "crush_500kg_25ms": "500kg_25ms"}
+SCENARIO = {derive.CONDITION_1: "500kg_15ms", "crush_500kg_25ms": "500kg_25ms"}
 
 # tolerances, stated (see the vehicles' README.md for the measured values)
 ENERGY_TOL = 0.005        # axial: |E_int + E_kin + E_contact - E_0| / E_0
@@ -30,10 +30,10 @@ WORK_TOL = 0.001          # axial: wall-force work over the crush vs E_0 - E_kin
 EXCESS_TOL = 0.001        # axial: element energies above E_0 - E_kin, of E_0
 IMPULSE_ABS = 3.0         # axial: wall impulse vs momentum change of mass and tube [N*s]
 MOMENT_WORK_TOL = 0.02    # bending: E_kin loss vs work of the root moment, of E_0
-CRUSH_TOL = {"crush_500kg_15ms": 0.5e-3, "crush_500kg_25ms": 1.0e-3}   # max |crush error| [m]
-VELOCITY_TOL = {"crush_500kg_15ms": 0.02, "crush_500kg_25ms": 0.04}   # max |v error| CFC180 [m/s]
-DV_TOL = {"crush_500kg_15ms": 0.03, "crush_500kg_25ms": 0.15}    # velocity change at the end
-RATING_MIN = {"crush_500kg_15ms": 0.9, "crush_500kg_25ms": 0.7}   # ISO/TS 18571 R of v0 - v
+CRUSH_TOL = {"500kg_15ms": 0.5e-3, "500kg_25ms": 1.0e-3}   # max |crush error| [m]
+VELOCITY_TOL = {"500kg_15ms": 0.02, "500kg_25ms": 0.04}   # max |v error| CFC180 [m/s]
+DV_TOL = {"500kg_15ms": 0.03, "500kg_25ms": 0.15}    # velocity change at the end
+RATING_MIN = {"500kg_15ms": 0.9, "500kg_25ms": 0.7}   # ISO/TS 18571 R of v0 - v
 
 
 def fe(case: str) -> tuple[dict[str, np.ndarray], dict]:
@@ -151,7 +151,7 @@ def test_bending_kinetic_energy_loss_is_root_moment_work():
 
 
 def test_derived_curves_are_the_stored_ones():
-    tr, _ = fe("crush_500kg_15ms")
+    tr, _ = fe(derive.CONDITION_1)
     pts = derive.crush_curve(tr)
     v = hb.load_vehicle(CRUSH)
     law = v.contacts[0].law
@@ -174,25 +174,25 @@ def _on_model_grid(res: hb.CrashResult, tr: dict, key: str) -> np.ndarray:
 @pytest.mark.parametrize("case", list(SCENARIO))
 def test_tube_crush_matches_fe(case, runs):
     """Condition 1 (the curve's source) and condition 2 (25 m/s, not used for the curve)."""
-    res, (tr, prov) = runs[case], fe(case)
+    res, (tr, prov), sc = runs[case], fe(case), SCENARIO[case]
     t = res.time
     assert t[-1] == pytest.approx(tr["time [s]"][-1], abs=1e-9)
     crush = res.hinges["tube"]["deformation [m]"]
-    assert np.max(np.abs(crush - _on_model_grid(res, tr, "crush [m]"))) <= CRUSH_TOL[case]
+    assert np.max(np.abs(crush - _on_model_grid(res, tr, "crush [m]"))) <= CRUSH_TOL[sc]
     v0 = prov["speed [m/s]"]
     v_fe = cfc180(t, _on_model_grid(res, tr, "mass velocity [m/s]"))
     v_hb = res["mass: velocity x [m/s]"]
-    assert np.max(np.abs(v_hb - v_fe)) <= VELOCITY_TOL[case]
+    assert np.max(np.abs(v_hb - v_fe)) <= VELOCITY_TOL[sc]
     d_fe = cfc180(t, _on_model_grid(res, tr, "mass displacement [m]"), slope=v0)
-    assert np.max(np.abs(res["mass: displacement x [m]"] - d_fe)) <= CRUSH_TOL[case]
+    assert np.max(np.abs(res["mass: displacement x [m]"] - d_fe)) <= CRUSH_TOL[sc]
     # velocity change at the end, unfiltered (hingebody's from its kinetic energy)
     dv_hb = v0 - np.sqrt(2.0 * res["energy kinetic [J]"][-1] / res.summary["mass [kg]"])
     dv_fe = v0 - tr["mass velocity [m/s]"][-1]
-    assert dv_hb == pytest.approx(dv_fe, rel=DV_TOL[case])
+    assert dv_hb == pytest.approx(dv_fe, rel=DV_TOL[sc])
     metrics = pytest.importorskip("hingebody.metrics")
     grid = np.arange(0.0, t[-1] + 1e-12, 1e-4)
     r = metrics.iso18571(grid, np.interp(grid, t, v0 - v_fe), np.interp(grid, t, v0 - v_hb))
-    assert r["overall R"] >= RATING_MIN[case]
+    assert r["overall R"] >= RATING_MIN[sc]
 
 
 def test_tube_bending_matches_fe(runs):

@@ -234,7 +234,9 @@ def test_tube_crush_factor_returns_to_its_fe_derived_curve(x0):
     from hingebody.identify.evaluate import run_point
     from hingebody.identify.objective import objective
     tube = hb.load_vehicle(ROOT / "vehicles" / "tube_crush")
-    fe = hb.read_csv(ROOT / "vehicles" / "tube_crush" / "reference" / "crush_500kg_15ms.csv")
+    sys.path.insert(0, str(ROOT / "scripts" / "fe_reference"))
+    from derive import CONDITION_1
+    fe = hb.read_csv(ROOT / "vehicles" / "tube_crush" / "reference" / f"{CONDITION_1}.csv")
     acc = fe["mass acceleration CFC60"]
     reference = {"mass: acceleration x CFC60": replace(acc, name="mass: acceleration x CFC60", values=-acc.values),
                  "mass: velocity x": replace(fe["mass velocity"], name="mass: velocity x"),

@@ -4,7 +4,7 @@ model and prescribed for the substitute model's elements).
 
     python scripts/fe_reference/derive.py
 
-* crush: the wall force over crush of condition 1 (``crush_500kg_15ms``), averaged over
+* crush: the wall force over crush of condition 1 (``CONDITION_1``), averaged over
   1.5 mm crush bins; beyond the last FE point the mean force of the last fold wavelength
   (35 mm) holds.
 * bending: the clamp's reaction moment (section moment at the root) over the tip's rotation
@@ -23,6 +23,7 @@ CRUSH = ROOT / "vehicles" / "tube_crush"
 BENDING = ROOT / "vehicles" / "tube_bending"
 FOLD = 0.035      # fold wavelength [m]
 BIN = 1.5e-3      # crush bin [m]
+CONDITION_1 = "crush_500kg_15ms"   # the stored trace the crush curve comes from (scenario 500kg_15ms)
 
 
 def read_trace(path: Path) -> dict[str, np.ndarray]:
@@ -62,12 +63,12 @@ def write_curve(path: Path, pts: np.ndarray, header: str, cols: str, scale: tupl
 
 
 def main() -> None:
-    tr = read_trace(CRUSH / "reference" / "crush_500kg_15ms.csv")
+    tr = read_trace(CRUSH / "reference" / f"{CONDITION_1}.csv")
     pts = crush_curve(tr)
     (CRUSH / "curves").mkdir(exist_ok=True)
     write_curve(CRUSH / "curves" / "tube_crush.csv", pts,
                 "Crush characteristic of the 60x60x1.5 mm steel tube, derived by\n"
-                "scripts/fe_reference/derive.py from reference/crush_500kg_15ms.csv (CalculiX):\n"
+                f"scripts/fe_reference/derive.py from reference/{CONDITION_1}.csv (CalculiX):\n"
                 f"wall force averaged over {BIN * 1e3:g} mm crush bins; the last point holds the mean\n"
                 f"force of the last {FOLD * 1e3:g} mm (constant beyond).",
                 "crush [mm],force [kN]", (1e3, 1e-3))

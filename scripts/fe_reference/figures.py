@@ -19,7 +19,7 @@ import hingebody as hb
 from hingebody.metrics import iso18571
 from hingebody.signals import cfc_filter
 
-CASES = {"crush_500kg_15ms": "500kg_15ms", "crush_500kg_25ms": "500kg_25ms"}
+CASES = {derive.CONDITION_1: "500kg_15ms", "crush_500kg_25ms": "500kg_25ms"}
 
 
 def fe_facts(case: str) -> None:
