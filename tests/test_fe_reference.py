@@ -83,7 +83,8 @@ def test_quarter_deck_is_the_whole_decks_quarter(tmp_path):
 
     def tube_and_ring(path) -> np.ndarray:
         nodes, wall = parse.read_deck_nodes(path, "NWALL")
-        return np.array([c for n, c in nodes.items() if n not in set(wall)])
+        wall = set(wall)
+        return np.array([c for n, c in nodes.items() if n not in wall])
 
     w, q = tube_and_ring(tmp_path / "w.inp"), tube_and_ring(tmp_path / "q.inp")
     w = w[(w[:, 0] > -1e-9) & (w[:, 1] > -1e-9)]

@@ -28,6 +28,9 @@ from hingebody.report import write_run
 
 from .conftest import ROOT, kill_after_lines
 
+sys.path.insert(0, str(ROOT / "scripts" / "fe_reference"))
+from derive import CONDITION_1  # noqa: E402  the stored FE trace the tube's crush curve comes from
+
 KRASH5 = ROOT / "vehicles" / "krash" / "model4.toml"
 TRUE = {"firewall": 1.1, "frame": 0.9}  # inside the bounds, neither 1 nor a bound
 
@@ -234,8 +237,6 @@ def test_tube_crush_factor_returns_to_its_fe_derived_curve(x0):
     from hingebody.identify.evaluate import run_point
     from hingebody.identify.objective import objective
     tube = hb.load_vehicle(ROOT / "vehicles" / "tube_crush")
-    sys.path.insert(0, str(ROOT / "scripts" / "fe_reference"))
-    from derive import CONDITION_1
     fe = hb.read_csv(ROOT / "vehicles" / "tube_crush" / "reference" / f"{CONDITION_1}.csv")
     acc = fe["mass acceleration CFC60"]
     reference = {"mass: acceleration x CFC60": replace(acc, name="mass: acceleration x CFC60", values=-acc.values),

@@ -59,6 +59,11 @@ class Case:
     quarter: bool = False   # axial: model the quarter x >= 0, y >= 0 with symmetry planes x = 0
     # and y = 0 (the dents are symmetric about both); forces and energies are the quarter's, x 4
 
+    @property
+    def symmetry(self) -> int:
+        """The whole tube over the modelled part: 4 for a quarter, else 1."""
+        return 4 if self.quarter else 1
+
 
 CASES = {
     "crush_500kg_15ms": Case("crush_500kg_15ms", "axial", 500.0, 15.0, 6e-3),
@@ -272,7 +277,7 @@ def write(case: Case, path: Path) -> dict:
     path.write_text("\n".join(out) + "\n")
     mass, cog, i_root = _rigid(m, {"TUBE": RHO, "RING": ring_rho})
     if case.quarter:  # the whole tube's
-        mass, cog = 4 * mass, cog * [0.0, 0.0, 1.0]
+        mass, cog = case.symmetry * mass, cog * [0.0, 0.0, 1.0]
     return {"nodes": len(m.nodes), "elements": sum(len(v) for v in m.elsets.values()),
             "moving mass [kg]": mass, "moving cog [mm]": cog.round(3).tolist(),
             "inertia about the root [kg*m^2]": i_root,

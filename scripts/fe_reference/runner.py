@@ -86,7 +86,7 @@ def collect(name: str, run: Path, dest: Path, until: float | None = None) -> dic
     requested = float(lines[next(i for i, ln in enumerate(lines) if ln.startswith("*DYNAMIC")) + 1].split(",")[1])
     if case.kind != "axial" and until is not None:
         raise SystemExit("--until is for the axial cases")
-    traces, facts = (parse.axial_traces(run, name, case.store_rate, until, 4 if case.quarter else 1)
+    traces, facts = (parse.axial_traces(run, name, case.store_rate, until, case.symmetry)
                      if case.kind == "axial"
                      else parse.bending_traces(run, name, case.store_rate))
     log = (run / "ccx.log").read_text(errors="replace")
@@ -134,7 +134,7 @@ def main() -> None:
     s.add_argument("case", choices=sorted(deck.CASES))
     s.add_argument("run", type=Path)
     s.add_argument("--duration", type=float)
-    s.add_argument("--threads", type=int, default=1, help="ccx threads (two made the 150 mm deck 1.4-1.6x faster)")
+    s.add_argument("--threads", type=int, default=1, help="ccx threads (two: ~1.1x sustained on the 150 mm deck)")
     sub.add_parser("stop").add_argument("run", type=Path)
     c = sub.add_parser("collect")
     c.add_argument("case", choices=sorted(deck.CASES))
