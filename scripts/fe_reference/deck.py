@@ -68,8 +68,8 @@ class Case:
 CASES = {
     "crush_500kg_15ms": Case("crush_500kg_15ms", "axial", 500.0, 15.0, 6e-3),
     "crush_500kg_25ms": Case("crush_500kg_25ms", "axial", 500.0, 25.0, 3e-3),
-    # to 150 mm of crush: slaves over 70 % of the tube. Not run: ~2,000 CPU-s per crash-ms here,
-    # ~5.7 CPU-h in all, more than a session (vehicles/tube_crush/README.md)
+    # to 150 mm of crush: slaves over 70 % of the tube. Not run to the end: ~2,000 CPU-s per
+    # crash-ms here, ~4.7 h wall on two threads, more than a session (vehicles/tube_crush/README.md)
     "crush_500kg_15ms_long": Case("crush_500kg_15ms_long", "axial", 500.0, 15.0, 10.6e-3, slave_frac=0.7),
     # the same as a quarter with symmetry planes: 3.3x cheaper, but ccx's node-to-surface contact
     # makes it 15 % softer over the first fold than the whole tube (README.md); not stored
