@@ -71,8 +71,8 @@ CASES = {
     # to 150 mm of crush: slaves over 70 % of the tube. Not run to the end: ~2,000 CPU-s per
     # crash-ms here, ~4.7 h wall on two threads, more than a session (vehicles/tube_crush/README.md)
     "crush_500kg_15ms_long": Case("crush_500kg_15ms_long", "axial", 500.0, 15.0, 10.6e-3, slave_frac=0.7),
-    # the same as a quarter with symmetry planes: 3.3x cheaper, but ccx's node-to-surface contact
-    # makes it 15 % softer over the first fold than the whole tube (README.md); not stored
+    # the same as a quarter with symmetry planes: 3.3x cheaper, but 15 % softer over the first fold
+    # than the whole tube, for a cause not proven (README.md); not stored
     "crush_500kg_15ms_quarter": Case("crush_500kg_15ms_quarter", "axial", 500.0, 15.0, 10.6e-3, slave_frac=0.7,
                                      quarter=True),
     "bending_2kg_20ms": Case("bending_2kg_20ms", "bending", 2.0, 20.0, 3.5e-3, length=150.0,
