@@ -149,8 +149,9 @@ def _tube(m: Mesh, case: Case) -> dict:
 
 
 def _wall(m: Mesh, quarter: bool) -> list[int]:
-    n = round((1 if quarter else 2) * WALL_HALF / WALL_EL)
-    g = np.linspace(0.0 if quarter else -WALL_HALF, WALL_HALF, n + 1)
+    lo = 0.0 if quarter else -WALL_HALF
+    n = round((WALL_HALF - lo) / WALL_EL)
+    g = np.linspace(lo, WALL_HALF, n + 1)
     ids = {}
     for iz, z in enumerate((-WALL_T, 0.0)):
         for ix, x in enumerate(g):
