@@ -234,12 +234,16 @@ def _identify(args) -> int:
              "map": _mapping(args.map) if args.map else None,
              "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0}
     spec.update({k: v for k, v in flags.items() if v is not None})
+    if args.global_search:
+        spec["search"] = {**(spec.get("search") or {}), "global": True}
     spec.setdefault("out", Path("identify"))
     problem, run, options = problem_from_spec(spec)
     res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
     print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
     print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    for b in res.basins[1:]:
+        print(f"  other basin ({b['start']}): F {b['fun']:.4g}, x = " + ", ".join(f"{g} {v:.4f}" for g, v in b["x"].items()))
     print(f"wrote {run['out']}: result.json, history.csv, iterations.csv, tables.md, best/, plots")
     return 0 if res.success else 1
 
@@ -314,6 +318,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="pair a model accelerometer with a reference channel (repeatable)")
     p.add_argument("--x0", type=_x0, metavar="1 | 0.1,0.2,...", help="start: one factor for all groups or one per group")
     p.add_argument("--starts", type=int, help="Latin-hypercube starts in addition to x0")
+    p.add_argument("--global", action="store_true", dest="global_search",
+                   help="explore the bounds first (spec [search]), then polish the best basins with the SQP")
     p.add_argument("--method", choices=["slsqp", "trust-constr"], help="SQP method (default slsqp)")
     p.add_argument("--workers", type=int, help="local processes (default one per core; 1 = serial)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the simulations on a Dask cluster, e.g. tcp://127.0.0.1:8786")

@@ -151,6 +151,7 @@ class Evaluator:
         self.penalty = all_penalties(problem)
         self.on_simulation = on_simulation or (lambda ev: None)
         self.simulations = 0  # run in this session (not replayed)
+        self.keep_traces = True  # runs return their residual traces (Eq. 3.1's trace model needs them)
 
     @staticmethod
     def key(x) -> tuple[float, ...]:
@@ -167,7 +168,7 @@ class Evaluator:
             raise BudgetExhausted
         self.used.update(new)
         todo = [k for k in dict.fromkeys(keys) if k not in self.cache]
-        detail = "both" if self.problem.criterion is None else "measures"  # traces serve Eq. 3.1's model
+        detail = "both" if self.keep_traces and self.problem.criterion is None else "measures"
         return keys, {self.executor.submit(run_point, self.problem, k, detail): k for k in todo}
 
     def finish(self, pending: tuple[list, dict]) -> list[Evaluation]:

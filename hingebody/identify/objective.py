@@ -23,6 +23,7 @@ from .problem import Constraint, Problem, Target
 
 OBJECTIVE_FACTOR = 1e-4  # Eq. 3.1
 PENALTY = 10.0  # a failed run counts as this many times the error of a model standing still
+FIT_TOLERANCE = 0.02  # a mean |r| within this fraction of the reference's RMS acceleration (beyond its noise) is a fit
 
 
 def residuals(result, target: Target) -> dict[str, np.ndarray]:
@@ -62,10 +63,6 @@ def penalty_measures(targets: dict[str, Target]) -> dict[str, float]:
     return out
 
 
-def measure_names(targets: dict[str, Target]) -> list[str]:
-    return list(penalty_measures(targets))
-
-
 def rounded(r: np.ndarray, eps) -> tuple[float, np.ndarray]:
     """Σ |r| with the kink rounded (Huber): |r| where |r| ≥ ε, r²/2ε + ε/2 inside; and its
     derivative in r. Exact beyond ε, continuous in value and slope."""
@@ -88,6 +85,25 @@ def objective(problem: Problem, m: dict[str, float], smooth: bool = False) -> fl
         return problem.criterion.value(m)
     key = "smoothed acceleration error" if smooth else "acceleration error"
     return OBJECTIVE_FACTOR * sum(w * m[f"{key}: {a}"] for a, w in problem.weights.items())
+
+
+def noise_level(acc: np.ndarray) -> float:
+    """σ of white noise on a smooth signal, from the median absolute second difference
+    (Δ²n has variance 6σ²; 0.6745 turns a median of |N(0, 1)| into σ)."""
+    d2 = np.diff(np.asarray(acc, dtype=float), 2)
+    return float(np.median(np.abs(d2)) / (0.6745 * np.sqrt(6.0))) if d2.size else 0.0
+
+
+def explained(problem: Problem) -> float | None:
+    """The F that the reference's noise explains: Eq. 3.1 of residuals as large as its noise
+    (E|N(0, σ²)| = σ·√(2/π)) plus ``FIT_TOLERANCE`` of its RMS acceleration in every sample.
+    None for a seed 000 criterion."""
+    if getattr(problem, "criterion", None) is not None:
+        return None
+    return OBJECTIVE_FACTOR * sum(
+        problem.weights[a] * t.acc.size
+        * (np.sqrt(2.0 / np.pi) * noise_level(t.acc) + FIT_TOLERANCE * np.sqrt(np.mean(t.acc ** 2)))
+        for a, t in problem.targets.items())
 
 
 def resolve(constraints: list[Constraint], raw: dict[str, float]) -> list[Constraint]:

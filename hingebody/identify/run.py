@@ -15,9 +15,10 @@ from ..errors import SimulationError
 from .checkpoint import History, Iterations, check_problem
 from .evaluate import Evaluator, executor_for
 from .identifiability import identifiability
-from .objective import error_table, objective, resolve
+from .objective import error_table, explained, max_violation, objective, resolve
 from .optimise import Options, StartResult, default_options, solve
 from .problem import Problem
+from .search import BASIN_BAND, SearchOptions, basins, distinct, explore
 
 
 def starts_for(problem: Problem, x0, designs, starts: int, seed: int) -> list[tuple[str, np.ndarray]]:
@@ -38,11 +39,13 @@ class _Progress:
         if enabled:
             from tqdm import tqdm
             self.bar = tqdm(bar_format="identify {postfix} [{elapsed}]", postfix="starting")
-        self.state = {"start": "", "it": 0, "f": float("nan"), "maxcv": 0.0}
+        self.state = {"start": "", "it": 0, "f": float("nan"), "maxcv": 0.0, "best": float("inf")}
         self.sims = 0
 
     def iteration(self, label: str, row: dict) -> None:
         self.state.update(start=label, it=row["iteration"], f=row["f"], maxcv=row["max violation"])
+        if row["max violation"] <= 1e-6:
+            self.state["best"] = min(self.state["best"], row["f"])
         self._show()
 
     def simulation(self, ev) -> None:
@@ -53,7 +56,7 @@ class _Progress:
         if self.bar is not None:
             s = self.state
             self.bar.set_postfix_str(f"{s['start']} it {s['it']} f {s['f']:.5g} max violation {s['maxcv']:.2g} "
-                                     f"simulations {self.sims}")
+                                     f"best F {s['best']:.5g} simulations {self.sims}")
 
     def close(self) -> None:
         if self.bar is not None:
@@ -84,12 +87,18 @@ def checkpointed(problem: Problem, folder: Path | None, description: dict, resum
             iterations.close()
 
 
-def identify(problem: Problem, *, x0=None, designs=None, starts: int = 0, seed: int = 0,
-             options: Options | None = None, executor: Executor | None = None, workers: int | None = None,
-             scheduler: str | None = None, out: str | Path | None = None, resume: bool = False,
-             progress: bool = False, report: bool = True) -> OptimizeResult:
+METHODS = ("local", "global")
+
+
+def identify(problem: Problem, *, method: str = "local", search: SearchOptions | None = None, x0=None,
+             designs=None, starts: int = 0, seed: int = 0, options: Options | None = None,
+             executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
+             out: str | Path | None = None, resume: bool = False, progress: bool = False,
+             report: bool = True) -> OptimizeResult:
     """Identify the group scale factors of ``problem`` (seed 001 §3); returns an OptimizeResult.
 
+    ``method``: "local" runs the SQP from x₀ (and the further starts); "global" first explores
+    the bounds (``search``, :mod:`.search`) and then polishes the best distinct candidates.
     ``x0``: a number, a sequence or {group: factor} (default 1, the raw model); ``designs``:
     further starts; ``starts``: Latin-hypercube starts (scipy.stats.qmc, ``seed``). The best
     start is the feasible one (max violation ≤ TolCon) with the lowest F. Simulations run on
@@ -98,22 +107,34 @@ def identify(problem: Problem, *, x0=None, designs=None, starts: int = 0, seed: 
     With ``out`` every finished simulation and iteration is written there as it happens,
     ``resume`` replays them, and ``report`` writes the tables, plots and ``best/``.
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     options = options or default_options(problem)
+    search = search or SearchOptions()
+    if method == "global":
+        search.check()
     t_start = time.perf_counter()
     folder = Path(out) if out is not None else None
     points = starts_for(problem, x0, designs, starts, seed)
-    with checkpointed(problem, folder, problem.describe(), resume, progress) as (history, on_iteration, bar):
+    description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {})
+    phase = None
+    with checkpointed(problem, folder, description, resume, progress) as (history, on_iteration, bar):
         with executor_for(workers, scheduler, executor) as ex:
             ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
             raw = ev([np.ones(problem.n)])[0]
             if raw.failed:
                 raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
             constraints = resolve(problem.constraints, raw.measures)
+            budget = options.budget(problem.n)
+            if method == "global":
+                phase, points = _global_phase(problem, constraints, ev, points, search, options, on_iteration)
+                budget = search.budget(problem.n)
             results: list[StartResult] = []
             for label, p in points:
-                ev.max_fev = len(ev.used) + options.budget(problem.n)
+                ev.max_fev = len(ev.used) + budget
                 results.append(solve(problem, constraints, ev, p, label, options, on_iteration))
-            best = min(results, key=lambda r: (r.maxcv > options.tol_con, r.fun))
+            found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
+            best = found[0]
             nfev = len(ev.used)
             ev.max_fev = 10 ** 9  # the Jacobian at the optimum is not the optimiser's budget
             ident = identifiability(problem, ev, best.x)
@@ -121,9 +142,12 @@ def identify(problem: Problem, *, x0=None, designs=None, starts: int = 0, seed: 
             replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
             simulated = ev.simulations
     x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, best.x0)
+    success, message, level = _verdict(problem, method, best, found[1:])
     res = OptimizeResult(
-        x=problem.scales(best.x), fun=best.fun, fun0=best.fun0, success=best.success, message=best.message,
-        nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(best.x0), start=best.label,
+        x=problem.scales(best.x), fun=best.fun, fun0=best.fun0, success=success, message=message,
+        nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(best.x0), start=best.label, method=method,
+        fun_explained=level,
+        basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
         errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},
         raw={"fun": objective(problem, raw.measures), "errors": error_table(problem, raw.measures)},
         constraints=[{"name": c.name, "lower": c.lower, "upper": c.upper,
@@ -131,14 +155,67 @@ def identify(problem: Problem, *, x0=None, designs=None, starts: int = 0, seed: 
         starts=[_start_summary(problem, r, ev) for r in results],
         iterations=[{**row, "x": problem.scales(row["x"])} for row in best.iterations],
         identifiability=ident, fd_step=problem.fd_step, noise=problem.noise, fd_source=problem.fd_source,
-        method=options.method, options=vars(options) | {"max_fev": options.budget(problem.n)},
+        subproblem=options.method, options=vars(options) | {"max_fev": options.budget(problem.n)},
         simulations={"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used), "simulated": simulated,
                      "replayed": replayed},
         wall_time=time.perf_counter() - t_start, problem=problem.describe())
+    if phase is not None:
+        res["global"] = phase
     if folder is not None:
         from .report import write_report
         write_report(res, problem, folder, details, figures=report)
     return res
+
+
+def _search_summary(search: SearchOptions) -> dict:
+    out = {k: v for k, v in vars(search).items() if k != "de"}
+    return out | ({"de": vars(search.de)} if search.strategy == "de" else {})
+
+
+def _global_phase(problem: Problem, constraints, ev: Evaluator, points, search: SearchOptions, options: Options,
+                  on_iteration) -> tuple[dict, list[tuple[str, np.ndarray]]]:
+    """Explore the bounds from the first start; the phase's summary and the polish starts."""
+    t0, s0 = time.perf_counter(), len(ev.used)
+
+    def batch(xs):
+        return [(objective(problem, e.measures), max_violation(constraints, e.measures)) for e in ev(xs)]
+    ev.keep_traces = False  # the phase needs F only; a polish start's traces are run again
+    try:
+        res = explore(batch, problem.lower, problem.upper, search, points[0][1],
+                      lambda row: on_iteration(search.strategy, row | {"simulations": len(ev.used)}))
+    finally:
+        ev.keep_traces = True
+    done = sorted(ev.used, key=lambda k: (max_violation(constraints, ev.cache[k].measures) > options.tol_con,
+                                          objective(problem, ev.cache[k].measures), k))
+    xs = [np.array(k) for k in done]
+    chosen = distinct(xs, problem.lower, problem.upper, search.polish, search.distance)
+    phase = {"strategy": search.strategy, "x": problem.scales(res.x), "fun": res.fun, "maxcv": res.maxcv,
+             "generations": res.nit, "message": res.message, "simulations": len(ev.used) - s0,
+             "wall [s]": time.perf_counter() - t0,
+             "candidates": [{"x": problem.scales(xs[i]), "fun": objective(problem, ev.cache[done[i]].measures)}
+                            for i in chosen]}
+    return phase, [(f"basin {j + 1}", xs[i]) for j, i in enumerate(chosen)]
+
+
+def _verdict(problem: Problem, method: str, best: StartResult, others: list[StartResult]) -> tuple[bool, str, float | None]:
+    """(success, message, the F the reference's noise explains): a fit above that level is
+    called local (plain SQP) or not certain (global); another basin almost as good is named."""
+    level = explained(problem)
+    above = level is not None and best.fun > level
+    note = (f"F {best.fun:.4g} is {best.fun / level:.1f}× what the reference's noise explains ({level:.3g})"
+            if above else "")
+    if method == "local":
+        message = f"local minimum ({best.label}): {best.message}"
+        if above:
+            message += f"; {note}: a better car may lie elsewhere in the bounds, try --global"
+        return best.success, message, level
+    message = f"global ({best.label} of {len(others) + 1} basins): {best.message}"
+    if above:
+        message += f"; {note}: the model cannot carry the reference, or its global minimum was not found"
+    if others:
+        message += (f"; {len(others)} other basin(s) fit within {100 * BASIN_BAND:.0f} % of the best F with other "
+                    "factors (see basins): the reference does not single one car out")
+    return bool(best.success and not above and not others), message, level
 
 
 def history_lookup(ev: Evaluator, x) -> object:

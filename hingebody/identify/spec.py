@@ -35,6 +35,16 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     intrusion = {firewall = "dash"}      # Eq. 31: final deformation of these hinges
     gamma = {peak = 1.0, firewall = 1.0}
     reference = {"intrusion [m]: firewall" = 0.017}   # target values a file reference lacks
+    [search]                             # the global phase (identify --global; hingebody.identify.search)
+    global = true                        # explore the bounds, then polish the best basins (default false)
+    strategy = "screen"                  # or "de" (differential evolution)
+    points = 64                          # screen: Latin-hypercube points
+    polish = 3                           # distinct candidates the SQP polishes
+    distance = 0.1                       # closer candidates (fraction of the bound range) are one basin
+    MaxFunEvals = 200                    # per polish (default 40 per group)
+    seed = 0
+    population = 48                      # de: NP
+    generations = 12                     # de: at most
     [options]                            # fmincon names of seed 001 Table 2
     TolFun = 0.01
     TolX = 0.1
@@ -51,16 +61,21 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
+from .evolve import DEOptions
 from .optimise import METHODS, Options, default_options
 from .problem import Constraint, Problem, make_problem
+from .search import SearchOptions
 
 KEYS = {"vehicle", "reference", "scenario", "groups", "accelerometers", "x0", "designs", "starts", "seed",
         "method", "workers", "scheduler", "fd_step", "bounds", "out", "split", "map", "weights", "constraints",
-        "options", "objective"}
+        "options", "objective", "search"}
 CONSTRAINT_KEYS = {"velocity": "velocity error", "displacement": "displacement error",
                    "peak_acceleration": "peak acceleration [g]", "dynamic_crush": "dynamic crush [m]"}
 OPTION_KEYS = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxIter": "max_iter",
                "MaxFunEvals": "max_fev"}
+SEARCH_KEYS = {"global": "global", "strategy": "strategy", "points": "points", "polish": "polish",
+               "distance": "distance", "MaxFunEvals": "polish_fev", "seed": "seed", "population": "population",
+               "generations": "generations"}
 RUN_KEYS = ("x0", "designs", "starts", "seed", "workers", "scheduler", "out")
 
 
@@ -144,4 +159,24 @@ def problem_from_spec(spec: dict) -> tuple[Problem, dict, Options]:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}", file=where, key="method")
     options = replace(default_options(problem), method=method, **{OPTION_KEYS[k]: v for k, v in opts.items()})
     run = {k: spec[k] for k in RUN_KEYS if spec.get(k) is not None}
+    run.update(_search(dict(spec.get("search") or {}), where))
     return problem, run, options
+
+
+def _search(data: dict, where: str | None) -> dict:
+    """``identify``'s method and search keyword arguments from the spec's [search] table."""
+    unknown = sorted(set(data) - set(SEARCH_KEYS))
+    if unknown:
+        raise InputError(f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(SEARCH_KEYS)}", file=where,
+                         key="search")
+    glob = data.pop("global", False)
+    if not isinstance(glob, bool):
+        raise InputError(f"global = true or false, got {glob!r}", file=where, key="search.global")
+    de = {k: data.pop(k) for k in ("population", "generations") if k in data}
+    try:
+        search = SearchOptions(**{SEARCH_KEYS[k]: v for k, v in data.items()},
+                               de=DEOptions(**{"generations": 12, **de}))
+        search.check()
+    except (TypeError, ValueError) as e:
+        raise InputError(str(e), file=where, key="search") from None
+    return {"method": "global" if glob else "local", "search": search}

@@ -1,0 +1,102 @@
+"""The global phase of an identification: explore the bounds, then let the SQP polish the best basins.
+
+``strategy``:
+
+- ``"screen"``: one batch of ``points`` Latin-hypercube points over the bounds (and the start);
+- ``"de"``: differential evolution over the bounds (seed 000 §4.5, :mod:`.evolve`; the start
+  is the first member of the population).
+
+Every point of the phase is a simulation like any other: cached, appended to ``history.csv``
+and replayed on ``--resume``. The phase's points, in order of merit (feasible first, then F),
+are the candidates; the best ``polish`` of them that lie at least ``distance`` apart (∞-norm,
+as a fraction of each group's bound range) start one SQP each (:func:`.optimise.solve`,
+``polish_fev`` simulations at most). The polished minima that end apart and fit almost as well
+as the best (F within ``BASIN_BAND``) are the other basins, reported beside the answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import OptimizeResult
+from scipy.stats import qmc
+
+from .evolve import DEOptions, evolve
+
+STRATEGIES = ("screen", "de")
+BASIN_BAND = 0.2  # another basin is reported when its F is within this fraction of the best F
+
+
+@dataclass
+class SearchOptions:
+    """The global phase's settings (spec ``[search]``)."""
+
+    strategy: str = "screen"
+    points: int = 64  # screen: Latin-hypercube points
+    polish: int = 3  # distinct candidates the SQP polishes
+    distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
+    polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
+    seed: int = 0
+    de: DEOptions = field(default_factory=lambda: DEOptions(generations=12))
+
+    def check(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy {self.strategy!r}; allowed: {', '.join(STRATEGIES)}")
+        if self.points < 1 or self.polish < 1:
+            raise ValueError(f"points {self.points} and polish {self.polish}: at least 1 each")
+        if not 0 < self.distance < 1:
+            raise ValueError(f"distance {self.distance}: a fraction of the bound range in (0, 1)")
+        if self.strategy == "de":
+            self.de.check()
+
+    def budget(self, n: int) -> int:
+        return self.polish_fev if self.polish_fev is not None else 40 * n
+
+
+def explore(batch, lower: np.ndarray, upper: np.ndarray, options: SearchOptions, x0: np.ndarray,
+            on_generation=None) -> OptimizeResult:
+    """The global phase: ``batch(points) -> [(f, max violation), …]`` evaluates in parallel.
+    Returns x, fun, maxcv of the best point, nit (generations; 0 for a screen) and message."""
+    options.check()
+    if options.strategy == "de":
+        de = DEOptions(**{**vars(options.de), "seed": options.seed, "polish": False})
+        res = evolve(batch, lower, upper, de, x0=x0, on_generation=on_generation)
+        return OptimizeResult(x=res.x, fun=res.fun, maxcv=res.maxcv, nit=res.nit, message=f"DE: {res.message}")
+    u = qmc.LatinHypercube(d=len(lower), seed=options.seed).random(options.points)
+    points = [np.asarray(x0, dtype=float)] + list(lower + u * (upper - lower))
+    values = batch(points)
+    i = min(range(len(points)), key=lambda k: (values[k][1] > 0, values[k][0]))
+    if on_generation:
+        on_generation({"iteration": 1, "x": points[i], "f": values[i][0], "max violation": values[i][1],
+                       "elapsed [s]": 0.0})
+    return OptimizeResult(x=points[i], fun=values[i][0], maxcv=values[i][1], nit=0,
+                          message=f"screen of {len(points)} points")
+
+
+def better(a: tuple[float, float], b: tuple[float, float], tol_con: float) -> bool:
+    """Whether (f, max violation) ``a`` is better than ``b``: feasible first, then the lower F.
+    The one comparison by which a run keeps the better of its candidates."""
+    return (a[1] > tol_con, a[0]) < (b[1] > tol_con, b[0])
+
+
+def distinct(xs: list[np.ndarray], lower: np.ndarray, upper: np.ndarray, k: int, distance: float) -> list[int]:
+    """Indices of the first ``k`` of ``xs`` (ordered best first) that lie at least ``distance``
+    apart from every one chosen before (∞-norm, as a fraction of the bound range)."""
+    span = upper - lower
+    chosen: list[int] = []
+    for i, x in enumerate(xs):
+        if all(np.max(np.abs(x - xs[j]) / span) >= distance for j in chosen):
+            chosen.append(i)
+            if len(chosen) == k:
+                break
+    return chosen
+
+
+def basins(results: list, lower: np.ndarray, upper: np.ndarray, distance: float, tol_con: float) -> list:
+    """The polished minima that end apart from a better one and fit within ``BASIN_BAND`` of the
+    best F: ``results`` are StartResults, the best first in the answer."""
+    order = sorted(results, key=lambda r: (r.maxcv > tol_con, r.fun))
+    keep = [order[i] for i in distinct([r.x for r in order], lower, upper, len(order), distance)]
+    best = keep[0].fun
+    return [r for r in keep if r.fun <= best + BASIN_BAND * abs(best)]
