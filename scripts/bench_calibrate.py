@@ -3,19 +3,14 @@
     python scripts/bench_calibrate.py substitute [--repeat 5]
     python scripts/bench_calibrate.py de [--population 16] [--generations 3] [--out out/bench_calibrate]
     python scripts/bench_calibrate.py r2 [--out out/calibrate_gcm]
-    python scripts/bench_calibrate.py gcm [--population 20] [--generations 6] [--sqp] [--out out/bench_gcm_de]
 
 ``substitute``: CPU time of one crash of vehicles/gcm_lumped against vehicles/gcm (US NCAP),
 the median of ``--repeat`` runs after a warm-up run. ``de``: the shipped worked case
 (vehicles/gcm_lumped/calibrate.toml) with a smaller DE (population, generations; no polish)
 serial and on the 2-process pool: simulations and wall time of each, and whether they agree.
 ``r2``: runs the shipped worked case in full (or resumes it in ``--out``) and prints the
-validation R² of the multi- and single-model calibrations. ``gcm``: DE against SQP on the
-5-group GCM recovery problem of scripts/identify_gcm.py (ECE R33, seed 001's accelerometers,
-the reference at body 0.6, frame 0.75, bumper 1.3, subframe 0.8, bumper_subframe 1.2): DE with
-the given population and generations, then polished by the SQP (at most ``--polish-fev``
-simulations); with ``--sqp`` the SQP alone
-from x₀ = 1 as well. CPU and wall times are those of a shared machine: read them as such.
+validation R² of the multi- and single-model calibrations (DE against the SQP on the GCM's
+far starts: scripts/bench_global.py). CPU and wall times are those of a shared machine: read them as such.
 """
 
 from __future__ import annotations
@@ -33,12 +28,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import hingebody as hb  # noqa: E402
-from hingebody.identify import calibrate, identify, load_calibration, make_problem  # noqa: E402
-from hingebody.identify.evolve import DEOptions, identify_de  # noqa: E402
-from hingebody.identify.optimise import Options  # noqa: E402
+from hingebody.identify import calibrate, load_calibration  # noqa: E402
 
 SPEC = ROOT / "vehicles" / "gcm_lumped" / "calibrate.toml"
-TRUE = {"body": 0.6, "frame": 0.75, "bumper": 1.3, "subframe": 0.8, "bumper_subframe": 1.2}
 
 
 def _cpu() -> float:
@@ -109,39 +101,6 @@ def r2(args) -> None:
     print("x single = " + ", ".join(f"{g} {v:.4f}" for g, v in res.single["x"].items()))
 
 
-def gcm(args) -> None:
-    gcm_v = hb.load_vehicle(ROOT / "vehicles" / "gcm")
-    out = Path(args.out)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ref = hb.CrashModel(gcm_v, "ece_r33").run(TRUE)
-    from hingebody.report import write_run
-    write_run(ref, gcm_v, out / "reference", pictures=False)
-    problem = make_problem(gcm_v, hb.read_run(out / "reference"), scenario="ece_r33")
-    opts = DEOptions(population=args.population, generations=args.generations, seed=args.seed)
-    res = identify_de(problem, de=opts, options=Options(max_fev=args.polish_fev), workers=args.workers,
-                      out=out / "de", resume=args.resume, progress=sys.stderr.isatty())
-    d, p = res["de"], res.get("polish")
-    print(f"DE (population {args.population}, {args.generations} generations, CR {opts.cr}, F {opts.f}, "
-          f"{opts.strategy}, seed {opts.seed}): F {res.fun0:.4g} -> {d['fun']:.4g}, {d['simulations']} simulations, "
-          f"{d['wall [s]']:.0f} s wall")
-    if p:
-        print(f"  + SQP polish: F -> {p['fun']:.4g}, {p['simulations']} more simulations, {p['wall [s]']:.0f} s wall "
-              f"({p['message']})")
-    rows = [("DE", d["x"])] + ([("DE + polish", p["x"])] if p else [])
-    if args.sqp:
-        t = time.perf_counter()
-        sq = identify(problem, workers=args.workers, out=out / "sqp", resume=args.resume)
-        print(f"SQP from x0 = 1: F {sq.fun0:.4g} -> {sq.fun:.4g}, {sq.simulations['requested']} simulations, "
-              f"{time.perf_counter() - t:.0f} s wall ({sq.message})")
-        rows.append(("SQP", sq.x))
-    print("| group | true | " + " | ".join(r[0] for r in rows) + " |")
-    print("|---|---|" + "---|" * len(rows))
-    for g, v in TRUE.items():
-        print(f"| {g} | {v:.3f} | " + " | ".join(f"{r[1][g]:.4f} ({100 * (r[1][g] / v - 1):+.1f} %)" for r in rows)
-              + " |")
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -156,17 +115,6 @@ def main() -> None:
     p = sub.add_parser("r2")
     p.add_argument("--out", default="out/calibrate_gcm")
     p.set_defaults(func=r2)
-    p = sub.add_parser("gcm")
-    p.add_argument("--population", type=int, default=20)
-    p.add_argument("--generations", type=int, default=6)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--polish-fev", type=int, default=100, dest="polish_fev",
-                   help="MaxFunEvals of the SQP polish (simulations)")
-    p.add_argument("--sqp", action="store_true")
-    p.add_argument("--resume", action="store_true")
-    p.add_argument("--out", default="out/bench_gcm_de")
-    p.set_defaults(func=gcm)
     args = ap.parse_args()
     args.func(args)
 

@@ -335,13 +335,13 @@ def test_de_finds_the_hybrid_optimum_the_sqp_misses(tmp_path):
     38.0 g at 0.8 to 29.0 g at 1.0 and rises again (a stronger front stops the car earlier, seed
     000 §5), so Φ* falls from 1.0 towards 1.1 and the SQP from x₀ = 1 walks away from 0.8. DE
     (population 8, 4 generations) finds 0.8; its polish lands on it."""
-    from hingebody.identify import identify
-    from hingebody.identify.evolve import identify_de
+    from hingebody.identify import SearchOptions, identify
     problem = _one_element_problem("hybrid")
     sqp = identify(problem, workers=1, report=False)
     assert abs(sqp.x["front_structure"] - 0.8) > 0.1
-    res = identify_de(problem, de=DEOptions(population=8, generations=4, seed=1), workers=1, out=tmp_path)
-    assert res.de["x"]["front_structure"] == pytest.approx(0.8, rel=0.05)
+    res = identify(problem, method="global", workers=1, out=tmp_path,
+                   search=SearchOptions(strategy="de", polish=1, seed=1, de=DEOptions(population=8, generations=4)))
+    assert res["global"]["x"]["front_structure"] == pytest.approx(0.8, rel=0.05)
     assert res.x["front_structure"] == pytest.approx(0.8, rel=0.01)
     assert res.fun < 0.05 * res.fun0
     with open(tmp_path / "history.csv") as fh:

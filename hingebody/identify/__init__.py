@@ -18,8 +18,7 @@ import types
 from .variants import Calibration, Variant, latin_hypercube
 from .calrun import calibrate
 from .calspec import load_calibration
-from .evolve import DEOptions, evolve
-from .optimise import Options
+from .optimisers import DEOptions, Options, SearchOptions, evolve
 from .problem import Constraint, Problem, make_problem, split_groups
 from .run import identify
 from .spec import load_spec, problem_from_spec
@@ -32,6 +31,6 @@ class _CallableModule(types.ModuleType):
 
 sys.modules[__name__].__class__ = _CallableModule
 
-__all__ = ["Calibration", "Constraint", "DEOptions", "Options", "Variant", "calibrate", "evolve",
+__all__ = ["Calibration", "Constraint", "DEOptions", "Options", "SearchOptions", "Variant", "calibrate", "evolve",
            "latin_hypercube", "load_calibration", "Problem", "identify", "load_spec", "make_problem", "problem_from_spec",
            "split_groups"]

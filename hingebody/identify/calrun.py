@@ -11,8 +11,9 @@ from scipy.optimize import OptimizeResult
 
 from .checkpoint import History, Iterations, check_problem
 from .evaluate import Evaluator, executor_for
-from .evolve import DEOptions, evolve
-from .optimise import Options, solve
+from .evaluate import ProblemFunction
+from .optimisers import DEOptions, Options, better, evolve, solve
+from .optimisers.sqp import FINE_TOL_FUN
 from .run import _NoHistory, _Progress
 from .variants import (ArrayEvaluator, Calibration, array_constraints, array_problem, batch_for, raw_constraints,
                        references)
@@ -39,13 +40,15 @@ def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: di
     if de.polish:  # on Φ*², which is smooth where Φ* has a cone (a perfect fit)
         arr.max_fev = len(arr.used) + options.budget(prob.n)
         t1, s1 = time.perf_counter(), arr.simulations
-        sq = solve(array_problem(problems, squared=True), cons, arr, res.x, f"{label} polish", options,
+        squared = array_problem(problems, squared=True)
+        sq = solve(ProblemFunction(squared, cons, arr), res.x, prob.lower, prob.upper, prob.fd_step, cons, options,
+                   f"{label} polish",
                    lambda lab, row: record(lab, row | {"f": float(np.sqrt(row["f"])),
                                                       "simulations": arr.simulations - sims0}))
         sq.fun = batch([sq.x])[0][0]
         out["polish"] = {"x": prob.scales(sq.x), "fun": sq.fun, "maxcv": sq.maxcv, "nit": sq.nit,
                          "message": sq.message, "simulations": arr.simulations - s1, "wall [s]": time.perf_counter() - t1}
-        if (sq.maxcv > options.tol_con, sq.fun) < (maxcv > options.tol_con, fun):
+        if better((sq.fun, sq.maxcv), (fun, maxcv), options.tol_con):
             x, fun, maxcv = sq.x, sq.fun, sq.maxcv
         message += f"; SQP polish: {sq.message}"
         success = success or sq.success
@@ -67,8 +70,7 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
     per-variant ``errors``, ``predictions`` (target values per variant), ``r2`` on the validation set.
     """
     from .calreport import predictions, r2_table, variant_errors, write_calibration
-    from .calspec import CAL_TOL_FUN
-    de, options = de or DEOptions(), options or Options(tol_fun=CAL_TOL_FUN)
+    de, options = de or DEOptions(), options or Options(tol_fun=FINE_TOL_FUN)
     t_start = time.perf_counter()
     folder = Path(out) if out is not None else None
     if folder is not None:

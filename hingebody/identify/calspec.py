@@ -29,7 +29,7 @@
     seed = 1
     factors = {frame = [0.8, 1.25], subframe = [0.8, 1.25], bumper = [0.8, 1.25]}
     mass = [1500.0, 1900.0]
-    [de]                                     # identify.evolve.DEOptions
+    [de]                                     # identify.optimisers.DEOptions
     population = 48
     CR = 0.9
     F = 0.8
@@ -51,8 +51,8 @@ from pathlib import Path
 
 from ..errors import InputError
 from .variants import Calibration, Variant, latin_hypercube
-from .evolve import DEOptions
-from .optimise import Options
+from .optimisers import DEOptions, Options
+from .optimisers.sqp import FINE_TOL_FUN
 from .spec import OPTION_KEYS
 
 KEYS = {"substitute", "reference_vehicle", "scenario", "groups", "bounds", "accelerometers", "objective", "velocity",
@@ -61,7 +61,6 @@ DE_KEYS = {"population": "population", "CR": "cr", "F": "f", "generations": "gen
            "tol": "tol", "seed": "seed", "penalty": "penalty", "polish": "polish"}
 VARIANT_KEYS = {"name", "set", "factors", "mass", "reference", "scenario", "map"}
 LHS_KEYS = {"n", "calibration", "seed", "factors", "mass"}
-CAL_TOL_FUN = 1e-8  # the polish's TolFun, on Φ*² (0.01 and below, where Eq. 3.1's F is of order 10)
 
 
 def _unknown(data: dict, allowed: set, where: str, key: str | None = None) -> None:
@@ -124,7 +123,7 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
         raise InputError(str(e), file=where, key="de") from None
     opts = dict(data.get("options") or {})
     _unknown(opts, set(OPTION_KEYS), where, "options")
-    options = Options(**({"tol_fun": CAL_TOL_FUN} | {OPTION_KEYS[k]: v for k, v in opts.items()}))
+    options = Options(**({"tol_fun": FINE_TOL_FUN} | {OPTION_KEYS[k]: v for k, v in opts.items()}))
     try:
         cal = Calibration(substitute, reference, data.get("scenario"), variants, list(groups), data.get("bounds"),
                           data.get("accelerometers"), data.get("objective", "hybrid"), data.get("velocity", False),

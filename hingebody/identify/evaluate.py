@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, SimulationError, SimulationWarning
-from .objective import measures, penalty_measures, residuals
+from .objective import OBJECTIVE_FACTOR, measures, objective, penalty_measures, residuals
+from .optimisers.base import BudgetExhausted, Point, Traces, key
 from .problem import Problem
 
 _MODELS: dict[tuple[str, int], object] = {}  # (problem key, thread) -> CrashModel, per worker process
@@ -120,10 +121,6 @@ def executor_for(workers: int | None = None, scheduler: str | None = None, execu
         yield pool
 
 
-class BudgetExhausted(Exception):
-    """MaxFunEvals would be exceeded."""
-
-
 @dataclass
 class Evaluation:
     """One finished simulation as the history records it."""
@@ -153,9 +150,7 @@ class Evaluator:
         self.simulations = 0  # run in this session (not replayed)
         self.keep_traces = True  # runs return their residual traces (Eq. 3.1's trace model needs them)
 
-    @staticmethod
-    def key(x) -> tuple[float, ...]:
-        return tuple(float(v) for v in x)
+    key = staticmethod(key)
 
     def __call__(self, points) -> list[Evaluation]:
         return self.finish(self.submit(points))
@@ -209,3 +204,47 @@ class Evaluator:
         """Runs that return traces (not cached, not in the history): residuals or results."""
         futures = [self.executor.submit(run_point, self.problem, self.key(p), detail) for p in points]
         return [f.result() for f in futures]
+
+
+TRACE_KINDS = {"velocity error": ("velocity", "vel"), "displacement error": ("displacement", "disp")}
+CONSTRAINT_SMOOTHING = 1e-3  # the constraints' |r| is rounded below this fraction of the reference's RMS
+
+
+class ProblemFunction:
+    """A problem through its evaluator as the optimisers' batch callable (:mod:`.optimisers.base`):
+    F (Eq. 3.1 or the problem's criterion), the constrained measures, and — for Eq. 3.1 on one
+    model — the weighted acceleration residuals and the constrained velocity (displacement)
+    error traces."""
+
+    def __init__(self, problem: Problem, constraints: list, evaluator) -> None:
+        self.problem, self.constraints, self.evaluator = problem, constraints, evaluator
+        self.traced = problem.criterion is None and hasattr(evaluator, "residual_traces")
+        if self.traced:
+            w = problem.weights
+            self.eps = np.concatenate([np.full(t.index.size, w[a] * t.smoothing) for a, t in problem.targets.items()])
+            self.value_eps = {}
+            for c in constraints:
+                if c.kind in TRACE_KINDS:
+                    q, attr = TRACE_KINDS[c.kind]
+                    ref = getattr(problem.targets[c.accelerometer], attr)
+                    eps = CONSTRAINT_SMOOTHING * float(np.sqrt(np.mean(np.square(ref)))) + 1e-300
+                    self.value_eps[c.name] = (c.accelerometer, q, np.full(ref.size, eps))
+
+    def __call__(self, points, traces: bool = False) -> list[Point]:
+        if traces and self.traced:
+            evs, tr = self.evaluator.residual_traces(points)
+        else:
+            evs = self.evaluator(points)
+            tr = [None] * len(evs)
+        return [self.point(ev, t) for ev, t in zip(evs, tr)]
+
+    def point(self, ev: Evaluation, traces: dict | None = None) -> Point:
+        m = ev.measures
+        p = Point(np.array(ev.x), objective(self.problem, m), {c.name: m[c.name] for c in self.constraints},
+                  objective(self.problem, m, smooth=True), ev.status)
+        if traces is not None:
+            w = self.problem.weights
+            r = np.concatenate([w[a] * np.asarray(traces[a]["acceleration"], dtype=float) for a in self.problem.targets])
+            p.traces = Traces(r, self.eps, OBJECTIVE_FACTOR, {
+                name: (np.asarray(traces[a][q], dtype=float), eps) for name, (a, q, eps) in self.value_eps.items()})
+        return p

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .evaluate import Evaluator
-from .optimise import fd_steps
+from .optimisers.base import fd_steps
 from .problem import Problem
 
 QUANTITIES = ("acceleration", "velocity", "displacement")
@@ -23,7 +23,7 @@ FLAG_CONDITION = 1e-3
 
 
 def identifiability(problem: Problem, evaluator: Evaluator, x: np.ndarray) -> dict:
-    d = fd_steps(problem, x)
+    d = fd_steps(problem.fd_step, problem.lower, problem.upper, x)
     points = [x] + [x + d[i] * np.eye(problem.n)[i] for i in range(problem.n)]
     evs, res = evaluator.residual_traces(points)
     failed = [ev.status for ev, r in zip(evs, res) if ev.failed or r is None]

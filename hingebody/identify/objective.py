@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..units import G0
+from .optimisers.base import rounded
 from .problem import Constraint, Problem, Target
 
 OBJECTIVE_FACTOR = 1e-4  # Eq. 3.1
@@ -63,15 +64,6 @@ def penalty_measures(targets: dict[str, Target]) -> dict[str, float]:
     return out
 
 
-def rounded(r: np.ndarray, eps) -> tuple[float, np.ndarray]:
-    """Σ |r| with the kink rounded (Huber): |r| where |r| ≥ ε, r²/2ε + ε/2 inside; and its
-    derivative in r. Exact beyond ε, continuous in value and slope."""
-    a = np.abs(r)
-    inside = a < eps
-    return (float(np.sum(np.where(inside, 0.5 * r * r / eps + 0.5 * eps, a))),
-            np.where(inside, r / eps, np.sign(r)))
-
-
 def smoothed(r: np.ndarray, eps: float) -> float:
     """Σ |r| rounded at the kink (:func:`rounded`)."""
     return rounded(r, eps)[0]
@@ -111,30 +103,6 @@ def resolve(constraints: list[Constraint], raw: dict[str, float]) -> list[Constr
     def value(c: Constraint, b):
         return raw[c.name] if b == "raw" else b
     return [replace(c, lower=value(c, c.lower), upper=value(c, c.upper)) for c in constraints]
-
-
-def constraint_rows(constraints: list[Constraint]) -> list[tuple[str, float, float, float]]:
-    """Per scaled constraint row (measure, bound, sign, scale): g = sign·(v − bound)/scale ≥ 0 when
-    met, i.e. (upper − v)/|upper| and (v − lower)/|lower|."""
-    rows = []
-    for c in constraints:
-        if c.upper is not None:
-            rows.append((c.name, c.upper, -1.0, max(abs(c.upper), 1e-300)))
-        if c.lower is not None:
-            rows.append((c.name, c.lower, 1.0, max(abs(c.lower), 1e-300)))
-    return rows
-
-
-def constraint_values(constraints: list[Constraint], m: dict[str, float]) -> np.ndarray:
-    """Scaled constraints g ≥ 0 when met (:func:`constraint_rows`)."""
-    return np.array([sign * (m[name] - bound) / scale for name, bound, sign, scale in constraint_rows(constraints)],
-                    dtype=float)
-
-
-def max_violation(constraints: list[Constraint], m: dict[str, float]) -> float:
-    """The largest relative constraint violation (0 when every constraint holds)."""
-    g = constraint_values(constraints, m)
-    return float(max(0.0, -g.min())) if g.size else 0.0
 
 
 def error_table(problem: Problem, m: dict[str, float]) -> dict[str, dict[str, float]]:

@@ -13,12 +13,18 @@ from scipy.stats import qmc
 
 from ..errors import SimulationError
 from .checkpoint import History, Iterations, check_problem
-from .evaluate import Evaluator, executor_for
+from .evaluate import Evaluator, ProblemFunction, executor_for
 from .identifiability import identifiability
-from .objective import error_table, explained, max_violation, objective, resolve
-from .optimise import Options, StartResult, default_options, solve
+from .objective import error_table, explained, objective, resolve
+from .optimisers.base import max_violation
+from .optimisers.search import BASIN_BAND, SearchOptions, basins, distinct, explore
+from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem
-from .search import BASIN_BAND, SearchOptions, basins, distinct, explore
+
+
+def default_options(problem) -> Options:
+    """Table 2's settings; TolFun is in F's units, so a seed 000 objective gets a finer one."""
+    return Options(tol_fun=FINE_TOL_FUN) if problem.criterion is not None else Options()
 
 
 def starts_for(problem: Problem, x0, designs, starts: int, seed: int) -> list[tuple[str, np.ndarray]]:
@@ -125,27 +131,34 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             if raw.failed:
                 raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
             constraints = resolve(problem.constraints, raw.measures)
-            budget = options.budget(problem.n)
+            fun = ProblemFunction(problem, constraints, ev)
+
+            def recorded(label: str, row: dict) -> None:
+                on_iteration(label, row | {"simulations": len(ev.used)})
+            budget, first = options.budget(problem.n), points[0][1]
             if method == "global":
-                phase, points = _global_phase(problem, constraints, ev, points, search, options, on_iteration)
+                phase, points = _global_phase(problem, fun, ev, points, search, options, recorded)
                 budget = search.budget(problem.n)
             results: list[StartResult] = []
             for label, p in points:
                 ev.max_fev = len(ev.used) + budget
-                results.append(solve(problem, constraints, ev, p, label, options, on_iteration))
+                results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints, options,
+                                     label, recorded))
             found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
             best = found[0]
+            initial = best.x0 if method == "local" else first  # the global phase started from the user's x0
             nfev = len(ev.used)
             ev.max_fev = 10 ** 9  # the Jacobian at the optimum is not the optimiser's budget
             ident = identifiability(problem, ev, best.x)
-            details = ev.detail([best.x0, best.x], "result") if report and folder else None
+            details = ev.detail([initial, best.x], "result") if report and folder else None
             replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
             simulated = ev.simulations
-    x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, best.x0)
+    x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
     success, message, level = _verdict(problem, method, best, found[1:])
     res = OptimizeResult(
-        x=problem.scales(best.x), fun=best.fun, fun0=best.fun0, success=success, message=message,
-        nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(best.x0), start=best.label, method=method,
+        x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=success,
+        message=message, nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial), start=best.label,
+        method=method,
         fun_explained=level,
         basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
         errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},
@@ -172,29 +185,24 @@ def _search_summary(search: SearchOptions) -> dict:
     return out | ({"de": vars(search.de)} if search.strategy == "de" else {})
 
 
-def _global_phase(problem: Problem, constraints, ev: Evaluator, points, search: SearchOptions, options: Options,
-                  on_iteration) -> tuple[dict, list[tuple[str, np.ndarray]]]:
+def _global_phase(problem: Problem, fun: ProblemFunction, ev: Evaluator, points, search: SearchOptions,
+                  options: Options, on_iteration) -> tuple[dict, list[tuple[str, np.ndarray]]]:
     """Explore the bounds from the first start; the phase's summary and the polish starts."""
     t0, s0 = time.perf_counter(), len(ev.used)
-
-    def batch(xs):
-        return [(objective(problem, e.measures), max_violation(constraints, e.measures)) for e in ev(xs)]
     ev.keep_traces = False  # the phase needs F only; a polish start's traces are run again
     try:
-        res = explore(batch, problem.lower, problem.upper, search, points[0][1],
-                      lambda row: on_iteration(search.strategy, row | {"simulations": len(ev.used)}))
+        res = explore(fun, problem.lower, problem.upper, fun.constraints, search, points[0][1],
+                      lambda row: on_iteration(search.strategy, row))
     finally:
         ev.keep_traces = True
-    done = sorted(ev.used, key=lambda k: (max_violation(constraints, ev.cache[k].measures) > options.tol_con,
-                                          objective(problem, ev.cache[k].measures), k))
-    xs = [np.array(k) for k in done]
-    chosen = distinct(xs, problem.lower, problem.upper, search.polish, search.distance)
+    done = sorted((fun.point(ev.cache[k]) for k in ev.used), key=lambda p: (
+        max_violation(fun.constraints, p.values) > options.tol_con, p.f, Evaluator.key(p.x)))
+    chosen = distinct([p.x for p in done], problem.lower, problem.upper, search.polish, search.distance)
     phase = {"strategy": search.strategy, "x": problem.scales(res.x), "fun": res.fun, "maxcv": res.maxcv,
              "generations": res.nit, "message": res.message, "simulations": len(ev.used) - s0,
              "wall [s]": time.perf_counter() - t0,
-             "candidates": [{"x": problem.scales(xs[i]), "fun": objective(problem, ev.cache[done[i]].measures)}
-                            for i in chosen]}
-    return phase, [(f"basin {j + 1}", xs[i]) for j, i in enumerate(chosen)]
+             "candidates": [{"x": problem.scales(done[i].x), "fun": done[i].f} for i in chosen]}
+    return phase, [(f"basin {j + 1}", done[i].x) for j, i in enumerate(chosen)]
 
 
 def _verdict(problem: Problem, method: str, best: StartResult, others: list[StartResult]) -> tuple[bool, str, float | None]:

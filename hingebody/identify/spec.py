@@ -61,10 +61,10 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from .evolve import DEOptions
-from .optimise import METHODS, Options, default_options
+from .optimisers import DEOptions, Options, SearchOptions
+from .optimisers.sqp import METHODS
 from .problem import Constraint, Problem, make_problem
-from .search import SearchOptions
+from .run import default_options
 
 KEYS = {"vehicle", "reference", "scenario", "groups", "accelerometers", "x0", "designs", "starts", "seed",
         "method", "workers", "scheduler", "fd_step", "bounds", "out", "split", "map", "weights", "constraints",

@@ -25,9 +25,10 @@ from scipy.stats import qmc
 
 from ..errors import InputError, SimulationError
 from ..vehicle import Vehicle
-from .evaluate import BudgetExhausted, Evaluation, Evaluator
+from .evaluate import Evaluation, Evaluator
 from .hybrid import INTRUSION
-from .objective import max_violation, objective, resolve
+from .objective import objective, resolve
+from .optimisers.base import BudgetExhausted, max_violation
 from .problem import Constraint, Problem, make_problem
 
 SETS = ("calibration", "validation")

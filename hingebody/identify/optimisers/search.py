@@ -3,13 +3,13 @@
 ``strategy``:
 
 - ``"screen"``: one batch of ``points`` Latin-hypercube points over the bounds (and the start);
-- ``"de"``: differential evolution over the bounds (seed 000 §4.5, :mod:`.evolve`; the start
+- ``"de"``: differential evolution over the bounds (seed 000 §4.5, :mod:`.de`; the start
   is the first member of the population).
 
 Every point of the phase is a simulation like any other: cached, appended to ``history.csv``
 and replayed on ``--resume``. The phase's points, in order of merit (feasible first, then F),
 are the candidates; the best ``polish`` of them that lie at least ``distance`` apart (∞-norm,
-as a fraction of each group's bound range) start one SQP each (:func:`.optimise.solve`,
+as a fraction of each group's bound range) start one SQP each (:func:`.sqp.solve`,
 ``polish_fev`` simulations at most). The polished minima that end apart and fit almost as well
 as the best (F within ``BASIN_BAND``) are the other basins, reported beside the answer.
 """
@@ -22,7 +22,8 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
-from .evolve import DEOptions, evolve
+from .base import max_violation
+from .de import DEOptions, evolve
 
 STRATEGIES = ("screen", "de")
 BASIN_BAND = 0.2  # another basin is reported when its F is within this fraction of the best F
@@ -54,11 +55,14 @@ class SearchOptions:
         return self.polish_fev if self.polish_fev is not None else 40 * n
 
 
-def explore(batch, lower: np.ndarray, upper: np.ndarray, options: SearchOptions, x0: np.ndarray,
+def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: SearchOptions, x0: np.ndarray,
             on_generation=None) -> OptimizeResult:
-    """The global phase: ``batch(points) -> [(f, max violation), …]`` evaluates in parallel.
-    Returns x, fun, maxcv of the best point, nit (generations; 0 for a screen) and message."""
+    """The global phase on the batch callable ``fun`` (:mod:`.base`) under ``bounds``. Returns x,
+    fun, maxcv of the best point, nit (generations; 0 for a screen) and message."""
     options.check()
+
+    def batch(points):
+        return [(p.f, max_violation(bounds, p.values)) for p in fun(points)]
     if options.strategy == "de":
         de = DEOptions(**{**vars(options.de), "seed": options.seed, "polish": False})
         res = evolve(batch, lower, upper, de, x0=x0, on_generation=on_generation)

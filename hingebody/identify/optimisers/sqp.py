@@ -1,16 +1,18 @@
-"""SQP from one start: each iteration solves a local model of Eq. 3.1 with SLSQP (default) or
-trust-constr inside a trust region, built from the residual traces of parallel forward differences.
+"""SQP from one start (:func:`solve`): each iteration solves a local model of the objective with
+SLSQP (default) or trust-constr inside a trust region, built from the residual traces of
+parallel forward differences. It takes a batch callable (:mod:`.base`) and an FD step, so it
+runs on an analytic function as well as on a crash.
 
 Why a model of the traces: a forward-difference gradient costs n + 1 simulations, and
 those runs give not just ∇F but every residual trace r(x + hᵢeᵢ). So each iteration
 linearises the traces, r(x + d) ≈ r + J·d, and the subproblem is Eq. 3.1 (its |r|
-rounded, :func:`.objective.rounded`) of the linearised traces, with the velocity
+rounded, :func:`.base.rounded`) of the linearised traces, with the velocity
 (displacement) error constraints of the linearised traces and linearised scalar
 constraints (peak, crush). That model keeps the L1 sum's sign changes, sample by
 sample, where a quadratic model built from gradients of F alone (plain SLSQP on F)
 stalled: on the 5-group GCM recovery it stopped 8 % short of the truth (see the README).
-A seed 000 objective, or an array of models, has no such traces: it gets a quasi-Newton
-model (:class:`QuasiNewton`) in the same trust region.
+A function that gives no traces (a seed 000 objective, an array of models, any F) gets a
+quasi-Newton model (:class:`QuasiNewton`) in the same trust region.
 
 Why SLSQP for the subproblem: it is fmincon's SQP of seed 001 (BFGS, an active-set QP per
 step, bounds and inequality constraints); on the model it costs milliseconds.
@@ -49,17 +51,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
 
-from .evaluate import BudgetExhausted, Evaluation, Evaluator
-from .objective import OBJECTIVE_FACTOR, constraint_rows, constraint_values, max_violation, objective, rounded
-from .problem import Constraint, Problem
+from .base import BudgetExhausted, Point, constraint_rows, constraint_values, fd_steps, key, max_violation, rounded
 
 METHODS = ("slsqp", "trust-constr")
-TRACE_KINDS = {"velocity error": ("velocity", "vel"), "displacement error": ("displacement", "disp")}
-CONSTRAINT_SMOOTHING = 1e-3  # the constraints' |r| is rounded below this fraction of the reference's RMS
 POOR_AT_RESOLUTION = 3  # accepted steps in a row at the FD resolution with rho < 0.25 end the run
 MAX_CORRECTIONS = 2  # second-order corrections of the constraints per centre
 CENTRAL_BELOW = 4.0  # a refused step inside this many FD steps switches to central differences
 RELAXATIONS = (0.0, 0.5, 0.9, 1.0)  # fractions of the present violation the linearised constraints may keep
+FINE_TOL_FUN = 1e-8  # TolFun for an objective of order 0.1 (seed 000's Φ*², an array's); Eq. 3.1's F is of order 10
 
 
 @dataclass
@@ -77,14 +76,6 @@ class Options:
         return self.max_fev if self.max_fev is not None else 100 * n
 
 
-SEED000_TOL_FUN = 1e-8  # TolFun for a seed 000 objective (order 0.1, Φ*² in a polish); Eq. 3.1's F is of order 10
-
-
-def default_options(problem) -> Options:
-    """Table 2's settings; TolFun is in F's units, so a seed 000 objective gets a finer one."""
-    return Options(tol_fun=SEED000_TOL_FUN) if getattr(problem, "criterion", None) is not None else Options()
-
-
 @dataclass
 class StartResult:
     label: str
@@ -100,59 +91,46 @@ class StartResult:
     iterations: list[dict] = field(default_factory=list)
 
 
-def fd_steps(problem: Problem, x: np.ndarray) -> np.ndarray:
-    """Relative step h·max(|x|, lower bound); backward where a forward step leaves the bounds."""
-    h = problem.fd_step * np.maximum(np.abs(x), problem.lower)
-    return np.where(x + h > problem.upper, -h, h)
-
-
-def fd_points(problem: Problem, x: np.ndarray) -> list[np.ndarray]:
-    d = fd_steps(problem, x)
-    return [x] + [x + d[i] * np.eye(len(x))[i] for i in range(len(x))]
+def _column(v: list, i: int, n: int, steps: np.ndarray, central: bool):
+    """The i-th finite-difference column of the values ``v`` (centre, forward, [backward])."""
+    if central:
+        return (v[1 + i] - v[1 + n + i]) / (2.0 * steps[i])
+    return (v[1 + i] - v[0]) / steps[i]
 
 
 class Model:
-    """Eq. 3.1 (rounded) and the scaled constraints g ≥ 0 of the traces linearised at x.
+    """The objective (rounded) and the scaled constraints g ≥ 0 of the traces linearised at x.
 
-    ``evs``/``traces``: the centre, then per group its forward neighbour x + hᵢeᵢ and, for
-    central differences, its backward one x − hᵢeᵢ (``central``)."""
+    ``points``: the centre, then per variable its forward neighbour x + hᵢeᵢ and, for
+    central differences, its backward one x − hᵢeᵢ (``central``); each with its traces."""
 
-    def __init__(self, problem: Problem, constraints: list[Constraint], evs: list[Evaluation],
-                 traces: list[dict], steps: np.ndarray, central: bool = False) -> None:
-        self.x = np.array(evs[0].x)
-        self.constraints = constraints
-        n, w = len(steps), problem.weights
+    def __init__(self, bounds: list, points: list[Point], steps: np.ndarray, central: bool = False) -> None:
+        self.x = np.array(points[0].x)
+        self.constraints = bounds
+        n = len(steps)
+        traces = [p.traces for p in points]
 
-        def column(v: list, i: int):
-            if central:
-                return (v[1 + i] - v[1 + n + i]) / (2.0 * steps[i])
-            return (v[1 + i] - v[0]) / steps[i]
+        def stack(vs: list) -> tuple[np.ndarray, np.ndarray]:
+            r = [np.asarray(v, dtype=float) for v in vs]
+            return r[0], np.column_stack([_column(r, i, n, steps, central) for i in range(n)])
 
-        def stack(a: str, q: str, weight: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-            r = [weight * np.asarray(t[a][q], dtype=float) for t in traces]
-            return r[0], np.column_stack([column(r, i) for i in range(n)])
-
-        acc = [stack(a, "acceleration", w[a]) for a in problem.targets]
-        self.r = np.concatenate([r for r, _ in acc])
-        self.J = np.vstack([J for _, J in acc])
-        self.eps = np.concatenate([np.full(t.index.size, w[a] * t.smoothing) for a, t in problem.targets.items()])
+        self.r, self.J = stack([t.r for t in traces])
+        self.eps, self.factor = traces[0].eps, traces[0].factor
         self.shift = 0.0  # a second-order correction: the constraints' error seen at a refused step
         self.parts = []  # per constraint: (value at x, trace model or linear gradient)
-        for c in constraints:
-            v0 = evs[0].measures[c.name]
-            if c.kind in TRACE_KINDS:
-                q, attr = TRACE_KINDS[c.kind]
-                r, J = stack(c.accelerometer, q)
-                ref = getattr(problem.targets[c.accelerometer], attr)
-                eps = np.full(r.size, CONSTRAINT_SMOOTHING * float(np.sqrt(np.mean(np.square(ref)))) + 1e-300)
+        for c in bounds:
+            v0 = points[0].values[c.name]
+            if c.name in traces[0].values:
+                r, J = stack([t.values[c.name][0] for t in traces])
+                eps = traces[0].values[c.name][1]
                 self.parts.append((v0, (r, J, eps, rounded(r, eps)[0])))
             else:
-                m = [ev.measures[c.name] for ev in evs]
-                self.parts.append((v0, np.array([column(m, i) for i in range(n)])))
+                m = [p.values[c.name] for p in points]
+                self.parts.append((v0, np.array([_column(m, i, n, steps, central) for i in range(n)])))
 
     def f(self, d: np.ndarray) -> tuple[float, np.ndarray]:
         s, ds = rounded(self.r + self.J @ d, self.eps)
-        return OBJECTIVE_FACTOR * s, OBJECTIVE_FACTOR * (self.J.T @ ds)
+        return self.factor * s, self.factor * (self.J.T @ ds)
 
     def values(self, d: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
         """The constrained measures at x + d and their gradients (rows)."""
@@ -168,7 +146,7 @@ class Model:
         return out, np.array(grads).reshape(len(self.constraints), len(d))
 
     def g(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled constraints (:func:`.objective.constraint_values`) and their Jacobian."""
+        """Scaled constraints (:func:`.base.constraint_values`) and their Jacobian."""
         v, grads = self.values(d)
         grad = {c.name: g for c, g in zip(self.constraints, grads)}
         rows = constraint_rows(self.constraints)
@@ -177,25 +155,22 @@ class Model:
 
 
 class QuasiNewton:
-    """The model when the objective is not Eq. 3.1 of one model's traces (a seed 000 criterion,
-    an array of models): F's finite-difference gradient with a damped-BFGS Hessian carried from
-    the previous centre, and linearised constraints. Same interface as :class:`Model`."""
+    """The model when the points carry no traces: F's finite-difference gradient with a
+    damped-BFGS Hessian carried from the previous centre, and linearised constraints. Same
+    interface as :class:`Model`."""
 
-    def __init__(self, problem, constraints: list[Constraint], evs: list[Evaluation], steps: np.ndarray,
-                 central: bool = False, previous: "Model | QuasiNewton | None" = None) -> None:
+    def __init__(self, bounds: list, points: list[Point], steps: np.ndarray, central: bool = False,
+                 previous: "Model | QuasiNewton | None" = None) -> None:
         n = len(steps)
-        self.x = np.array(evs[0].x)
-        self.constraints = constraints
+        self.x = np.array(points[0].x)
+        self.constraints = bounds
         self.shift = 0.0
-        f = [objective(problem, ev.measures, smooth=True) for ev in evs]
-        g = [constraint_values(constraints, ev.measures) for ev in evs]
-
-        def column(v: list, i: int):
-            return (v[1 + i] - v[1 + n + i]) / (2.0 * steps[i]) if central else (v[1 + i] - v[0]) / steps[i]
+        f = [p.merit for p in points]
+        g = [constraint_values(bounds, p.values) for p in points]
         self.f0 = f[0]
-        self.grad = np.array([column(f, i) for i in range(n)])
+        self.grad = np.array([_column(f, i, n, steps, central) for i in range(n)])
         self.g0 = g[0]
-        self.gjac = np.array([column(g, i) for i in range(n)]).T.reshape(len(g[0]), n)
+        self.gjac = np.array([_column(g, i, n, steps, central) for i in range(n)]).T.reshape(len(g[0]), n)
         self.B = np.eye(n) * max(abs(self.f0), 1e-12)  # F changes by about itself over a unit change
         if isinstance(previous, QuasiNewton):
             self.B = _damped_bfgs(previous.B, self.x - previous.x, self.grad - previous.grad)
@@ -275,87 +250,106 @@ def _solve(model: Model, lo, hi, floor, scale: float, method: str) -> tuple[np.n
     return np.clip(res.x, lo, hi), float(np.max(np.abs(lam))) if lam.size else 0.0
 
 
-def solve(problem: Problem, constraints: list[Constraint], evaluator: Evaluator, x0: np.ndarray, label: str,
-          options: Options, on_iteration=None) -> StartResult:
-    """Minimise Eq. 3.1 from ``x0`` under the bounds and ``constraints`` (bounds resolved)."""
+class _Counted:
+    """The batch callable, counting the distinct points this start asked for."""
+
+    def __init__(self, fun) -> None:
+        self.fun, self.keys = fun, set()
+
+    def __call__(self, points, traces: bool = False) -> list[Point]:
+        self.keys.update(key(p) for p in points)
+        return self.fun(points, traces)
+
+
+def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float, bounds: list,
+          options: Options, label: str = "x0", on_iteration=None) -> StartResult:
+    """Minimise ``fun`` from ``x0`` within ``lower`` ≤ x ≤ ``upper`` and the ``bounds`` on its
+    measures (:class:`.base.Bound`), with relative FD step ``fd_step``. ``on_iteration(label, row)``
+    gets each iteration's {"iteration", "x", "f", "max violation", "simulations", "elapsed [s]",
+    "status", "trust radius"}."""
     if options.method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {options.method!r}")
-    started = evaluator.used.copy()
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    fun = _Counted(fun)
     t0 = time.perf_counter()
     iterations: list[dict] = []
 
-    def record(ev: Evaluation, status: str, radius: float) -> None:
-        row = {"iteration": len(iterations), "x": np.array(ev.x), "f": objective(problem, ev.measures),
-               "max violation": max_violation(constraints, ev.measures), "simulations": len(evaluator.used),
+    def record(p: Point, status: str, radius: float) -> None:
+        row = {"iteration": len(iterations), "x": np.array(p.x), "f": p.f,
+               "max violation": max_violation(bounds, p.values), "simulations": len(fun.keys),
                "elapsed [s]": time.perf_counter() - t0, "status": status, "trust radius": radius}
         iterations.append(row)
         if on_iteration:
             on_iteration(label, row)
 
-    x = np.clip(np.array(x0, dtype=float), problem.lower, problem.upper)
+    box = _Box(fun, bounds, lower, upper, fd_step)
+    x = np.clip(np.array(x0, dtype=float), lower, upper)
     radius = options.tol_x
     try:
-        centre, model = _linearise(problem, constraints, evaluator, x)
+        centre, model = box.linearise(x)
         record(centre, centre.status, radius)
         fun0 = iterations[0]["f"]
-        x, ok, message = _trust_region(problem, constraints, evaluator, centre, model, options, record, iterations)
+        x, ok, message = _trust_region(box, centre, model, options, record, iterations)
     except BudgetExhausted:
         if not iterations:
             raise
         fun0 = iterations[0]["f"]
-        ok, message = False, f"MaxFunEvals ({options.budget(problem.n)} simulations) reached"
+        ok, message = False, f"MaxFunEvals ({options.budget(len(x))} simulations) reached"
         x = min((r for r in iterations if not r["status"].startswith("failed")),
                 key=lambda r: (r["max violation"] > options.tol_con, r["f"]), default=iterations[0])["x"]
-    ev = evaluator([x])[0]  # finished: answered from the cache
-    if max_violation(constraints, ev.measures) > options.tol_con:  # the merit may end over a constraint
+    p = fun([x])[0]  # finished: answered from the cache
+    if max_violation(bounds, p.values) > options.tol_con:  # the merit may end over a constraint
         ok_rows = [r for r in iterations if r["max violation"] <= options.tol_con and r["status"].startswith("ok")]
         if ok_rows:
             x = min(ok_rows, key=lambda r: r["f"])["x"]
-            ev = evaluator([x])[0]
-    fun, maxcv = objective(problem, ev.measures), max_violation(constraints, ev.measures)
-    success = bool(ok and maxcv <= options.tol_con and not ev.failed)
+            p = fun([x])[0]
+    maxcv = max_violation(bounds, p.values)
+    success = bool(ok and maxcv <= options.tol_con and not p.failed)
     if ok and maxcv > options.tol_con:
         message += f"; but the constraint violation {maxcv:.3g} exceeds TolCon {options.tol_con:g}"
-    return StartResult(label, np.array(x0, dtype=float), np.array(x), fun, fun0, maxcv, len(iterations) - 1,
-                       len(evaluator.used - started), success, message, iterations)
+    return StartResult(label, np.array(x0, dtype=float), np.array(x), p.f, fun0, maxcv, len(iterations) - 1,
+                       len(fun.keys), success, message, iterations)
 
 
-def _traced(problem, evaluator) -> bool:
-    """Whether the model is built from residual traces (Eq. 3.1 on a single model), else from
-    the objective's values (another objective, or an array of models)."""
-    return getattr(problem, "criterion", None) is None and hasattr(evaluator, "residual_traces")
+@dataclass
+class _Box:
+    """The function with its bounds and FD step: linearisations and the exact-penalty merit."""
 
+    fun: object
+    bounds: list
+    lower: np.ndarray
+    upper: np.ndarray
+    fd_step: float
 
-def _linearise(problem, constraints, evaluator, x: np.ndarray, central: bool = False,
-               previous: Model | QuasiNewton | None = None) -> tuple[Evaluation, Model | QuasiNewton | None]:
-    """Simulate x with its finite-difference neighbours (together) and build the model; None
-    when x or a neighbour fails (a forward neighbour is retried once on the other side)."""
-    n = problem.n
-    steps = fd_steps(problem, x)
-    if central:
-        central = bool(np.all((x - np.abs(steps) >= problem.lower) & (x + np.abs(steps) <= problem.upper)))
-        steps = np.abs(steps) if central else steps
-    points = [x] + [x + steps[i] * np.eye(n)[i] for i in range(n)]
-    if central:
-        points += [x - steps[i] * np.eye(n)[i] for i in range(n)]
-    traced = _traced(problem, evaluator)
-    run = evaluator.residual_traces if traced else (lambda p: (evaluator(p), None))
-    evs, traces = run(points)
-    evs = list(evs)
-    if evs[0].failed or (central and any(ev.failed for ev in evs)):
-        return evs[0], None
-    for i in range(n):
-        if evs[i + 1].failed:
-            steps[i] = -steps[i]
-            e, t = run([x + steps[i] * np.eye(n)[i]])
-            if e[0].failed:
-                return evs[0], None
-            evs[i + 1] = e[0]
-            if traced:
-                traces[i + 1] = t[0]
-    if traced:
-        return evs[0], Model(problem, constraints, evs, traces, steps, central)
-    return evs[0], QuasiNewton(problem, constraints, evs, steps, central, previous)
+    def merit_parts(self, p: Point) -> tuple[float, float]:
+        """(the smoothed F, Σ of the scaled constraints' violations)."""
+        return p.merit, _violation(constraint_values(self.bounds, p.values))
+
+    def linearise(self, x: np.ndarray, central: bool = False,
+                  previous: Model | QuasiNewton | None = None) -> tuple[Point, Model | QuasiNewton | None]:
+        """Evaluate x with its finite-difference neighbours (together) and build the model; None
+        when x or a neighbour fails (a forward neighbour is retried once on the other side)."""
+        n = len(x)
+        steps = fd_steps(self.fd_step, self.lower, self.upper, x)
+        if central:
+            central = bool(np.all((x - np.abs(steps) >= self.lower) & (x + np.abs(steps) <= self.upper)))
+            steps = np.abs(steps) if central else steps
+        points = [x] + [x + steps[i] * np.eye(n)[i] for i in range(n)]
+        if central:
+            points += [x - steps[i] * np.eye(n)[i] for i in range(n)]
+        pts = list(self.fun(points, True))
+        if pts[0].failed or (central and any(p.failed for p in pts)):
+            return pts[0], None
+        for i in range(n):
+            if pts[i + 1].failed:
+                steps[i] = -steps[i]
+                p = self.fun([x + steps[i] * np.eye(n)[i]], True)[0]
+                if p.failed:
+                    return pts[0], None
+                pts[i + 1] = p
+        if all(p.traces is not None for p in pts):
+            return pts[0], Model(self.bounds, pts, steps, central)
+        return pts[0], QuasiNewton(self.bounds, pts, steps, central, previous)
 
 
 def _violation(g: np.ndarray) -> float:
@@ -363,41 +357,41 @@ def _violation(g: np.ndarray) -> float:
     return float(np.sum(np.maximum(-g, 0.0)))
 
 
-def _trust_region(problem, constraints, evaluator, centre: Evaluation, model: Model | None, options: Options,
-                  record, iterations: list[dict]) -> tuple[np.ndarray, bool, str]:
+def _trust_region(box: _Box, centre: Point, model: Model | None, options: Options, record,
+                  iterations: list[dict]) -> tuple[np.ndarray, bool, str]:
     """The iterations from a linearised start; (x, converged, message). Steps are taken on the
     exact-penalty merit φ = F + μ·Σ violations, μ at least twice the largest multiplier seen."""
     if model is None:
         return np.array(centre.x), False, f"the start cannot be linearised: {centre.status}"
+    lower, upper, n = box.lower, box.upper, len(box.lower)
     radius = options.tol_x
-    r_min = problem.fd_step * float(np.max(np.maximum(np.abs(model.x), problem.lower)))
-    width = float(np.max(problem.upper - problem.lower))
+    r_min = box.fd_step * float(np.max(np.maximum(np.abs(model.x), lower)))
+    width = float(np.max(upper - lower))
     central, corrections, poor = False, 0, 0
-    mu = objective(problem, centre.measures, smooth=True)  # a 100 % violation costs the start's F
+    mu = centre.merit  # a 100 % violation costs the start's F
 
-    def merit(ev: Evaluation) -> float:
-        return objective(problem, ev.measures, smooth=True) + mu * _violation(constraint_values(constraints,
-                                                                                               ev.measures))
+    def merit(p: Point) -> float:
+        f, v = box.merit_parts(p)
+        return f + mu * v
     while True:
         x = model.x
-        lo = np.maximum(problem.lower, x - radius) - x
-        hi = np.minimum(problem.upper, x + radius) - x
+        lo = np.maximum(lower, x - radius) - x
+        hi = np.minimum(upper, x + radius) - x
         st = subproblem(model, lo, hi, options.method, options.tol_con)
         mu = max(mu, 2.0 * st.multiplier)
-        f_now, g_now = model.f(np.zeros(problem.n))[0], model.g(np.zeros(problem.n))[0]
-        feasible = max_violation(constraints, centre.measures) <= options.tol_con
+        f_now, g_now = model.f(np.zeros(n))[0], model.g(np.zeros(n))[0]
+        feasible = max_violation(box.bounds, centre.values) <= options.tol_con
         if feasible and f_now - st.f < options.tol_fun:
             return x, True, (f"the model predicts F to fall by {f_now - st.f:.3g} < TolFun {options.tol_fun:g} "
                              f"(trust radius {radius:.3g})")
         if len(iterations) - 1 >= options.max_iter:
             return x, False, f"MaxIter ({options.max_iter}) reached"
         step = float(np.max(np.abs(st.d)))
-        trial, trial_model = _linearise(problem, constraints, evaluator,
-                                        np.clip(x + st.d, problem.lower, problem.upper), central, model)
+        trial, trial_model = box.linearise(np.clip(x + st.d, lower, upper), central, model)
         pred = f_now - st.f + mu * (_violation(g_now) - _violation(st.g))
         actual = merit(centre) - merit(trial)
         rho = actual / pred if pred > 0 else -np.inf
-        trial_violation = max_violation(constraints, trial.measures)
+        trial_violation = max_violation(box.bounds, trial.values)
         floor = r_min / CENTRAL_BELOW if central else r_min
         accepted = trial_model is not None and actual > 1e-6 * abs(merit(centre))
         if accepted:
@@ -409,10 +403,9 @@ def _trust_region(problem, constraints, evaluator, centre: Evaluation, model: Mo
             poor = poor + 1 if rho < 0.25 and radius <= floor else 0
             status = centre.status
         elif (feasible and trial_violation > options.tol_con and trial_model is not None
-              and corrections < MAX_CORRECTIONS
-              and objective(problem, trial.measures, smooth=True) < objective(problem, centre.measures, smooth=True)):
+              and corrections < MAX_CORRECTIONS and trial.merit < centre.merit):
             # lower F but over a constraint the model thought met: correct the model and retry
-            model.shift = model.shift + constraint_values(constraints, trial.measures) - model.g(st.d)[0]
+            model.shift = model.shift + constraint_values(box.bounds, trial.values) - model.g(st.d)[0]
             corrections += 1
             record(centre, f"step refused (violation {trial_violation:.2g}; model constraints corrected)", radius)
             continue
@@ -423,7 +416,7 @@ def _trust_region(problem, constraints, evaluator, centre: Evaluation, model: Mo
         if rho < 0.25 and not central and radius < CENTRAL_BELOW * r_min:
             # the end game: the forward differences' O(h) error is what the model gets wrong
             central = True
-            _, better_model = _linearise(problem, constraints, evaluator, model.x, central, model)
+            _, better_model = box.linearise(model.x, central, model)
             model = better_model or model
             status += "; central differences from here"
         record(centre, status, radius)

@@ -1,8 +1,8 @@
-"""Differential evolution (seed 000 §4.5: Storn & Price, CR 0.9, F 0.8, NP 48) on the evaluation machinery.
+"""Differential evolution (seed 000 §4.5: Storn & Price, CR 0.9, F 0.8, NP 48) on a batch callable.
 
 scipy's ``differential_evolution`` drives it; its ``workers`` map is handed a function
-that submits the whole population to the identification executor at once (process
-pool or Dask) through the evaluators, so every simulation is cached and appended to
+that submits the whole population at once (to the identification executor, process pool
+or Dask, when the batch is a simulation), so every simulation is cached and appended to
 the history as it finishes and ``--resume`` replays them: with the same seed the run
 retraces its path. scipy's ``popsize`` multiplies the number of parameters, so the
 population is passed as ``init``: exactly ``population`` Latin-hypercube points
@@ -39,7 +39,7 @@ class DEOptions:
     tol: float = 0.01  # scipy's relative convergence of the population's energies
     seed: int = 0
     penalty: float | None = None  # P of the constraint penalty; None: 10·f(x₀)
-    polish: bool = True  # hand the best point to the SQP (identify.optimise.solve)
+    polish: bool = True  # hand the best point to the SQP (a calibration's; see .sqp.solve)
 
     def check(self) -> None:
         if self.population < 5:
@@ -105,53 +105,3 @@ def evolve(batch, lower, upper, options: DEOptions, x0=None, on_generation=None)
 
 def _never(x):  # scipy wants the objective; the population always goes through the map
     raise RuntimeError("differential evolution evaluates through its workers map only")
-
-
-def identify_de(problem, *, de: DEOptions | None = None, options=None, executor=None, workers: int | None = None,
-                scheduler: str | None = None, out=None, resume: bool = False, progress: bool = False) -> OptimizeResult:
-    """:func:`~.run.identify` with differential evolution (polished by the SQP when ``de.polish``): the
-    same problem, executors, history.csv / iterations.csv checkpoints and ``resume``. Returns x,
-    fun, fun0 (x₀ = 1), maxcv, the DE and polish summaries, simulations and wall time."""
-    from pathlib import Path
-
-    from .evaluate import Evaluator, executor_for
-    from .objective import max_violation, objective, resolve
-    from .optimise import default_options, solve
-    from .run import checkpointed
-    de, options = de or DEOptions(), options or default_options(problem)
-    t_start = time.perf_counter()
-    folder = Path(out) if out is not None else None
-    description = {**problem.describe(), "de": vars(de), "sqp": vars(options)}
-    with checkpointed(problem, folder, description, resume, progress) as (history, record, bar):
-        with executor_for(workers, scheduler, executor) as ex:
-            ev = Evaluator(problem, ex, history, 10 ** 9, on_simulation=bar.simulation)
-            raw = ev([np.ones(problem.n)])[0]
-            constraints = resolve(problem.constraints, raw.measures)
-
-            def batch(points):
-                return [(objective(problem, e.measures), max_violation(constraints, e.measures)) for e in ev(points)]
-            x0 = np.clip(np.ones(problem.n), problem.lower, problem.upper)
-            res = evolve(batch, problem.lower, problem.upper, de, x0=x0,
-                         on_generation=lambda row: record("DE", row | {"simulations": ev.simulations}))
-            summary = {"de": {"x": problem.scales(res.x), "fun": res.fun, "maxcv": res.maxcv, "generations": res.nit,
-                              "simulations": ev.simulations, "wall [s]": res.wall, "message": res.message}}
-            x, fun, maxcv = res.x, res.fun, res.maxcv
-            if de.polish:
-                s0, t0 = ev.simulations, time.perf_counter()
-                ev.max_fev = len(ev.used) + options.budget(problem.n)
-                sq = solve(problem, constraints, ev, res.x, "polish", options,
-                           lambda lab, row: record(lab, row | {"simulations": ev.simulations}))
-                summary["polish"] = {"x": problem.scales(sq.x), "fun": sq.fun, "maxcv": sq.maxcv, "nit": sq.nit,
-                                     "message": sq.message, "simulations": ev.simulations - s0,
-                                     "wall [s]": time.perf_counter() - t0}
-                if (sq.maxcv > options.tol_con, sq.fun) < (maxcv > options.tol_con, fun):
-                    x, fun, maxcv = sq.x, sq.fun, sq.maxcv
-            simulated = ev.simulations
-    result = OptimizeResult(x=problem.scales(x), fun=fun, fun0=objective(problem, raw.measures), maxcv=maxcv,
-                            x0=problem.scales(np.ones(problem.n)), **summary, de_options=vars(de),
-                            simulations={"simulated": simulated}, wall_time=time.perf_counter() - t_start,
-                            problem=problem.describe())
-    if folder is not None:
-        from .report import write_result
-        write_result(result, folder)
-    return result
