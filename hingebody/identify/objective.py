@@ -24,7 +24,7 @@ from .problem import Constraint, Problem, Target
 
 OBJECTIVE_FACTOR = 1e-4  # Eq. 3.1
 PENALTY = 10.0  # a failed run counts as this many times the error of a model standing still
-FIT_TOLERANCE = 0.02  # a mean |r| within this fraction of the reference's RMS acceleration (beyond its noise) is a fit
+FIT_TOLERANCE = 0.005  # a mean |r| within this fraction of the reference's RMS acceleration (beyond its noise) is a fit
 
 
 def residuals(result, target: Target) -> dict[str, np.ndarray]:

@@ -139,11 +139,14 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             if method == "global":
                 phase, points = _global_phase(problem, fun, ev, points, search, options, recorded)
                 budget = search.budget(problem.n)
+            level = explained(problem)
             results: list[StartResult] = []
             for label, p in points:
                 ev.max_fev = len(ev.used) + budget
                 results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints, options,
                                      label, recorded))
+                if method == "global" and _fits(results[-1], level, options.tol_con):
+                    break  # a car that fits the reference to its noise: the other candidates are not polished
             found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
             best = found[0]
             initial = best.x0 if method == "local" else first  # the global phase started from the user's x0
@@ -154,7 +157,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
             simulated = ev.simulations
     x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
-    success, message, level = _verdict(problem, method, best, found[1:])
+    success, message = _verdict(method, best, found[1:], level, len(results), len(points))
     res = OptimizeResult(
         x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=success,
         message=message, nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial), start=best.label,
@@ -205,10 +208,15 @@ def _global_phase(problem: Problem, fun: ProblemFunction, ev: Evaluator, points,
     return phase, [(f"basin {j + 1}", done[i].x) for j, i in enumerate(chosen)]
 
 
-def _verdict(problem: Problem, method: str, best: StartResult, others: list[StartResult]) -> tuple[bool, str, float | None]:
-    """(success, message, the F the reference's noise explains): a fit above that level is
-    called local (plain SQP) or not certain (global); another basin almost as good is named."""
-    level = explained(problem)
+def _fits(r: StartResult, level: float | None, tol_con: float) -> bool:
+    """A converged, feasible start whose F is within what the reference's noise explains."""
+    return level is not None and r.success and r.maxcv <= tol_con and r.fun <= level
+
+
+def _verdict(method: str, best: StartResult, others: list[StartResult], level: float | None, polished: int,
+             candidates: int) -> tuple[bool, str]:
+    """(success, message): a fit above the F the reference's noise explains (``level``) is called
+    local (plain SQP) or not certain (global); another basin almost as good is named."""
     above = level is not None and best.fun > level
     note = (f"F {best.fun:.4g} is {best.fun / level:.1f}× what the reference's noise explains ({level:.3g})"
             if above else "")
@@ -216,14 +224,16 @@ def _verdict(problem: Problem, method: str, best: StartResult, others: list[Star
         message = f"local minimum ({best.label}): {best.message}"
         if above:
             message += f"; {note}: a better car may lie elsewhere in the bounds, try --global"
-        return best.success, message, level
-    message = f"global ({best.label} of {len(others) + 1} basins): {best.message}"
+        return best.success, message
+    message = f"global ({best.label}, {polished} of {candidates} candidates polished): {best.message}"
     if above:
         message += f"; {note}: the model cannot carry the reference, or its global minimum was not found"
     if others:
         message += (f"; {len(others)} other basin(s) fit within {100 * BASIN_BAND:.0f} % of the best F with other "
                     "factors (see basins): the reference does not single one car out")
-    return bool(best.success and not above and not others), message, level
+    if polished < candidates:
+        message += "; it fits the reference to its noise, so the other candidates were not polished"
+    return bool(best.success and not above and not others), message
 
 
 def history_lookup(ev: Evaluator, x) -> object:
