@@ -16,8 +16,7 @@ from .checkpoint import History, Iterations, check_problem
 from .evaluate import Evaluator, ProblemFunction, executor_for
 from .identifiability import identifiability
 from .objective import error_table, explained, objective, resolve
-from .optimisers.base import max_violation
-from .optimisers.search import BASIN_BAND, SearchOptions, basins, distinct, explore
+from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem
 
@@ -135,18 +134,15 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
 
             def recorded(label: str, row: dict) -> None:
                 on_iteration(label, row | {"simulations": len(ev.used)})
-            budget, first = options.budget(problem.n), points[0][1]
+            level, first = explained(problem), points[0][1]
             if method == "global":
-                phase, points = _global_phase(problem, fun, ev, points, search, options, recorded)
-                budget = search.budget(problem.n)
-            level = explained(problem)
-            results: list[StartResult] = []
-            for label, p in points:
-                ev.max_fev = len(ev.used) + budget
-                results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints, options,
-                                     label, recorded))
-                if method == "global" and _fits(results[-1], level, options.tol_con):
-                    break  # a car that fits the reference to its noise: the other candidates are not polished
+                phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded, level)
+            else:
+                results, candidates = [], len(points)
+                for label, p in points:
+                    ev.max_fev = len(ev.used) + options.budget(problem.n)
+                    results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints, options,
+                                         label, recorded))
             found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
             best = found[0]
             initial = best.x0 if method == "local" else first  # the global phase started from the user's x0
@@ -157,7 +153,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
             simulated = ev.simulations
     x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
-    success, message = _verdict(method, best, found[1:], level, len(results), len(points))
+    success, message = _verdict(method, best, found[1:], level, len(results), candidates)
     res = OptimizeResult(
         x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=success,
         message=message, nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial), start=best.label,
@@ -188,24 +184,28 @@ def _search_summary(search: SearchOptions) -> dict:
     return out | ({"de": vars(search.de)} if search.strategy == "de" else {})
 
 
-def _global_phase(problem: Problem, fun: ProblemFunction, ev: Evaluator, points, search: SearchOptions,
-                  options: Options, on_iteration) -> tuple[dict, list[tuple[str, np.ndarray]]]:
-    """Explore the bounds from the first start; the phase's summary and the polish starts."""
+def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarray, search: SearchOptions,
+            options: Options, on_iteration, level: float | None) -> tuple[dict, list[StartResult], int]:
+    """The global method on the problem: its phase summary, the polishes and how many
+    candidates there were. The polishes stop at the first car that fits the reference to its noise."""
     t0, s0 = time.perf_counter(), len(ev.used)
+    cost: dict = {}
+
+    def before_polish() -> None:
+        cost.setdefault("simulations", len(ev.used) - s0)
+        cost.setdefault("wall [s]", time.perf_counter() - t0)
+        ev.keep_traces = True
+        ev.max_fev = len(ev.used) + search.budget(problem.n)
     ev.keep_traces = False  # the phase needs F only; a polish start's traces are run again
     try:
-        res = explore(fun, problem.lower, problem.upper, fun.constraints, search, points[0][1],
-                      lambda row: on_iteration(search.strategy, row))
+        phase, results = minimize(fun, x0, problem.lower, problem.upper, problem.fd_step, fun.constraints, search,
+                                  options, on_iteration, before_polish, lambda r: _fits(r, level, options.tol_con))
     finally:
         ev.keep_traces = True
-    done = sorted((fun.point(ev.cache[k]) for k in ev.used), key=lambda p: (
-        max_violation(fun.constraints, p.values) > options.tol_con, p.f, Evaluator.key(p.x)))
-    chosen = distinct([p.x for p in done], problem.lower, problem.upper, search.polish, search.distance)
-    phase = {"strategy": search.strategy, "x": problem.scales(res.x), "fun": res.fun, "maxcv": res.maxcv,
-             "generations": res.nit, "message": res.message, "simulations": len(ev.used) - s0,
-             "wall [s]": time.perf_counter() - t0,
-             "candidates": [{"x": problem.scales(done[i].x), "fun": done[i].f} for i in chosen]}
-    return phase, [(f"basin {j + 1}", done[i].x) for j, i in enumerate(chosen)]
+    summary = {"strategy": search.strategy, "x": problem.scales(phase.x), "fun": phase.fun, "maxcv": phase.maxcv,
+               "generations": phase.nit, "message": phase.message, **cost,
+               "candidates": [{"x": problem.scales(x), "fun": f} for x, f in phase.candidates]}
+    return summary, results, len(phase.candidates)
 
 
 def _fits(r: StartResult, level: float | None, tol_con: float) -> bool:

@@ -22,8 +22,9 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
-from .base import max_violation
+from .base import key, max_violation
 from .de import DEOptions, evolve
+from .sqp import Options, StartResult, solve
 
 STRATEGIES = ("screen", "de")
 BASIN_BAND = 0.2  # another basin is reported when its F is within this fraction of the best F
@@ -76,6 +77,37 @@ def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: Se
                        "elapsed [s]": 0.0})
     return OptimizeResult(x=points[i], fun=values[i][0], maxcv=values[i][1], nit=0,
                           message=f"screen of {len(points)} points")
+
+
+def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float, bounds: list,
+             search: SearchOptions, options: Options, on_iteration=None, before_polish=None,
+             enough=None) -> tuple[OptimizeResult, list[StartResult]]:
+    """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP
+    (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``.
+    ``before_polish()`` is called before each polish (to set its budget); ``on_iteration(label,
+    row)`` gets the phase's rows and the polishes' iterations. Returns the phase (x, fun, maxcv,
+    nit, message, ``candidates``: the polish starts as (x, F)) and the polishes' StartResults."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    seen: dict = {}
+
+    def recording(points, traces=False):
+        out = fun(points, traces)
+        for p in out:
+            seen.setdefault(key(p.x), p)
+        return out
+    phase = explore(recording, lower, upper, bounds, search, x0,
+                    on_iteration and (lambda row: on_iteration(search.strategy, row)))
+    done = sorted(seen.values(), key=lambda p: (max_violation(bounds, p.values) > options.tol_con, p.f, key(p.x)))
+    chosen = [done[i] for i in distinct([p.x for p in done], lower, upper, search.polish, search.distance)]
+    phase["candidates"] = [(p.x, p.f) for p in chosen]
+    results: list[StartResult] = []
+    for j, p in enumerate(chosen):
+        if before_polish:
+            before_polish()
+        results.append(solve(fun, p.x, lower, upper, fd_step, bounds, options, f"basin {j + 1}", on_iteration))
+        if enough and enough(results[-1]):
+            break
+    return phase, results
 
 
 def better(a: tuple[float, float], b: tuple[float, float], tol_con: float) -> bool:
