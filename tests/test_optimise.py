@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from hingebody.identify.objective import OBJECTIVE_FACTOR
-from hingebody.identify.optimisers import Bound, Options, Point, Traces, solve
+from hingebody.identify.optimisers import (Bound, DEOptions, Options, Point, SearchOptions, Traces, better,
+                                          distinct, minimize, solve)
 from hingebody.identify.optimisers.sqp import Model, subproblem
 
 T = np.linspace(0.0, 0.1, 200)
@@ -92,3 +93,59 @@ def test_quasi_newton_model_finds_a_known_minimum_without_traces():
     res = solve(_analytic(f), np.ones(2), np.full(2, 0.1), np.full(2, 2.0), 1e-4, [], Options(tol_fun=1e-8))
     assert res.x == pytest.approx([1.3, 0.7], abs=2e-3)
     assert res.fun == pytest.approx(1.0, abs=1e-5)
+
+
+RASTRIGIN_MIN = np.array([0.55, 1.45, 0.8])
+
+
+def _rastrigin(x):
+    """A bowl with cosine wells 0.5 apart (about 64 in the box): one global minimum, 0, at RASTRIGIN_MIN."""
+    u = x - RASTRIGIN_MIN
+    return float(np.sum(2.0 * u * u + 0.5 * (1.0 - np.cos(4.0 * np.pi * u))))
+
+
+def test_local_sqp_ends_in_a_well_that_the_global_method_leaves():
+    """From x₀ = 1 (0.45 off in two coordinates) the SQP ends in a neighbouring well. DE finds the
+    global well for every seed tried; a 64-point screen can miss it (2 of 3 seeds find it)."""
+    lo, hi = np.full(3, 0.1), np.full(3, 2.0)
+    local = solve(_analytic(_rastrigin), np.ones(3), lo, hi, 1e-4, [], Options(tol_fun=1e-8))
+    assert local.fun > 0.5
+    found = {"screen": 0, "de": 0}
+    for strategy in found:
+        for seed in range(3):
+            calls: list = []
+            search = SearchOptions(strategy=strategy, points=64, polish=3, seed=seed, de=DEOptions(generations=12))
+            phase, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
+                                      Options(tol_fun=1e-8))
+            best = min(results, key=lambda r: r.fun)
+            assert len(phase.candidates) == 3 and len(calls) < 2000
+            if np.max(np.abs(best.x - RASTRIGIN_MIN)) < 1e-3:
+                assert best.fun == pytest.approx(0.0, abs=1e-5)
+                found[strategy] += 1
+    assert found == {"screen": 2, "de": 3}
+
+
+def test_global_method_finds_the_constrained_minimum_outside_the_starts_basin():
+    """Two basins, F = min(|x − a|², |x − b|² + 0.5), a = (0.4, 0.4), b = (1.6, 1.2), under
+    x₀ + x₁ ≥ 1.5: the constrained minimum is a's projection onto the line, (0.75, 0.75), F = 0.245
+    — lower than b's 0.5, where a start near b stays."""
+    a, b = np.array([0.4, 0.4]), np.array([1.6, 1.2])
+
+    def fun(points, traces=False):
+        return [Point(np.array(p), float(min(np.sum((p - a) ** 2), np.sum((p - b) ** 2) + 0.5)),
+                      {"sum": float(p[0] + p[1])}) for p in points]
+    bounds = [Bound("sum", lower=1.5)]
+    lo, hi, x0 = np.full(2, 0.1), np.full(2, 2.0), np.array([1.7, 1.3])
+    local = solve(fun, x0, lo, hi, 1e-4, bounds, Options(tol_fun=1e-9))
+    assert local.x == pytest.approx(b, abs=1e-3)
+    _, results = minimize(fun, x0, lo, hi, 1e-4, bounds, SearchOptions(points=32, polish=3), Options(tol_fun=1e-9))
+    best = min(results, key=lambda r: (r.maxcv > 1e-6, r.fun))
+    assert best.x == pytest.approx([0.75, 0.75], abs=1e-3)
+    assert best.fun == pytest.approx(0.245, abs=1e-5) and best.maxcv <= 1e-6
+
+
+def test_candidates_are_distinct_and_basins_within_the_band():
+    xs = [np.array([1.0, 1.0]), np.array([1.05, 1.0]), np.array([1.5, 1.0]), np.array([1.52, 1.1])]
+    assert distinct(xs, np.zeros(2), np.full(2, 2.0), 3, 0.1) == [0, 2]  # 0.05/2 and 0.02/2 are within 0.1
+    assert better((1.0, 0.0), (0.5, 0.1), 1e-6)  # feasible first, then F
+    assert not better((1.0, 0.0), (0.5, 0.0), 1e-6)

@@ -9,8 +9,8 @@
 
 from .base import Bound, BudgetExhausted, Point, Traces
 from .de import DEOptions, evolve
-from .search import SearchOptions, basins, better, distinct, explore
+from .search import SearchOptions, basins, better, distinct, explore, minimize
 from .sqp import Options, StartResult, solve
 
 __all__ = ["Bound", "BudgetExhausted", "DEOptions", "Options", "Point", "SearchOptions", "StartResult", "Traces",
-           "basins", "better", "distinct", "evolve", "explore", "solve"]
+           "basins", "better", "distinct", "evolve", "explore", "minimize", "solve"]
