@@ -20,7 +20,7 @@ import pytest
 
 import hingebody as hb
 from hingebody.errors import InputError, SimulationError
-from hingebody.identify import Options, evaluate, identify, make_problem, split_groups
+from hingebody.identify import Options, SearchOptions, evaluate, identify, make_problem, split_groups
 from hingebody.identify.evaluate import SerialExecutor
 from hingebody.identify.objective import measures, objective
 from hingebody.readers import traces_from_result
@@ -195,6 +195,70 @@ def test_dask_local_cluster_gives_the_process_pool_x(recovery):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
         res = identify(problem, scheduler=c.scheduler_address, report=False)
     assert res.x == pool.x
+
+
+FAR = {"firewall": 0.7, "frame": 1.35}  # from x0 = 1 the SQP ends in another valley (firewall 0.29)
+GLOBAL = '[search]\nglobal = true\npoints = 12\npolish = 2\n'  # a 13-point screen, then at most 2 polishes
+
+
+@pytest.fixture(scope="module")
+def far(krash5, tmp_path_factory):
+    """The car crashed at FAR (a reference folder), the local and the global identification of it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = hb.CrashModel(krash5).run(FAR)
+    ref = tmp_path_factory.mktemp("far_reference")
+    write_run(result, krash5, ref, pictures=False)
+    problem = make_problem(krash5, hb.read_run(ref), groups=list(FAR))
+    local = identify(problem, workers=2, report=False)
+    out = tmp_path_factory.mktemp("far_global")
+    glob = identify(problem, method="global", search=SearchOptions(points=12, polish=2), workers=2, out=out)
+    return ref, problem, local, glob, out
+
+
+def test_global_finds_the_far_car_that_the_local_sqp_misses_and_says_so(far):
+    _, problem, local, glob, out = far
+    assert abs(local.x["firewall"] / FAR["firewall"] - 1) > 0.3  # the other valley, 0.29
+    assert "local minimum" in local.message and "--global" in local.message
+    assert local.fun > local.fun_explained
+    for g, v in FAR.items():
+        assert glob.x[g] == pytest.approx(v, rel=0.01)
+    assert glob.success and glob.fun <= glob.fun_explained
+    assert glob.fun0 == pytest.approx(local.fun0)  # F at x0 = 1, where both start
+    saved = json.loads((out / "result.json").read_text())
+    assert saved["x"] == glob.x and saved["method"] == "global"
+    assert saved["global"]["strategy"] == "screen" and len(saved["global"]["candidates"]) == 2
+    assert saved["basins"][0]["x"] == glob.x
+    with open(out / "history.csv") as fh:
+        assert sum(1 for _ in fh) - 1 == glob.simulations["simulated"]  # one row per finished simulation
+    assert (out / "candidates.png").is_file() and "Basins" in (out / "tables.md").read_text()
+
+
+@pytest.mark.parametrize("rows", [5, 25])  # killed in the screen (13 points) and in the first polish
+def test_global_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, far, tmp_path, rows):
+    ref, _, _, glob, _ = far
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'vehicle = "{krash5_file}"\nreference = "{ref}"\ngroups = ["firewall", "frame"]\n' + GLOBAL)
+    out = tmp_path / "killed"
+    proc = _cli(spec, "--workers", "2", "--out", out, start_new_session=True)
+    history = out / "history.csv"
+    kill_after_lines(proc, history, rows)
+    done = history.read_text().count("\n") - 1
+    resumed = _cli(spec, "--workers", "2", "--out", out, "--resume")
+    _, stderr = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, stderr
+    res = json.loads((out / "result.json").read_text())
+    assert res["x"] == glob.x  # bit for bit
+    assert res["simulations"]["replayed"] >= done - 2
+
+
+def test_dask_gives_the_pools_global_x(far):
+    distributed = pytest.importorskip("distributed")
+    _, problem, _, glob, _ = far
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        res = identify(problem, method="global", search=SearchOptions(points=12, polish=2),
+                       scheduler=c.scheduler_address, report=False)
+    assert res.x == glob.x
 
 
 def test_split_group_at_equal_factors_is_the_same_car(krash5):

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..units import G0
+from .optimisers.search import BASIN_BAND
 from .problem import Problem
 
 
@@ -36,6 +37,7 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
         from ..report import write_run
         write_run(optimal, problem.vehicle, folder / "best", pictures=True)
     plot_history(res, folder / "objective_history.png")
+    plot_candidates(res, problem, folder / "history.csv", folder / "candidates.png")
     if initial is not None and optimal is not None:
         for a, t in problem.targets.items():
             plot_accelerometer(a, t, initial, optimal, problem, folder / f"model_vs_reference_{a}.png")
@@ -93,6 +95,20 @@ def tables(res, problem: Problem) -> str:
     for s in res["starts"]:
         lines.append(_row([s["start"], s["nit"], f"{s['fun0']:.5g}", f"{s['fun']:.5g}", f"{s['maxcv']:.2g}",
                            s["success"], *(f"{s['x0'][k]:.3f} → {s['x'][k]:.4f}" for k in g)]))
+    if "global" in res:
+        ph = res["global"]
+        lines += ["", f"## Global phase ({ph['strategy']})", "",
+                  f"{ph['message']}: best F {ph['fun']:.5g} (max violation {ph['maxcv']:.2g}) in "
+                  f"{ph['simulations']} simulations, {ph['wall [s]']:.1f} s wall. Polish starts, best first:", "",
+                  _row(["candidate", "F", *g]), _row(["---"] * (2 + len(g)))]
+        for i, c in enumerate(ph["candidates"]):
+            lines.append(_row([f"basin {i + 1}", f"{c['fun']:.5g}", *(f"{c['x'][k]:.4f}" for k in g)]))
+    lines += ["", f"## Basins (distinct minima within {100 * BASIN_BAND:.0f} % of the best F)", "",
+              _row(["start", "F", "max violation", *g]), _row(["---"] * (3 + len(g)))]
+    for b in res["basins"]:
+        lines.append(_row([b["start"], f"{b['fun']:.5g}", f"{b['maxcv']:.2g}", *(f"{b['x'][k]:.4f}" for k in g)]))
+    if len(res["basins"]) > 1:
+        lines += ["", "More than one car fits almost equally well: the reference does not single one out."]
     ident = res["identifiability"]
     lines += ["", "## Identifiability at the optimum", ""]
     if "error" in ident:
@@ -132,6 +148,38 @@ def plot_history(res, path: Path) -> Path:
     ax2.set_ylabel("max constraint violation (relative)")
     ax.grid(alpha=0.3)
     fig.legend(fontsize=8, loc="upper right")
+    return _finish(fig, path)
+
+
+def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | None:
+    """F of every finished simulation against each factor (log F), the polish starts and the basins
+    marked, the answer starred: where the minima lie and how many there are."""
+    import csv
+    with open(history, newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["status"].startswith("ok")]
+    if not rows:
+        return None
+    plt = _plt()
+    f = np.array([float(r["f"]) for r in rows])
+    cols = min(3, problem.n)
+    nrows = -(-problem.n // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.3 * nrows), squeeze=False, sharey=True)
+    starts = res.get("global", {}).get("candidates", [])
+    for ax, g in zip(axes.flat, problem.groups):
+        ax.semilogy([float(r[f"x:{g}"]) for r in rows], f, ".", ms=3, color="0.6", label="simulations")
+        ax.semilogy([c["x"][g] for c in starts], [c["fun"] for c in starts], "o", mfc="none", color="C0",
+                    label="polish starts")
+        ax.semilogy([b["x"][g] for b in res["basins"]], [b["fun"] for b in res["basins"]], "s", color="C1",
+                    label="basins")
+        ax.semilogy([res["x"][g]], [max(res["fun"], 1e-12)], "*", ms=12, color="C3", label="identified")
+        ax.set_xlabel(f"factor {g}")
+        ax.grid(alpha=0.3, which="both")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("F (Eq. 3.1)")
+    for ax in list(axes.flat)[problem.n:]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f"{problem.vehicle.name}: {len(rows)} simulations ({res['method']})", fontsize=10)
     return _finish(fig, path)
 
 
