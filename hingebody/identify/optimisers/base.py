@@ -93,6 +93,12 @@ def max_violation(bounds, values: dict[str, float]) -> float:
     return float(max(0.0, -g.min())) if g.size else 0.0
 
 
+def rank(f: float, maxcv: float, tol_con: float) -> tuple[bool, float]:
+    """The order of results: feasible (max violation ≤ TolCon) first, then the lower F. The one rule
+    by which an optimiser keeps the better of two points or results."""
+    return maxcv > tol_con, f
+
+
 def fd_steps(fd_step: float, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Relative step h·max(|x|, lower bound); backward where a forward step leaves the bounds."""
     h = fd_step * np.maximum(np.abs(x), lower)

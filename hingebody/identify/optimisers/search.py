@@ -22,7 +22,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
-from .base import key, max_violation
+from .base import key, max_violation, rank
 from .de import DEOptions, evolve
 from .sqp import Options, StartResult, solve
 
@@ -97,7 +97,8 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
         return out
     phase = explore(recording, lower, upper, bounds, search, x0,
                     on_iteration and (lambda row: on_iteration(search.strategy, row)))
-    done = sorted(seen.values(), key=lambda p: (max_violation(bounds, p.values) > options.tol_con, p.f, key(p.x)))
+    done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
+                                                key(p.x)))
     chosen = [done[i] for i in distinct([p.x for p in done], lower, upper, search.polish, search.distance)]
     phase["candidates"] = [(p.x, p.f) for p in chosen]
     results: list[StartResult] = []
@@ -111,9 +112,8 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
 
 
 def better(a: tuple[float, float], b: tuple[float, float], tol_con: float) -> bool:
-    """Whether (f, max violation) ``a`` is better than ``b``: feasible first, then the lower F.
-    The one comparison by which a run keeps the better of its candidates."""
-    return (a[1] > tol_con, a[0]) < (b[1] > tol_con, b[0])
+    """Whether (f, max violation) ``a`` ranks before ``b`` (:func:`.base.rank`)."""
+    return rank(*a, tol_con) < rank(*b, tol_con)
 
 
 def distinct(xs: list[np.ndarray], lower: np.ndarray, upper: np.ndarray, k: int, distance: float) -> list[int]:
@@ -132,7 +132,7 @@ def distinct(xs: list[np.ndarray], lower: np.ndarray, upper: np.ndarray, k: int,
 def basins(results: list, lower: np.ndarray, upper: np.ndarray, distance: float, tol_con: float) -> list:
     """The polished minima that end apart from a better one and fit within ``BASIN_BAND`` of the
     best F: ``results`` are StartResults, the best first in the answer."""
-    order = sorted(results, key=lambda r: (r.maxcv > tol_con, r.fun))
+    order = sorted(results, key=lambda r: rank(r.fun, r.maxcv, tol_con))
     keep = [order[i] for i in distinct([r.x for r in order], lower, upper, len(order), distance)]
     best = keep[0].fun
     return [r for r in keep if r.fun <= best + BASIN_BAND * abs(best)]

@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
 
-from .base import BudgetExhausted, Point, constraint_rows, constraint_values, fd_steps, key, max_violation, rounded
+from .base import BudgetExhausted, Point, constraint_rows, constraint_values, fd_steps, key, max_violation, rank, rounded
 
 METHODS = ("slsqp", "trust-constr")
 POOR_AT_RESOLUTION = 3  # accepted steps in a row at the FD resolution with rho < 0.25 end the run
@@ -296,7 +296,7 @@ def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: fl
         fun0 = iterations[0]["f"]
         ok, message = False, f"MaxFunEvals ({options.budget(len(x))} simulations) reached"
         x = min((r for r in iterations if not r["status"].startswith("failed")),
-                key=lambda r: (r["max violation"] > options.tol_con, r["f"]), default=iterations[0])["x"]
+                key=lambda r: rank(r["f"], r["max violation"], options.tol_con), default=iterations[0])["x"]
     p = fun([x])[0]  # finished: answered from the cache
     if max_violation(bounds, p.values) > options.tol_con:  # the merit may end over a constraint
         ok_rows = [r for r in iterations if r["max violation"] <= options.tol_con and r["status"].startswith("ok")]
