@@ -1,7 +1,7 @@
 """Benchmark of the global identification (issue 17): far starts on the GCM at ECE R33.
 
     python scripts/bench_global.py [--methods local,screen,de] [--truths 8] [--seed 0]
-                                   [--out out/bench_global] [--workers 2] [--only 1,4]
+                                   [--out out/bench_global] [--workers 2] [--only 1,4] [--near]
 
 Hidden truths are drawn (seeded) from [0.55, 1.45]^5 over the five design groups, each with
 at least two groups 30 % or more off the start; their references are made by
@@ -9,6 +9,8 @@ at least two groups 30 % or more off the start; their references are made by
 (0.1–2) and constraints. A run's folder holds its whole identification (history.csv, …): an
 interrupted benchmark resumes each run where it stopped and skips finished ones, so no
 finished work is lost; wall times are reported only for runs that were not resumed.
+``--near`` runs the README's near case instead (body 0.9, frame 0.85, bumper 1.15, subframe
+0.9, bumper_subframe 1.1): ``--global`` from a near start against plain ``identify``.
 
 Methods: ``local`` (plain identify, the SQP from x0), ``screen`` (64 Latin-hypercube points,
 then the SQP from the best 3 distinct), ``de`` (differential evolution, NP 48, CR 0.9, F 0.8,
@@ -36,6 +38,7 @@ from hingebody.identify.run import identify
 from hingebody.identify.search import SearchOptions
 
 ROOT = Path(__file__).resolve().parents[1]
+NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_subframe": 1.1}
 GROUPS = ("body", "frame", "bumper", "subframe", "bumper_subframe")
 METHODS = {
     "local": ("local", None),
@@ -107,13 +110,16 @@ def main() -> None:
     parser.add_argument("--only", help="comma-separated truth numbers (1-based) to run")
     parser.add_argument("--out", type=Path, default=Path("out/bench_global"))
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--near", action="store_true", help="the README's near case instead of the far truths")
     args = parser.parse_args()
     methods = args.methods.split(",")
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         parser.error(f"unknown method(s) {', '.join(unknown)}; allowed: {', '.join(METHODS)}")
     cases = list(enumerate(truths(args.truths, args.seed), start=1))
-    if args.only:
+    if args.near:
+        cases = [("near", NEAR)]
+    elif args.only:
         keep = {int(i) for i in args.only.split(",")}
         cases = [(i, t) for i, t in cases if i in keep]
     rows = []

@@ -16,7 +16,7 @@ as the best (F within ``BASIN_BAND``) are the other basins, reported beside the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import OptimizeResult
@@ -102,6 +102,7 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     chosen = [done[i] for i in distinct([p.x for p in done], lower, upper, search.polish, search.distance)]
     phase["candidates"] = [(p.x, p.f) for p in chosen]
     results: list[StartResult] = []
+    options = replace(options, max_fev=search.budget(len(lower)))  # each polish's MaxFunEvals
     for j, p in enumerate(chosen):
         if before_polish:
             before_polish()
