@@ -2,7 +2,7 @@
 
 Every mistake raises :class:`~hingebody.errors.InputError` naming file, row or
 key, what is wrong and what is allowed. The file format is documented in
-``vehicles/README.md``.
+``docs/vehicles.md``.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
     python scripts/bench_kinematic_tree.py [--repeat 3]
 
-A rough floor for idea 3 of docs/performance.md, not a model of the car: an exudyn
+A rough floor for idea 3 of docs/benchmarks.md, not a model of the car: an exudyn
 ``ObjectKinematicTree`` of 34 joint coordinates (a prismatic root of 1,100 kg, then 33
 revolute and prismatic joints in a random tree of 5–60 kg links), 38 coordinate springs
 carrying the engine's linear-piece user function (``b·x + a + c·v`` as a symbolic user

@@ -1,4 +1,4 @@
-"""Benchmark: exudyn solver options on the GCM crash (figures for docs/performance.md).
+"""Benchmark: exudyn solver options on the GCM crash (figures for docs/benchmarks.md).
 
     python scripts/bench_solver_options.py [--scenario ece_r33] [--repeat 2]
 
