@@ -203,31 +203,55 @@ def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path:
     return _finish(fig, path)
 
 
-def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
-    """Seed 001 Fig. 7: each design group's loading curves before and after scaling."""
-    plt = _plt()
-    cols = min(3, problem.n)
-    rows = -(-problem.n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.5 * rows), squeeze=False)
-    laws = [(j.group, j.name, law, j.kind in ("revolute", "torsion", "universal")) for j in problem.vehicle.joints
-            for law in j.laws] + [(c.group, c.name, c.law, False) for c in problem.vehicle.contacts]
-    for ax, g in zip(axes.flat, problem.groups):
-        seen = {}
-        for group, name, law, rot in laws:
-            if group != g or law.curve.name in seen:
+NEAR_RIGID = 20.0  # a curve whose peak exceeds this many times that of every other curve of its kind in the group
+
+
+def curve_panels(problem: Problem) -> list[tuple[str, str, list]]:
+    """(group, kind, curves) per panel of :func:`plot_curves`: per design group its crush curves
+    (force against deformation), its bending and torsion curves (moment against rotation), and
+    its near-rigid curves (peak above ``NEAR_RIGID`` times every other of their kind) apart."""
+    rotational = ("revolute", "torsion", "universal")
+    found: dict[tuple[str, str], dict] = {}
+    for j in problem.vehicle.joints:
+        for law in j.laws:
+            found.setdefault((j.group, "bending" if j.kind in rotational else "crush"), {})[law.curve.name] = law.curve
+    for c in problem.vehicle.contacts:
+        found.setdefault((c.group, "crush"), {})[c.law.curve.name] = c.law.curve
+    panels = []
+    for g in problem.groups:
+        for kind in ("crush", "bending"):
+            curves = list(found.get((g, kind), {}).values())
+            if not curves:
                 continue
-            seen[law.curve.name] = True
-            c = law.curve
-            k = len(seen) - 1
-            unit = ("rad", "kN·m") if rot else ("mm", "kN")
+            peaks = np.array([np.max(np.abs(c.f)) for c in curves])
+            rigid = np.array([len(curves) > 1 and p > NEAR_RIGID * np.max(np.delete(peaks, i))
+                              for i, p in enumerate(peaks)])
+            panels.append((g, kind, [c for c, r in zip(curves, rigid) if not r]))
+            if rigid.any():
+                panels.append((g, f"{kind}, near-rigid", [c for c, r in zip(curves, rigid) if r]))
+    return panels
+
+
+def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
+    """Seed 001 Fig. 7: each design group's loading curves before and after scaling, one axis per
+    kind of curve with its own unit (crush: kN over mm; bending: kN·m over rad), near-rigid
+    curves on an axis of their own."""
+    plt = _plt()
+    panels = curve_panels(problem)
+    cols = min(3, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.5 * rows), squeeze=False)
+    for ax, (g, kind, curves) in zip(axes.flat, panels):
+        rot = kind.startswith("bending")
+        for k, c in enumerate(curves):
             xs = c.x * (1.0 if rot else 1e3)
-            ax.plot(xs, c.f / 1e3, color=f"C{k}", ls="--", lw=1, label=f"{c.name} ×1")
-            ax.plot(xs, c.f * x[g] / 1e3, color=f"C{k}", lw=1.6, label=f"{c.name} ×{x[g]:.3f}")
-            ax.set_xlabel(f"deformation [{unit[0]}]")
-            ax.set_ylabel(f"force or moment [{unit[1]}]")
-        ax.set_title(f"group {g}: factor {x[g]:.3f}", fontsize=9)
+            ax.plot(xs, c.f / 1e3, color=f"C{k % 10}", ls="--", lw=1, label=f"{c.name} ×1")
+            ax.plot(xs, c.f * x[g] / 1e3, color=f"C{k % 10}", lw=1.6, label=f"{c.name} ×{x[g]:.3f}")
+        ax.set_xlabel("rotation [rad]" if rot else "deformation [mm]")
+        ax.set_ylabel("moment [kN·m]" if rot else "force [kN]")
+        ax.set_title(f"group {g} ({kind}): factor {x[g]:.3f}", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    for ax in list(axes.flat)[problem.n:]:
+        ax.legend(fontsize=6)
+    for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
     return _finish(fig, path)
