@@ -178,7 +178,8 @@ COMPARISON = "comparison.json"  # every compare folder holds it
 
 def _compare(args) -> int:
     from .files import atomic_folder, check_out
-    from .metrics import compare, format_table, json_ready, plot_overlays
+    from .files import json_ready
+    from .metrics import compare, format_table, plot_overlays
     from .readers import read_reference, read_run
     mapping = _mapping(args.map)
     problem = None

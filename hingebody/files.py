@@ -26,6 +26,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+
 from .errors import InputError
 
 _TAG = ".hingebody-"  # hidden siblings: .<name>.hingebody-<new|old>-<pid>-<random>
@@ -156,3 +158,19 @@ def atomic_folder(out: str | Path, *, marker: str, key: str = "--out") -> Iterat
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def json_ready(obj):
+    """``obj`` for ``json.dumps``: numpy scalars and arrays as Python numbers and lists, tuples as
+    lists, keys as strings, NaN and inf as None (JSON has neither)."""
+    if isinstance(obj, dict):
+        return {str(k): json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_ready(obj.tolist())
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, (np.integer, np.bool_)):
+        return obj.item()
+    return obj

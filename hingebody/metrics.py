@@ -273,19 +273,6 @@ def _mr(p: dict, key: str, f: float = 1.0, fmt: str = ".1f") -> str:
     return f"{_f(m, fmt)}/{_f(r, fmt)}"
 
 
-def json_ready(obj):
-    """The comparison with NaN/inf as None and tuples as lists, for ``json.dumps``."""
-    if isinstance(obj, dict):
-        return {k: json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_ready(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
 def slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "channel"
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import atomic_folder, check_out
+from .files import atomic_folder, check_out, json_ready
 from .painters import Painters
 from .result import CrashResult
 from .vehicle import Vehicle
@@ -26,16 +26,6 @@ def _csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     with open(path, "w", newline="") as fh:
         csv.writer(fh).writerow(columns)
         fh.writelines(row % tuple(r) for r in data.tolist())
-
-
-def _json_ready(obj):
-    if isinstance(obj, dict):
-        return {k: _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (np.floating, float)):
-        return None if not np.isfinite(obj) else float(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
 
 
 BALANCE_INVALID = 5.0  # [% of E_kin,0]: a run whose energy balance error exceeds it is invalid
@@ -53,7 +43,7 @@ def invalid_because(result: CrashResult) -> str | None:
 
 def summary_dict(result: CrashResult) -> dict:
     problem = invalid_because(result)
-    return _json_ready({"valid": problem is None, **({"invalid because": problem} if problem else {}),
+    return json_ready({"valid": problem is None, **({"invalid because": problem} if problem else {}),
                         **result.summary, "scales": result.scales, "pulse": result.pulse})
 
 

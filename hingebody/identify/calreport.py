@@ -12,7 +12,8 @@ import numpy as np
 from .variants import Calibration, split
 from .hybrid import INTRUSION, PEAK, ZERO_VELOCITY
 from .objective import objective
-from .report import _finish, _plt, _ready, _row, plot_accelerometer, plot_curves, write_result, write_whole
+from ..files import json_ready
+from .report import pyplot, save_figure, table_row, plot_accelerometer, plot_curves, write_result, write_whole
 
 LABELS = ("uncalibrated", "single", "multi")
 TARGET_KINDS = (PEAK, ZERO_VELOCITY, INTRUSION)
@@ -77,7 +78,7 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
     """result.json, r2.json, validation.csv, tables.md; with figures the scatter plot, the objective
     history, the hinge curves and, for the single-model variant, best/ and model-vs-reference plots."""
     write_result(res, folder)
-    write_whole(folder / "r2.json", json.dumps(_ready({"validation": res["r2"], "calibration":
+    write_whole(folder / "r2.json", json.dumps(json_ready({"validation": res["r2"], "calibration":
                                                   r2_table(res["predictions"], "calibration")}), indent=2) + "\n")
     buf = io.StringIO()
     w = csv.DictWriter(buf, ["variant", "set", "calibration", "target", "reference", "predicted", "error [%]"],
@@ -109,28 +110,28 @@ def tables(res, cal: Calibration) -> str:
              f"Multi-model: Φ* {res['fun0']:.4g} → {res['fun']:.4g}; single-model ({cal.single}): "
              f"{res['single']['fun0']:.4g} → {res['single']['fun']:.4g}. {res['simulations']['simulated']} simulations "
              f"run ({res['simulations']['replayed']} replayed), {res['wall_time']:.1f} s wall.", "",
-             "## Calibration factors", "", _row(["calibration", *g]), _row(["---"] * (len(g) + 1)),
-             _row(["multi-model", *(f"{res['x'][k]:.4f}" for k in g)]),
-             _row(["single-model", *(f"{res['single']['x'][k]:.4f}" for k in g)]), "",
+             "## Calibration factors", "", table_row(["calibration", *g]), table_row(["---"] * (len(g) + 1)),
+             table_row(["multi-model", *(f"{res['x'][k]:.4f}" for k in g)]),
+             table_row(["single-model", *(f"{res['single']['x'][k]:.4f}" for k in g)]), "",
              "## R² of the predicted target values, validation set (seed 000 Fig. 15)", "",
-             _row(["target", *(f"R² {lab}" for lab in LABELS), *(f"r² {lab}" for lab in LABELS), "n"]),
-             _row(["---"] * 8)]
+             table_row(["target", *(f"R² {lab}" for lab in LABELS), *(f"r² {lab}" for lab in LABELS), "n"]),
+             table_row(["---"] * 8)]
     for target, d in res["r2"].items():
-        lines.append(_row([target, *(f"{d[lab]['R2']:.3f}" for lab in LABELS),
+        lines.append(table_row([target, *(f"{d[lab]['R2']:.3f}" for lab in LABELS),
                            *(f"{d[lab]['r2 (correlation)']:.3f}" for lab in LABELS), d["multi"]["n"]]))
     lines += ["", "## Per-variant errors: objective (Φ, Ψ)", "",
-              _row(["variant", "set", *(f"{lab}" for lab in LABELS)]), _row(["---"] * 5)]
+              table_row(["variant", "set", *(f"{lab}" for lab in LABELS)]), table_row(["---"] * 5)]
     for v, d in res["errors"].items():
-        lines.append(_row([v, d["set"], *(f"{d[lab]['objective']:.4f} ({d[lab]['Phi']:.4f}, {d[lab]['Psi']:.4f})"
+        lines.append(table_row([v, d["set"], *(f"{d[lab]['objective']:.4f} ({d[lab]['Phi']:.4f}, {d[lab]['Psi']:.4f})"
                                           for lab in LABELS)]))
     lines += ["", "## Predicted against reference target values", "",
-              _row(["variant", "set", "target", "reference", *(f"{lab} (error)" for lab in LABELS)]),
-              _row(["---"] * 7)]
+              table_row(["variant", "set", "target", "reference", *(f"{lab} (error)" for lab in LABELS)]),
+              table_row(["---"] * 7)]
     by = {}
     for r in res["predictions"]:
         by.setdefault((r["variant"], r["set"], r["target"], r["reference"]), {})[r["calibration"]] = r
     for (v, s, t, ref), d in by.items():
-        lines.append(_row([v, s, t, f"{ref:.4g}", *(f"{d[lab]['predicted']:.4g} ({d[lab]['error [%]']:+.1f} %)"
+        lines.append(table_row([v, s, t, f"{ref:.4g}", *(f"{d[lab]['predicted']:.4g} ({d[lab]['error [%]']:+.1f} %)"
                                                     for lab in LABELS)]))
     return "\n".join(lines) + "\n"
 
@@ -138,7 +139,7 @@ def tables(res, cal: Calibration) -> str:
 def plot_scatter(res, path: Path) -> Path:
     """Seed 000 Fig. 15: predicted against reference target values, single- and multi-model;
     validation points filled (R² from them only), calibration points hollow."""
-    plt = _plt()
+    plt = pyplot()
     targets = list(res["r2"])
     fig, axes = plt.subplots(len(targets), 2, figsize=(9, 4 * len(targets)), squeeze=False)
     for i, t in enumerate(targets):
@@ -160,12 +161,12 @@ def plot_scatter(res, path: Path) -> Path:
             ax.set_ylabel(f"substitute {t}")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-    return _finish(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_generations(res, path: Path) -> Path:
     """The objective of the best point per DE generation and SQP iteration, multi- and single-model."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for k, (label, rows) in enumerate(res["iterations"].items()):
         ax.plot([r["simulations"] for r in rows], [r["f"] for r in rows], "o-" if "DE" in label else "x--",
@@ -175,4 +176,4 @@ def plot_generations(res, path: Path) -> Path:
     ax.set_yscale("log")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _finish(fig, path)
+    return save_figure(fig, path)

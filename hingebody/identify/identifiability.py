@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .evaluate import Evaluator
-from .optimisers.base import fd_steps
+from .optimisers.base import fd_points, fd_steps
 from .problem import Problem
 
 QUANTITIES = ("acceleration", "velocity", "displacement")
@@ -24,22 +24,20 @@ FLAG_CONDITION = 1e-3
 
 def identifiability(problem: Problem, evaluator: Evaluator, x: np.ndarray) -> dict:
     d = fd_steps(problem.fd_step, problem.lower, problem.upper, x)
-    points = [x] + [x + d[i] * np.eye(problem.n)[i] for i in range(problem.n)]
-    evs, res = evaluator.residual_traces(points)
+    evs, res = evaluator.residual_traces(fd_points(x, d))
     failed = [ev.status for ev, r in zip(evs, res) if ev.failed or r is None]
     if failed:
-        return {"error": f"{len(failed)} of the {len(points)} Jacobian runs failed: {failed[0]}"}
+        return {"error": f"{len(failed)} of the {len(evs)} Jacobian runs failed: {failed[0]}"}
     out: dict = {"fd step (relative)": problem.fd_step, "noise (relative)": problem.noise}
     for q in QUANTITIES:
         r = [np.concatenate([o[a][q] for a in problem.targets]) for o in res]
         J = np.column_stack([(r[i + 1] - r[0]) / d[i] for i in range(problem.n)])
-        sv = np.linalg.svd(J, compute_uv=False)
+        _, sv, vt = np.linalg.svd(J, full_matrices=False)
         m = J.shape[0]
         sigma2 = float(r[0] @ r[0]) / max(m - problem.n, 1)
         jtj = J.T @ J
         ok = sv.size and sv[-1] > FLAG_CONDITION * sv[0]
         se = np.sqrt(np.clip(np.diag(sigma2 * np.linalg.inv(jtj)), 0, None)) if ok else np.full(problem.n, np.inf)
-        _, _, vt = np.linalg.svd(J, full_matrices=False)
         out[q] = {"singular values": sv.tolist(), "condition number": float(sv[0] / sv[-1]) if sv[-1] > 0 else None,
                   "residual rms": float(np.sqrt(r[0] @ r[0] / m)),
                   "standard error": problem.scales(se), "weakest direction": problem.scales(vt[-1])}

@@ -7,23 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import json_ready
 from ..units import G0
 from .optimisers.search import BASIN_BAND
 from .problem import Problem
-
-
-def _ready(obj):
-    if isinstance(obj, dict):
-        return {str(k): _ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_ready(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _ready(obj.tolist())
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, (np.integer, np.bool_)):
-        return obj.item()
-    return obj
 
 
 def write_report(res, problem: Problem, folder: Path, details: list[dict] | None, *, figures: bool = True) -> None:
@@ -53,18 +40,19 @@ def write_whole(path: Path, text: str) -> None:
 
 def write_result(res, folder: Path) -> None:
     """``folder/result.json``: the OptimizeResult as plain JSON."""
-    write_whole(folder / "result.json", json.dumps(_ready(dict(res)), indent=2) + "\n")
+    write_whole(folder / "result.json", json.dumps(json_ready(dict(res)), indent=2) + "\n")
 
 
-def _finish(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     """Lay out, save and close a figure."""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    _plt().close(fig)
+    pyplot().close(fig)
     return path
 
 
-def _row(cells) -> str:
+def table_row(cells) -> str:
+    """One Markdown table row."""
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
 
@@ -78,35 +66,35 @@ def tables(res, problem: Problem) -> str:
               f"forward-difference step {res['fd_step']:g} relative ({res['fd_source']}), noise "
               f"{'not measured' if res['noise'] is None else format(res['noise'], 'g')}."), "",
              "## Errors per accelerometer (seed 001 Eq. 2.1, SI units)", "",
-             _row(["accelerometer", "f_acc initial [m/s²]", "f_acc optimal", "f_vel initial [m/s]", "f_vel optimal",
-                   "f_disp initial [m]", "f_disp optimal"]), _row(["---"] * 7)]
+             table_row(["accelerometer", "f_acc initial [m/s²]", "f_acc optimal", "f_vel initial [m/s]", "f_vel optimal",
+                   "f_disp initial [m]", "f_disp optimal"]), table_row(["---"] * 7)]
     for a in problem.targets:
         i, o = res["errors"]["initial"][a], res["errors"]["optimal"][a]
-        lines.append(_row([a, f"{i['f_acc [m/s^2]']:.4g}", f"{o['f_acc [m/s^2]']:.4g}", f"{i['f_vel [m/s]']:.4g}",
+        lines.append(table_row([a, f"{i['f_acc [m/s^2]']:.4g}", f"{o['f_acc [m/s^2]']:.4g}", f"{i['f_vel [m/s]']:.4g}",
                            f"{o['f_vel [m/s]']:.4g}", f"{i['f_disp [m]']:.4g}", f"{o['f_disp [m]']:.4g}"]))
     lines += ["", f"## Iterations of the best start ({res['start']})", "",
-              _row(["iteration", *g, "f(x)", "max violation", "simulations"]), _row(["---"] * (len(g) + 4))]
+              table_row(["iteration", *g, "f(x)", "max violation", "simulations"]), table_row(["---"] * (len(g) + 4))]
     for r in res["iterations"]:
-        lines.append(_row([r["iteration"], *(f"{r['x'][k]:.5f}" for k in g), f"{r['f']:.5g}",
+        lines.append(table_row([r["iteration"], *(f"{r['x'][k]:.5f}" for k in g), f"{r['f']:.5g}",
                            f"{r['max violation']:.2g}", r["simulations"]]))
     lines += ["", "## Starts (seed 001 Table 7)", "",
-              _row(["start", "iterations", "f(x0)", "f(x)", "max violation", "success",
-                    *(f"x0:{k} → x:{k}" for k in g)]), _row(["---"] * (6 + len(g)))]
+              table_row(["start", "iterations", "f(x0)", "f(x)", "max violation", "success",
+                    *(f"x0:{k} → x:{k}" for k in g)]), table_row(["---"] * (6 + len(g)))]
     for s in res["starts"]:
-        lines.append(_row([s["start"], s["nit"], f"{s['fun0']:.5g}", f"{s['fun']:.5g}", f"{s['maxcv']:.2g}",
+        lines.append(table_row([s["start"], s["nit"], f"{s['fun0']:.5g}", f"{s['fun']:.5g}", f"{s['maxcv']:.2g}",
                            s["success"], *(f"{s['x0'][k]:.3f} → {s['x'][k]:.4f}" for k in g)]))
     if "global" in res:
         ph = res["global"]
         lines += ["", f"## Global phase ({ph['strategy']})", "",
                   f"{ph['message']}: best F {ph['fun']:.5g} (max violation {ph['maxcv']:.2g}) in "
                   f"{ph['simulations']} simulations, {ph['wall [s]']:.1f} s wall. Polish starts, best first:", "",
-                  _row(["candidate", "F", *g]), _row(["---"] * (2 + len(g)))]
+                  table_row(["candidate", "F", *g]), table_row(["---"] * (2 + len(g)))]
         for i, c in enumerate(ph["candidates"]):
-            lines.append(_row([f"basin {i + 1}", f"{c['fun']:.5g}", *(f"{c['x'][k]:.4f}" for k in g)]))
+            lines.append(table_row([f"basin {i + 1}", f"{c['fun']:.5g}", *(f"{c['x'][k]:.4f}" for k in g)]))
     lines += ["", f"## Basins (distinct minima within {100 * BASIN_BAND:.0f} % of the best F)", "",
-              _row(["start", "F", "max violation", *g]), _row(["---"] * (3 + len(g)))]
+              table_row(["start", "F", "max violation", *g]), table_row(["---"] * (3 + len(g)))]
     for b in res["basins"]:
-        lines.append(_row([b["start"], f"{b['fun']:.5g}", f"{b['maxcv']:.2g}", *(f"{b['x'][k]:.4f}" for k in g)]))
+        lines.append(table_row([b["start"], f"{b['fun']:.5g}", f"{b['maxcv']:.2g}", *(f"{b['x'][k]:.4f}" for k in g)]))
     if len(res["basins"]) > 1:
         lines += ["", "More than one car fits almost equally well: the reference does not single one out."]
     ident = res["identifiability"]
@@ -114,19 +102,20 @@ def tables(res, problem: Problem) -> str:
     if "error" in ident:
         lines.append(ident["error"])
     else:
-        lines += [_row(["residuals", "singular values", "condition number", *(f"SE {k}" for k in g)]),
-                  _row(["---"] * (3 + len(g)))]
+        lines += [table_row(["residuals", "singular values", "condition number", *(f"SE {k}" for k in g)]),
+                  table_row(["---"] * (3 + len(g)))]
         for q in ("acceleration", "velocity", "displacement"):
             d = ident[q]
             cond = "∞" if d["condition number"] is None else f"{d['condition number']:.3g}"
-            lines.append(_row([q, ", ".join(f"{s:.3g}" for s in d["singular values"]), cond,
+            lines.append(table_row([q, ", ".join(f"{s:.3g}" for s in d["singular values"]), cond,
                                *(f"{d['standard error'][k]:.2g}" for k in g)]))
         lines += ["", "Groups the reference cannot determine: "
                   + (", ".join(ident["undeterminable groups"]) or "none")]
     return "\n".join(lines) + "\n"
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display), imported when a picture is drawn."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -135,7 +124,7 @@ def _plt():
 
 def plot_history(res, path: Path) -> Path:
     """Seed 001 Fig. 9: F and the max violation per iteration of the best start."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     ax2 = ax.twinx()
     rows = res["iterations"]
@@ -148,7 +137,7 @@ def plot_history(res, path: Path) -> Path:
     ax2.set_ylabel("max constraint violation (relative)")
     ax.grid(alpha=0.3)
     fig.legend(fontsize=8, loc="upper right")
-    return _finish(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | None:
@@ -159,7 +148,7 @@ def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | 
         rows = [r for r in csv.DictReader(fh) if r["status"].startswith("ok")]
     if not rows:
         return None
-    plt = _plt()
+    plt = pyplot()
     f = np.array([float(r["f"]) for r in rows])
     cols = min(3, problem.n)
     nrows = -(-problem.n // cols)
@@ -180,12 +169,12 @@ def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | 
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"{problem.vehicle.name}: {len(rows)} simulations ({res['method']})", fontsize=10)
-    return _finish(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path: Path) -> Path:
     """Seed 001 Fig. 6/10/12: acceleration, velocity, displacement — reference, initial, optimal."""
-    plt = _plt()
+    plt = pyplot()
     t = np.asarray(optimal.time)[target.index] * 1e3
     fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
     rows = (("acceleration x CFC60 [g]", target.acc / G0, "acceleration CFC60 [g]"),
@@ -200,7 +189,7 @@ def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path:
     axes[0].legend(fontsize=8)
     axes[0].set_title(f"{problem.vehicle.name}: {a}", fontsize=10)
     axes[-1].set_xlabel("time [ms]")
-    return _finish(fig, path)
+    return save_figure(fig, path)
 
 
 NEAR_RIGID = 20.0  # a curve whose peak exceeds this many times that of every other curve of its kind in the group
@@ -236,7 +225,7 @@ def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
     """Seed 001 Fig. 7: each design group's loading curves before and after scaling, one axis per
     kind of curve with its own unit (crush: kN over mm; bending: kN·m over rad), near-rigid
     curves on an axis of their own."""
-    plt = _plt()
+    plt = pyplot()
     panels = curve_panels(problem)
     cols = min(3, len(panels))
     rows = -(-len(panels) // cols)
@@ -254,4 +243,4 @@ def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
         ax.legend(fontsize=6)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
-    return _finish(fig, path)
+    return save_figure(fig, path)

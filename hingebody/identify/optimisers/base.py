@@ -105,6 +105,13 @@ def fd_steps(fd_step: float, lower: np.ndarray, upper: np.ndarray, x: np.ndarray
     return np.where(x + h > upper, -h, h)
 
 
+def fd_points(x: np.ndarray, steps: np.ndarray, central: bool = False) -> list[np.ndarray]:
+    """x, its forward neighbours x + hᵢeᵢ and, with ``central``, its backward ones x − hᵢeᵢ."""
+    e = np.eye(len(x))
+    return [x] + [x + steps[i] * e[i] for i in range(len(x))] + ([x - steps[i] * e[i] for i in range(len(x))]
+                                                                  if central else [])
+
+
 def key(x) -> tuple[float, ...]:
     """A point as a hashable key (the exact floats)."""
     return tuple(float(v) for v in x)

@@ -51,7 +51,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
 
-from .base import BudgetExhausted, Point, constraint_rows, constraint_values, fd_steps, key, max_violation, rank, rounded
+from .base import (BudgetExhausted, Point, constraint_rows, constraint_values, fd_points, fd_steps, key, max_violation,
+                   rank, rounded)
 
 METHODS = ("slsqp", "trust-constr")
 POOR_AT_RESOLUTION = 3  # accepted steps in a row at the FD resolution with rho < 0.25 end the run
@@ -334,10 +335,7 @@ class _Box:
         if central:
             central = bool(np.all((x - np.abs(steps) >= self.lower) & (x + np.abs(steps) <= self.upper)))
             steps = np.abs(steps) if central else steps
-        points = [x] + [x + steps[i] * np.eye(n)[i] for i in range(n)]
-        if central:
-            points += [x - steps[i] * np.eye(n)[i] for i in range(n)]
-        pts = list(self.fun(points, True))
+        pts = list(self.fun(fd_points(x, steps, central), True))
         if pts[0].failed or (central and any(p.failed for p in pts)):
             return pts[0], None
         for i in range(n):
