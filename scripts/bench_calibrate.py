@@ -24,11 +24,10 @@ import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
+from hingebody.identify import calibrate, load_calibration
 
-import hingebody as hb  # noqa: E402
-from hingebody.identify import calibrate, load_calibration  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 SPEC = ROOT / "vehicles" / "gcm_lumped" / "calibrate.toml"
 

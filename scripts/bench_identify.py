@@ -19,18 +19,16 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
+from hingebody.identify import identify, make_problem
+from hingebody.report import write_run
 
-import hingebody as hb  # noqa: E402
-from hingebody.identify import identify, make_problem  # noqa: E402
-from hingebody.report import write_run  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 TRUE = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_subframe": 1.1}
 

@@ -26,7 +26,6 @@ without the callbacks, and prints CPU seconds and microseconds per Newton iterat
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 import warnings
 from pathlib import Path
@@ -41,11 +40,10 @@ from exudyn.utilities import (
 )
 from numba import njit
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
+from hingebody.engine import _settings
 
-import hingebody as hb  # noqa: E402
-from hingebody.engine import _settings  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 LINKS, HINGES, CONTACTS, STEPS, STEP = 34, 38, 15, 1500, 1e-4
 K_CONTACT, D_CONTACT = 1e5, 1e3  # [N/m], [N·s/m]

@@ -27,12 +27,10 @@ import warnings
 from io import BytesIO
 from pathlib import Path
 
+import hingebody as hb
+from hingebody.engine import CrashModel
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import hingebody as hb  # noqa: E402
-from hingebody.engine import CrashModel  # noqa: E402
-
 PREVIOUS = "a5471b7"  # main before the engine was made fit for an optimiser (issue 7)
 
 WORKER = """

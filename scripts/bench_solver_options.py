@@ -11,18 +11,16 @@ that an option that is fast because it is wrong shows it.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
+from hingebody.engine import CrashModel
 
-import hingebody as hb  # noqa: E402
-from hingebody.engine import CrashModel  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 SENSORS = ("A_pillar", "FW_center", "front_sill", "B_pillar_mid", "B_pillar_bot")
 OPTIONS = {

@@ -18,10 +18,9 @@ import csv
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
 
-import hingebody as hb  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 GCM = ROOT / "vehicles" / "gcm"
 OUT = ROOT / "vehicles" / "gcm_lumped"

@@ -15,13 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
+from hingebody import signals
+from hingebody.readers import read_ev5
+from hingebody.units import G0
 
-import hingebody as hb  # noqa: E402
-from hingebody import signals  # noqa: E402
-from hingebody.readers import read_ev5  # noqa: E402
-from hingebody.units import G0  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 FIGURES = [("peak [g]", "peak CFC60 [g]", 1.0, ".1f"), ("time of peak [s]", "time of peak [ms]", 1e3, ".1f"),
            ("time to zero velocity [s]", "time to zero velocity [ms]", 1e3, ".1f"),

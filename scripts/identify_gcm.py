@@ -24,15 +24,14 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
+
+import hingebody as hb
+from hingebody.identify import identify, make_problem
+from hingebody.metrics import compare
+from hingebody.report import write_run
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import numpy as np  # noqa: E402
-
-import hingebody as hb  # noqa: E402
-from hingebody.identify import identify, make_problem  # noqa: E402
-from hingebody.metrics import compare  # noqa: E402
-from hingebody.report import write_run  # noqa: E402
 
 TRUE = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_subframe": 1.1}
 FAR = "body=0.6,frame=0.75,bumper=1.3,subframe=0.8,bumper_subframe=1.2"  # a local minimum from x0 = 1 (README)

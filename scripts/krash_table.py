@@ -5,17 +5,15 @@
 
 from __future__ import annotations
 
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 from scipy.signal import find_peaks
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
 
-import hingebody as hb  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 # model, file, scenario, paper's figures
 CASES = [

@@ -27,16 +27,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import hingebody as hb
 
-import hingebody as hb  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 SENSORS = ("A_pillar", "FW_center", "front_sill", "B_pillar_mid", "B_pillar_bot")
 GROUPS = ("body", "frame", "bumper", "subframe", "bumper_subframe")
