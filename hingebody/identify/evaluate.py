@@ -102,7 +102,7 @@ def executor_for(workers: int | None = None, scheduler: str | None = None, execu
         try:
             from distributed import Client
         except ImportError:
-            raise InputError("--scheduler needs dask.distributed: pip install 'dask[distributed]'",
+            raise InputError("--scheduler needs dask.distributed: pip install 'hingebody[dask]'",
                              key="--scheduler") from None
         try:
             client = Client(scheduler, timeout="20s")
