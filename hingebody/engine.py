@@ -62,7 +62,27 @@ def _linear_spring(mbs, t, itemNumber, deltaL, deltaL_t, stiffness, damping, off
 
 
 class CrashModel:
-    """A vehicle's exudyn model for one scenario, built once and run many times."""
+    """A vehicle's exudyn model for one scenario, built once and run many times.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        What :func:`hingebody.load_vehicle` returns.
+    scenario : str or Scenario, optional
+        A scenario of the vehicle by name, or a Scenario; default the vehicle's first.
+
+    Notes
+    -----
+    A model pickles as its vehicle and scenario and rebuilds on the other side, so it can be
+    sent to worker processes; runs share no state.
+
+    Examples
+    --------
+    >>> import hingebody as hb
+    >>> model = hb.CrashModel(hb.load_vehicle("vehicles/gcm"), "ece_r33")  # doctest: +SKIP
+    >>> soft = model.run({"frame": 0.8})  # doctest: +SKIP
+    >>> soft.pulse["B_pillar_bot"]["dynamic crush [m]"]  # doctest: +SKIP
+    """
 
     def __init__(self, vehicle: Vehicle, scenario: str | Scenario | None = None) -> None:
         self.vehicle = vehicle
@@ -226,7 +246,26 @@ class CrashModel:
         return viscous, np.array([d.law.structural_damping for d in self.dofs]) * critical
 
     def run(self, scales: dict[str, float] | None = None, *, progress: bool = False) -> CrashResult:
-        """Crash the vehicle with the group scale factors ``scales`` (default 1.0 each)."""
+        """Crash the vehicle into the rigid wall.
+
+        Parameters
+        ----------
+        scales : dict of str to float, optional
+            A factor per hinge group on the force (moment) axis of its curves; default 1.0 each.
+        progress : bool
+            Show a progress bar of the steps.
+
+        Returns
+        -------
+        CrashResult
+            Every channel (``"NAME: acceleration x CFC60 [g]"`` …), the hinge traces, energies,
+            pulse figures per accelerometer and the run's summary.
+
+        Raises
+        ------
+        SimulationError
+            When the solve diverges.
+        """
         scale = self.group_scales(scales)
         damping, structural = self._damping(scale)
         mbs = self.mbs

@@ -53,10 +53,33 @@ class RawRun:
 
 @dataclass
 class CrashResult:
-    """One crash. ``result["B_pillar_bot: acceleration x CFC60 [g]"]`` reads a channel.
+    """One crash, as :meth:`CrashModel.run` returns it.
 
-    ``time [s]`` is the output grid; ``channels`` holds accelerometer, barrier and
-    energy traces on it; ``hinges`` holds per-DOF traces; ``summary`` the figures.
+    Attributes
+    ----------
+    vehicle : str
+        The vehicle's name.
+    scenario : dict
+        The scenario it ran (name, speed, duration, step, sample rate …).
+    scales : dict of str to float
+        The group factors of the run.
+    time : ndarray
+        The output grid [s]; ``result["time [s]"]`` too.
+    channels : dict of str to ndarray
+        Accelerometer, barrier and energy traces on ``time``, named with their units:
+        ``result["B_pillar_bot: acceleration x CFC60 [g]"]`` reads one.
+    hinges : dict
+        Per hinge DOF: deformation, rate, force and energies on ``time``.
+    cells : ndarray
+        Load-cell wall forces [N], shape (samples, rows, columns).
+    pulse : dict
+        Per accelerometer: peak CFC60 [g], Δv, time to zero velocity [s], dynamic crush [m],
+        rebound velocity [m/s], OLC [g].
+    summary : dict
+        The run's figures: energy balance error, barrier peak, load-path shares, broken hinges,
+        steps and timings.
+    poses : dict
+        Body positions, rotations and velocities over time, for the pictures.
     """
 
     vehicle: str

@@ -100,17 +100,58 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
              executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
              out: str | Path | None = None, resume: bool = False, progress: bool = False,
              report: bool = True) -> OptimizeResult:
-    """Identify the group scale factors of ``problem`` (seed 001 §3); returns an OptimizeResult.
+    """Identify the hinge-group scale factors of ``problem`` (seed 001 §3).
 
-    ``method``: "local" runs the SQP from x₀ (and the further starts); "global" first explores
-    the bounds (``search``, :mod:`.search`) and then polishes the best distinct candidates.
-    ``x0``: a number, a sequence or {group: factor} (default 1, the raw model); ``designs``:
-    further starts; ``starts``: Latin-hypercube starts (scipy.stats.qmc, ``seed``). The best
-    start is the feasible one (max violation ≤ TolCon) with the lowest F. Simulations run on
-    ``executor`` (any concurrent.futures.Executor), else a Dask cluster at ``scheduler``, else
-    a local process pool of ``workers`` (default one per core; 1 = serial in this process).
-    With ``out`` every finished simulation and iteration is written there as it happens,
-    ``resume`` replays them, and ``report`` writes the tables, plots and ``best/``.
+    Parameters
+    ----------
+    problem : Problem
+        What :func:`~hingebody.identify.make_problem` returns.
+    method : {"local", "global"}
+        "local": the SQP from x₀ and the further starts. "global": first explore the bounds
+        (``search``, :mod:`.optimisers.search`), then polish the best distinct candidates.
+    search : SearchOptions, optional
+        The global phase: strategy ("screen" or "de"), points, polishes, their budget.
+    x0 : float, sequence or dict, optional
+        The start: one factor for every group, one per group, or {group: factor}; default 1.
+    designs : list, optional
+        Further starts (local).
+    starts : int
+        Latin-hypercube starts beside x₀ (local; scipy.stats.qmc, ``seed``).
+    options : Options, optional
+        Seed 001's Table 2 criteria (TolFun, TolX, TolCon, MaxIter, MaxFunEvals) and the
+        subproblem solver.
+    executor, workers, scheduler
+        Where the simulations run: any ``concurrent.futures.Executor``, else a Dask cluster at
+        ``scheduler``, else a local process pool of ``workers`` (default one per core; 1: serial).
+    out : path, optional
+        Every finished simulation and iteration is written there as it happens (history.csv,
+        iterations.csv, traces/), then result.json, tables.md, best/ and the plots (``report``).
+    resume : bool
+        Replay ``out``'s finished simulations instead of running them again.
+    progress : bool
+        A progress bar with the start, iteration, F, the best F and the simulations.
+
+    Returns
+    -------
+    OptimizeResult
+        ``x`` {group: factor}; ``fun`` F at x (Eq. 3.1, or the problem's criterion); ``fun0`` F at
+        x₀; ``success`` and ``message`` (the verdict: local minimum, or global with its basins);
+        ``nit`` iterations of the best start; ``nfev`` simulations the optimiser asked for;
+        ``maxcv`` the largest relative constraint violation; ``x0``; ``start`` (the best start's
+        label); ``method``; ``fun_explained`` (the F the reference's noise explains, None for a
+        criterion); ``basins`` (distinct minima within 20 % of the best F, best first: start, x,
+        fun, maxcv); ``global`` (method "global": the phase's strategy, best point, simulations,
+        wall time and polish starts); ``errors`` (Eq. 2.1 per accelerometer, initial and optimal);
+        ``raw`` (F and errors of the raw model); ``constraints`` (bounds and values at x);
+        ``starts`` (Table 7: one summary per start); ``iterations`` (Table 3 of the best start);
+        ``identifiability`` (singular values, standard errors, undeterminable groups);
+        ``fd_step``, ``noise``, ``fd_source``; ``subproblem``; ``options``; ``simulations``
+        (asked for, with the Jacobian, simulated, replayed); ``wall_time`` [s]; ``problem``.
+
+    Examples
+    --------
+    >>> res = identify(problem, method="global", out="out/global")  # doctest: +SKIP
+    >>> res.x, res.fun0, res.fun, res.basins  # doctest: +SKIP
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
