@@ -173,78 +173,31 @@ def _impulse_shares(vehicle: Vehicle, dofs: list, raw: RawRun, dt: float) -> dic
 
 def build_result(vehicle: Vehicle, sc: Scenario, dofs: list, bank: LawBank, wall_x: float,
                  raw: RawRun) -> CrashResult:
+    """The CrashResult of a run's recorded states: channels, hinge traces, energies, pulse figures."""
     dt = sc.step
     every = max(int(round(1.0 / (sc.sample_rate * dt))), 1)
     out = slice(0, None, every)
-    t = raw.time[out]
-    dt_out = dt * every
-    ch: dict[str, np.ndarray] = {}
-
-    for k, a in enumerate(vehicle.accelerometers):
-        ag = raw.acc_global[:, k, :] / G0
-        al = raw.acc_local[:, k, :] / G0
-        for label, trace in (("x", ag[:, 0]), ("local x", al[:, 0]), ("local y", al[:, 1]), ("local z", al[:, 2])):
-            ch[f"{a.name}: acceleration {label} [g]"] = trace[out]
-            ch[f"{a.name}: acceleration {label} CFC60 [g]"] = _filtered(trace, dt, 60)[out]
-        ch[f"{a.name}: velocity x [m/s]"] = _filtered(raw.acc_vel[:, k, 0], dt, 180)[out]
-        for i, axis in enumerate("xyz"):
-            ch[f"{a.name}: velocity local {axis} [m/s]"] = _filtered(raw.acc_vel_local[:, k, i], dt, 180)[out]
-        for i, axis in enumerate("xyz"):
-            disp = raw.acc_pos[:, k, i] - raw.acc_pos[0, k, i]
-            ch[f"{a.name}: displacement {axis} [m]"] = _filtered(disp, dt, 180, slope=sc.speed if i == 0 else 0.0)[out]
-
+    ch = _accelerometer_channels(vehicle, sc, raw, out)
     grid, outside = _cells(vehicle, sc, raw)
     barrier = grid.sum(axis=(1, 2)) + outside
     ch["barrier force [N]"] = barrier[out]
     ch["barrier force CFC60 [N]"] = _filtered(barrier, dt, 60)[out]
     ch["barrier force outside cells [N]"] = outside[out]
-
-    elastic, broken = _elastic_traces(bank, raw)
-    work = _cumwork(raw.force, raw.disp)
-    damp_work = _cumwork(raw.damping_applied * raw.vel, raw.disp)
-    spring_work = work - damp_work
-    hinges = {}
-    for i, d in enumerate(dofs):
-        u = ("rad", "N*m", "J") if d.rotational else ("m", "N", "J")
-        hinges[d.name] = {
-            f"deformation [{u[0]}]": raw.disp[out, i], f"force [{u[1]}]": raw.force[out, i],
-            "work [J]": work[out, i], "plastic energy [J]": (spring_work - elastic)[out, i],
-            "elastic energy [J]": elastic[out, i], "damping energy [J]": damp_work[out, i],
-            "broken": broken[out, i],
-        }
-
-    ke = raw.body_ke.sum(axis=1)
-    pe = (raw.body_pos[..., 2] @ raw.body_mass) * (9.81 if sc.gravity else 0.0)
-    is_contact = np.array([d.contact for d in dofs], dtype=bool)
-    e_hinge, e_contact = work[:, ~is_contact].sum(axis=1), work[:, is_contact].sum(axis=1)
-    balance = ke[0] - ke - work.sum(axis=1) - (pe - pe[0])
-    ch["energy kinetic [J]"] = ke[out]
-    ch["energy hinges [J]"] = e_hinge[out]
-    ch["energy contacts [J]"] = e_contact[out]
-    ch["energy damping [J]"] = damp_work.sum(axis=1)[out]
-    ch["energy plastic [J]"] = (spring_work - elastic).sum(axis=1)[out]
-    ch["energy elastic [J]"] = elastic.sum(axis=1)[out]
-    ch["energy gravity [J]"] = -(pe - pe[0])[out]
-    for g in sorted({d.group for d in dofs}):
-        sel = np.array([d.group == g for d in dofs])
-        ch[f"energy group {g} [J]"] = work[:, sel].sum(axis=1)[out]
-    ch["energy balance error [J]"] = balance[out]
-
-    v0 = sc.speed
+    hinges, energies, broken, err, ke0 = _hinges_and_energies(vehicle, sc, dofs, bank, raw, out)
+    ch.update(energies)
     # pulse figures integrate the CFC60 pulse from the steady pre-impact motion on
     n_pre = int(round(PRE_IMPACT / dt))
     t_pre = np.concatenate([dt * np.arange(-n_pre, 0), raw.time])
-    pulse = {a.name: signals.pulse_figures(t_pre, _filtered(raw.acc_global[:, k, 0], dt, 60, keep_pre=True), v0)
+    pulse = {a.name: signals.pulse_figures(t_pre, _filtered(raw.acc_global[:, k, 0], dt, 60, keep_pre=True), sc.speed)
              for k, a in enumerate(vehicle.accelerometers)}
-    err = float(np.max(np.abs(balance)) / ke[0]) if ke[0] > 0 else 0.0
     if err > BALANCE_WARNING:
         warnings.warn(f"{vehicle.name}: energy balance error {100 * err:.2f} % of the initial kinetic energy "
                       f"exceeds {100 * BALANCE_WARNING:g} %; the solver step {dt:g} s is too large for the "
                       "stiffest hinge or contact", SimulationWarning, stacklevel=3)
     summary = {
-        "vehicle": vehicle.name, "scenario": sc.name, "impact speed [km/h]": v0 * 3.6,
+        "vehicle": vehicle.name, "scenario": sc.name, "impact speed [km/h]": sc.speed * 3.6,
         "duration [ms]": sc.duration * 1e3, "mass [kg]": vehicle.mass,
-        "initial kinetic energy [J]": float(ke[0]),
+        "initial kinetic energy [J]": ke0,
         "energy balance error [% of initial kinetic energy]": 100 * err,
         "barrier force peak [kN]": float(np.max(barrier)) / 1e3,
         "barrier force peak CFC60 [kN]": float(np.max(ch["barrier force CFC60 [N]"])) / 1e3,
@@ -258,11 +211,62 @@ def build_result(vehicle: Vehicle, sc: Scenario, dofs: list, bank: LawBank, wall
         "Newton iterations per step": raw.solver_stats["Newton iterations"] / raw.steps,
         "Jacobian updates": raw.solver_stats["Jacobian updates"],
         "repeated solves (hinge changed its piece)": raw.solver_stats["repeated solves (hinge changed its piece)"],
-        "output sample rate [Hz]": 1.0 / dt_out, "wall x [m]": wall_x,
+        "output sample rate [Hz]": 1.0 / (dt * every), "wall x [m]": wall_x,
     }
     return CrashResult(
-        vehicle=vehicle.name, scenario={"name": sc.name, "speed [m/s]": v0, "duration [s]": sc.duration},
-        scales={d.group: float(s) for d, s in zip(dofs, raw.scale)}, time=t, channels=ch, hinges=hinges,
+        vehicle=vehicle.name, scenario={"name": sc.name, "speed [m/s]": sc.speed, "duration [s]": sc.duration},
+        scales={d.group: float(s) for d, s in zip(dofs, raw.scale)}, time=raw.time[out], channels=ch, hinges=hinges,
         cells=grid[out], pulse=pulse, summary=summary,
         poses={"time [s]": raw.pose_time, "position [m]": raw.pose_pos, "rotation": raw.pose_rot,
                "velocity [m/s]": raw.pose_vel})
+
+
+def _accelerometer_channels(vehicle: Vehicle, sc: Scenario, raw: RawRun, out: slice) -> dict[str, np.ndarray]:
+    """Accelerations (raw and CFC60; global x, local x, y, z) [g], velocities (CFC180) [m/s] and
+    displacements (CFC180) [m] of every accelerometer on the output grid."""
+    dt, ch = sc.step, {}
+    for k, a in enumerate(vehicle.accelerometers):
+        ag = raw.acc_global[:, k, :] / G0
+        al = raw.acc_local[:, k, :] / G0
+        for label, trace in (("x", ag[:, 0]), ("local x", al[:, 0]), ("local y", al[:, 1]), ("local z", al[:, 2])):
+            ch[f"{a.name}: acceleration {label} [g]"] = trace[out]
+            ch[f"{a.name}: acceleration {label} CFC60 [g]"] = _filtered(trace, dt, 60)[out]
+        ch[f"{a.name}: velocity x [m/s]"] = _filtered(raw.acc_vel[:, k, 0], dt, 180)[out]
+        for i, axis in enumerate("xyz"):
+            ch[f"{a.name}: velocity local {axis} [m/s]"] = _filtered(raw.acc_vel_local[:, k, i], dt, 180)[out]
+        for i, axis in enumerate("xyz"):
+            disp = raw.acc_pos[:, k, i] - raw.acc_pos[0, k, i]
+            ch[f"{a.name}: displacement {axis} [m]"] = _filtered(disp, dt, 180, slope=sc.speed if i == 0 else 0.0)[out]
+    return ch
+
+
+def _hinges_and_energies(vehicle: Vehicle, sc: Scenario, dofs: list, bank: LawBank, raw: RawRun, out: slice):
+    """Per hinge DOF its traces; the energy channels; the broken flags; the energy balance error
+    (a fraction of the initial kinetic energy) and the initial kinetic energy [J]."""
+    elastic, broken = _elastic_traces(bank, raw)
+    work = _cumwork(raw.force, raw.disp)
+    damp_work = _cumwork(raw.damping_applied * raw.vel, raw.disp)
+    spring_work = work - damp_work
+    hinges = {}
+    for i, d in enumerate(dofs):
+        u = ("rad", "N*m", "J") if d.rotational else ("m", "N", "J")
+        hinges[d.name] = {
+            f"deformation [{u[0]}]": raw.disp[out, i], f"force [{u[1]}]": raw.force[out, i],
+            "work [J]": work[out, i], "plastic energy [J]": (spring_work - elastic)[out, i],
+            "elastic energy [J]": elastic[out, i], "damping energy [J]": damp_work[out, i],
+            "broken": broken[out, i],
+        }
+    ke = raw.body_ke.sum(axis=1)
+    pe = (raw.body_pos[..., 2] @ raw.body_mass) * (9.81 if sc.gravity else 0.0)
+    is_contact = np.array([d.contact for d in dofs], dtype=bool)
+    e_hinge, e_contact = work[:, ~is_contact].sum(axis=1), work[:, is_contact].sum(axis=1)
+    balance = ke[0] - ke - work.sum(axis=1) - (pe - pe[0])
+    ch = {"energy kinetic [J]": ke[out], "energy hinges [J]": e_hinge[out], "energy contacts [J]": e_contact[out],
+          "energy damping [J]": damp_work.sum(axis=1)[out], "energy plastic [J]": (spring_work - elastic).sum(axis=1)[out],
+          "energy elastic [J]": elastic.sum(axis=1)[out], "energy gravity [J]": -(pe - pe[0])[out]}
+    for g in sorted({d.group for d in dofs}):
+        sel = np.array([d.group == g for d in dofs])
+        ch[f"energy group {g} [J]"] = work[:, sel].sum(axis=1)[out]
+    ch["energy balance error [J]"] = balance[out]
+    err = float(np.max(np.abs(balance)) / ke[0]) if ke[0] > 0 else 0.0
+    return hinges, ch, broken, err, float(ke[0])
