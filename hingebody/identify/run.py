@@ -11,7 +11,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
-from ..errors import SimulationError
+from ..errors import InputError, SimulationError
 from .checkpoint import History, Iterations, check_problem
 from .evaluate import Evaluator, ProblemFunction, executor_for
 from .identifiability import identifiability
@@ -159,6 +159,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     search = search or SearchOptions()
     if method == "global":
         search.check()
+        if starts or designs:
+            raise InputError("starts and designs are further starts of the local method; the global one explores "
+                             "the bounds itself ([search] points, polish): give one or the other", key="starts")
     t_start = time.perf_counter()
     folder = Path(out) if out is not None else None
     points = starts_for(problem, x0, designs, starts, seed)
