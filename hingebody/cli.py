@@ -217,26 +217,43 @@ def _compare(args) -> int:
     return EXIT_INVALID if problem else 0
 
 
+IDENTIFY_FLAGS = {"reference": "--reference", "scenario": "--scenario", "method": "--method", "workers": "--workers",
+                  "scheduler": "--scheduler", "out": "--out", "starts": "--starts", "fd_step": "--fd-step",
+                  "groups": "--groups", "split": "--groups", "map": "--map", "x0": "--x0"}
+
+
+def _groups(text: str) -> tuple[list[str], dict[str, list[str]] | None]:
+    """``--groups A,B,NEW=H1+H2``: the design groups and the split ones."""
+    items = [g.partition("=") for g in text.split(",")]
+    split = {k.strip(): [h.strip() for h in v.split("+")] for k, sep, v in items if sep}
+    return [k.strip() for k, _, _ in items], split or None
+
+
 def _identify(args) -> int:
+    from .files import check_out
     from .identify import identify
+    from .identify.run import HISTORY
+    from .identify.schema import IDENTIFY, validate
     from .identify.spec import is_spec, load_spec, problem_from_spec
+    groups, split = _groups(args.groups) if args.groups is not None else (None, None)
+    flags = {"reference": args.reference, "scenario": args.scenario, "method": args.method, "workers": args.workers,
+             "scheduler": args.scheduler, "out": args.out, "starts": args.starts, "fd_step": args.fd_step,
+             "groups": groups, "split": split, "map": _mapping(args.map) if args.map else None,
+             "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0}
+    flags = validate({k: v for k, v in flags.items() if v is not None}, IDENTIFY, flags=IDENTIFY_FLAGS)
+    if args.out is not None:
+        check_out(args.out, marker=HISTORY)  # now, not after the simulations
     if is_spec(args.spec_or_vehicle):
         spec = load_spec(args.spec_or_vehicle)
     else:
         if not args.reference:
             raise InputError("give --reference REF (or an identification spec TOML)", key="--reference")
         spec = {"vehicle": args.spec_or_vehicle}
-    flags = {"reference": args.reference, "scenario": args.scenario, "method": args.method, "workers": args.workers,
-             "scheduler": args.scheduler, "out": args.out, "starts": args.starts, "fd_step": args.fd_step,
-             "groups": args.groups and [g.partition("=")[0].strip() for g in args.groups.split(",") if g.strip()],
-             "split": args.groups and {k.strip(): v.split("+") for k, _, v in
-                                       (g.partition("=") for g in args.groups.split(",") if "=" in g)} or None,
-             "map": _mapping(args.map) if args.map else None,
-             "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0}
-    spec.update({k: v for k, v in flags.items() if v is not None})
+    spec.update(flags)
     if args.global_search:
         spec["search"] = {**(spec.get("search") or {}), "global": True}
     spec.setdefault("out", Path("identify"))
+    check_out(spec["out"], marker=HISTORY, key="out" if args.out is None else "--out")
     problem, run, options = problem_from_spec(spec)
     res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
     print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
@@ -249,11 +266,15 @@ def _identify(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from .identify.calrun import calibrate
+    from .files import check_out
+    from .identify.calrun import MARKER, calibrate
     from .identify.calspec import load_calibration
+    if args.out is not None:
+        check_out(args.out, marker=MARKER)  # now, not after the references are simulated
     cal, de, options, run = load_calibration(args.spec)
-    out = args.out or run.pop("out") or Path("calibrate")
-    run.pop("out", None)
+    spec_out = run.pop("out")
+    out = check_out(args.out if args.out is not None else spec_out or "calibrate", marker=MARKER,
+                    key="--out" if args.out is not None or spec_out is None else "out")
     res = calibrate(cal, de=de, options=options, out=out, resume=args.resume, progress=sys.stderr.isatty(), **run)
     print(f"{cal.substitute.name}: multi-model Φ* {res.fun0:.4g} -> {res.fun:.4g} on {len(cal.of('calibration'))} "
           f"variants; single-model ({cal.single}) {res.single['fun0']:.4g} -> {res.single['fun']:.4g}; "
@@ -324,12 +345,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, help="local processes (default one per core; 1 = serial)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the simulations on a Dask cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--fd-step", type=float, dest="fd_step", help="relative forward-difference step (default: the noise study's, else 1e-2)")
-    p.add_argument("--out", type=Path, help="output folder (default ./identify)")
+    p.add_argument("--out", help="output folder (default ./identify)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its history.csv without re-running")
     p.set_defaults(func=_identify)
     p = sub.add_parser("calibrate", help="calibrate a substitute on an array of variant references (seed 000)")
     p.add_argument("spec", type=Path, metavar="SPEC", help="calibration spec TOML (see hingebody.identify.calspec)")
-    p.add_argument("--out", type=Path, help="output folder (default: the spec's out, else ./calibrate)")
+    p.add_argument("--out", help="output folder (default: the spec's out, else ./calibrate)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its histories without re-running")
     p.set_defaults(func=_calibrate)
     try:

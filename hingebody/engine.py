@@ -29,7 +29,7 @@ from exudyn.utilities import (
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
 from . import _kinematics, _lawkernel
-from .errors import SimulationError
+from .errors import SimulationError, expect
 from .laws import HingeLaw, LawBank
 from .result import CrashResult, RawRun, build_result
 from .vehicle import RANGES, Scenario, Vehicle
@@ -65,6 +65,8 @@ class CrashModel:
     """A vehicle's exudyn model for one scenario, built once and run many times."""
 
     def __init__(self, vehicle: Vehicle, scenario: str | Scenario | None = None) -> None:
+        expect(vehicle, Vehicle, "vehicle")
+        expect(scenario, (str, Scenario), "scenario", none=True)
         self.vehicle = vehicle
         self.scenario = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
         self._build()

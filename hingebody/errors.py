@@ -16,6 +16,16 @@ class InputError(ValueError):
         super().__init__(f"{where}: {field}{message}" if where else f"{field}{message}")
 
 
+def expect(value: object, kind: type | tuple[type, ...], name: str, *, none: bool = False) -> None:
+    """The Python API's type check: TypeError saying what ``name`` should be unless ``value`` is a ``kind``."""
+    if isinstance(value, kind) or (none and value is None):
+        return
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    want = " or ".join(k.__name__ for k in kinds) + (" or None" if none else "")
+    shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+    raise TypeError(f"{name}: expected {want}, got {type(value).__name__} {shown}")
+
+
 class InputWarning(UserWarning):
     """Input that is read but looks wrong (e.g. a table that seems cut off); one line naming the place."""
 

@@ -13,6 +13,11 @@ write to the same folder removes the hidden folders a killed writer left::
 
 ``marker`` is a file every result of this kind holds: an existing non-empty
 folder without it is not ours and is never replaced.
+
+A long run that checkpoints as it goes (``identify``, ``calibrate``) uses
+:func:`work_folder`: it works in ``out`` itself when that is new, else in a hidden
+sibling that replaces ``out`` when the run ends, so a kill leaves the earlier result
+whole; ``--resume`` continues in the sibling a killed run left.
 """
 
 from __future__ import annotations
@@ -45,8 +50,8 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def clean_leftovers(out: str | Path) -> list[Path]:
-    """Remove the hidden folders that killed writers of ``out`` left beside it; returns them."""
+def clean_leftovers(out: str | Path, keep: Path | None = None) -> list[Path]:
+    """Remove the hidden folders that killed writers of ``out`` left beside it (but ``keep``); returns them."""
     out = Path(out)
     removed = []
     if not out.parent.is_dir():
@@ -54,7 +59,7 @@ def clean_leftovers(out: str | Path) -> list[Path]:
     prefix = f".{out.name}{_TAG}"
     dead = []
     for p in out.parent.iterdir():
-        if not p.name.startswith(prefix):
+        if not p.name.startswith(prefix) or p == keep:
             continue
         try:
             kind, pid = p.name[len(prefix):].split("-")[:2]
@@ -74,6 +79,17 @@ def clean_leftovers(out: str | Path) -> list[Path]:
     return removed
 
 
+def _dead_writers(out: Path, kind: str) -> list[Path]:
+    """Hidden ``kind`` siblings of ``out`` whose writer is no longer running, newest first."""
+    prefix = f".{out.name}{_TAG}{kind}-"
+    found = []
+    for p in out.parent.iterdir() if out.parent.is_dir() else ():
+        pid = p.name[len(prefix):].split("-")[0] if p.name.startswith(prefix) else ""
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            found.append(p)
+    return sorted(found, key=lambda p: p.stat().st_mtime, reverse=True)
+
+
 def check_out(out: str | Path | None, *, marker: str, key: str = "--out") -> Path:
     """Validate a result folder before the work that fills it: InputError naming ``key`` if ``out`` is
     empty, a file, below a file, not writable, or a non-empty folder that is not a result (no ``marker``)."""
@@ -83,7 +99,7 @@ def check_out(out: str | Path | None, *, marker: str, key: str = "--out") -> Pat
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder; allowed: a new folder or an earlier result folder",
                          key=key)
-    if out.is_dir() and any(out.iterdir()) and not (out / marker).is_file():
+    if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
         raise InputError(f"{out} is a folder with other content (no {marker}); hingebody replaces a result "
                          "folder as a whole, so give a new or an empty folder, or an earlier result folder",
                          key=key)
@@ -156,3 +172,30 @@ def atomic_folder(out: str | Path, *, marker: str, key: str = "--out") -> Iterat
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextmanager
+def work_folder(out: str | Path, *, marker: str, resume: bool, key: str = "--out") -> Iterator[Path]:
+    """The folder a checkpointing run works in: ``out`` itself when it is new or empty (or on
+    ``resume``), else a hidden sibling that replaces ``out`` as a whole when the run ends. On an
+    exception or a kill the sibling stays, and ``resume`` continues in the newest one a dead run
+    left (a new run without ``resume`` removes them)."""
+    out = check_out(out, marker=marker, key=key)
+    if out.is_symlink():
+        out = out.resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    left = [p for p in _dead_writers(out, "new") if (p / marker).exists()] if resume else []
+    clean_leftovers(out, keep=left[0] if left else None)
+    work = None
+    if left:
+        work = _hidden(out, "new")
+        os.rename(left[0], work)  # ours now: others' clean_leftovers leave a live writer's folder alone
+    if work is None and (resume or not out.is_dir() or not any(out.iterdir())):
+        out.mkdir(exist_ok=True)
+        yield out
+        return
+    if work is None:
+        work = _hidden(out, "new")
+        work.mkdir()
+    yield work
+    commit(work, out)

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from . import signals
-from .errors import InputError
+from .errors import InputError, expect
 from .readers import traces_from_result
+from .result import CrashResult
 from .trace import Trace
 
 ISO_DT = 1e-4  # ISO/TS 18571 sample interval [s] (10 kHz)
@@ -198,6 +199,9 @@ def compare(model_traces, reference: dict[str, Trace], mapping: dict[str, str], 
     the figures of a standing vehicle (:func:`hingebody.signals.pulse_figures`); ``v0`` [m/s] overrides both. Force and
     displacement channels get the Eq. 27 normaliser over all mapped channels of their quantity.
     """
+    expect(model_traces, (dict, CrashResult), "model_traces")
+    expect(reference, dict, "reference")
+    expect(mapping, dict, "mapping")
     if not mapping:
         raise InputError("no channels to compare: give a mapping model_channel -> reference_channel")
     if not isinstance(model_traces, dict):

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import Executor
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from ..errors import expect
+from ..files import work_folder
 from .checkpoint import History, Iterations, check_problem
 from .evaluate import Evaluator, executor_for
 from .evaluate import ProblemFunction
@@ -19,6 +22,7 @@ from .variants import (ArrayEvaluator, Calibration, array_constraints, array_pro
                        references)
 
 LABELS = ("uncalibrated", "single", "multi")
+MARKER = "variants"  # every calibration folder holds it from the start
 
 
 def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: dict, de: DEOptions,
@@ -70,70 +74,74 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
     per-variant ``errors``, ``predictions`` (target values per variant), ``r2`` on the validation set.
     """
     from .calreport import predictions, r2_table, variant_errors, write_calibration
+    expect(cal, Calibration, "cal")
+    expect(de, DEOptions, "de", none=True)
+    expect(options, Options, "options", none=True)
+    expect(executor, Executor, "executor", none=True)
     de, options = de or DEOptions(), options or Options(tol_fun=FINE_TOL_FUN)
     t_start = time.perf_counter()
-    folder = Path(out) if out is not None else None
-    if folder is not None:
-        folder.mkdir(parents=True, exist_ok=True)
-        check_problem(folder / "problem.json", {**cal.describe(), "de": vars(de), "sqp": vars(options)}, resume)
-    bar = _Progress(progress)
-    iterations = Iterations(folder / "iterations.csv", cal.groups) if folder else None
-    log: dict[str, list] = {}
+    with work_folder(out, marker=MARKER, resume=resume) if out is not None else nullcontext() as folder:
+        if folder is not None:
+            (folder / MARKER).mkdir(exist_ok=True)  # first: it marks the folder as a calibration's
+            check_problem(folder / "problem.json", {**cal.describe(), "de": vars(de), "sqp": vars(options)}, resume)
+        bar = _Progress(progress)
+        iterations = Iterations(folder / "iterations.csv", cal.groups) if folder else None
+        log: dict[str, list] = {}
 
-    def record(label, row):
-        log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation", "simulations")})
-        bar.iteration(label, row)
-        if iterations:
-            iterations.append(label, row)
-    histories: dict = {}
-    try:
-        with executor_for(workers, scheduler, executor) as ex:
-            refs = references(cal, folder / "references", ex) if folder else _references_in_memory(cal, ex)
-            problems = {v.name: cal.variant_problem(v, *refs[v.name]) for v in cal.variants}
-            for n, p in problems.items():
-                if folder:
-                    (folder / "variants" / n).mkdir(parents=True, exist_ok=True)
-                histories[n] = History(folder / "variants" / n / "history.csv", p, resume) if folder else _NoHistory()
-            evaluators = {n: Evaluator(p, ex, histories[n], 10 ** 9, on_simulation=bar.simulation)
-                          for n, p in problems.items()}
-            constraints = raw_constraints(problems, evaluators)
-            calib = [v.name for v in cal.of("calibration")]
-            runs = {"multi": _calibrate_set("multi", {n: problems[n] for n in calib}, {n: evaluators[n] for n in calib},
-                                            {n: constraints[n] for n in calib}, de, options, record),
-                    "single": _calibrate_set("single", {cal.single: problems[cal.single]},
-                                             {cal.single: evaluators[cal.single]},
-                                             {cal.single: constraints[cal.single]}, de, options, record)}
-            everything = ArrayEvaluator(evaluators)
-            ones = np.ones(len(cal.groups))
-            at = dict(zip(LABELS, everything([ones, runs["single"]["x"], runs["multi"]["x"]])))
-            details = evaluators[cal.single].detail([ones, runs["multi"]["x"]], "result") if report and folder else None
-            simulated = sum(ev.simulations for ev in evaluators.values())
-            replayed = sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values())
-    finally:
-        bar.close()
-        for h in histories.values():
-            h.close()
-        if iterations:
-            iterations.close()
-    pred = predictions(cal, problems, {k: e.measures for k, e in at.items()})
-    multi, single = runs["multi"], runs["single"]
-    nominal = problems[cal.single]
-    res = OptimizeResult(
-        x=nominal.scales(multi["x"]), fun=multi["fun"], fun0=multi["fun0"], success=multi["success"],
-        message=multi["message"], nit=multi["de"]["generations"], nfev=multi["de"]["points"], maxcv=multi["maxcv"],
-        x0=nominal.scales(ones), de=multi["de"], polish=multi.get("polish"),
-        single={"x": nominal.scales(single["x"]), "fun": single["fun"], "fun0": single["fun0"],
-                "maxcv": single["maxcv"], "message": single["message"], "de": single["de"],
-                "polish": single.get("polish"), "variant": cal.single},
-        errors=variant_errors(cal, problems, {k: e.measures for k, e in at.items()}), predictions=pred,
-        r2=r2_table(pred), iterations={k: [{**r, "x": nominal.scales(r["x"])} for r in v] for k, v in log.items()},
-        de_options=vars(de), options=vars(options),
-        simulations={"simulated": simulated, "replayed": replayed,
-                     "multi": multi["simulations"], "single": single["simulations"]},
-        wall_time=time.perf_counter() - t_start, problem=cal.describe())
-    if folder is not None:
-        write_calibration(res, cal, problems, folder, details, figures=report)
-    return res
+        def record(label, row):
+            log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation", "simulations")})
+            bar.iteration(label, row)
+            if iterations:
+                iterations.append(label, row)
+        histories: dict = {}
+        try:
+            with executor_for(workers, scheduler, executor) as ex:
+                refs = references(cal, folder / "references", ex) if folder else _references_in_memory(cal, ex)
+                problems = {v.name: cal.variant_problem(v, *refs[v.name]) for v in cal.variants}
+                for n, p in problems.items():
+                    if folder:
+                        (folder / MARKER / n).mkdir(parents=True, exist_ok=True)
+                    histories[n] = History(folder / MARKER / n / "history.csv", p, resume) if folder else _NoHistory()
+                evaluators = {n: Evaluator(p, ex, histories[n], 10 ** 9, on_simulation=bar.simulation)
+                              for n, p in problems.items()}
+                constraints = raw_constraints(problems, evaluators)
+                calib = [v.name for v in cal.of("calibration")]
+                runs = {"multi": _calibrate_set("multi", {n: problems[n] for n in calib}, {n: evaluators[n] for n in calib},
+                                                {n: constraints[n] for n in calib}, de, options, record),
+                        "single": _calibrate_set("single", {cal.single: problems[cal.single]},
+                                                 {cal.single: evaluators[cal.single]},
+                                                 {cal.single: constraints[cal.single]}, de, options, record)}
+                everything = ArrayEvaluator(evaluators)
+                ones = np.ones(len(cal.groups))
+                at = dict(zip(LABELS, everything([ones, runs["single"]["x"], runs["multi"]["x"]])))
+                details = evaluators[cal.single].detail([ones, runs["multi"]["x"]], "result") if report and folder else None
+                simulated = sum(ev.simulations for ev in evaluators.values())
+                replayed = sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values())
+        finally:
+            bar.close()
+            for h in histories.values():
+                h.close()
+            if iterations:
+                iterations.close()
+        pred = predictions(cal, problems, {k: e.measures for k, e in at.items()})
+        multi, single = runs["multi"], runs["single"]
+        nominal = problems[cal.single]
+        res = OptimizeResult(
+            x=nominal.scales(multi["x"]), fun=multi["fun"], fun0=multi["fun0"], success=multi["success"],
+            message=multi["message"], nit=multi["de"]["generations"], nfev=multi["de"]["points"], maxcv=multi["maxcv"],
+            x0=nominal.scales(ones), de=multi["de"], polish=multi.get("polish"),
+            single={"x": nominal.scales(single["x"]), "fun": single["fun"], "fun0": single["fun0"],
+                    "maxcv": single["maxcv"], "message": single["message"], "de": single["de"],
+                    "polish": single.get("polish"), "variant": cal.single},
+            errors=variant_errors(cal, problems, {k: e.measures for k, e in at.items()}), predictions=pred,
+            r2=r2_table(pred), iterations={k: [{**r, "x": nominal.scales(r["x"])} for r in v] for k, v in log.items()},
+            de_options=vars(de), options=vars(options),
+            simulations={"simulated": simulated, "replayed": replayed,
+                         "multi": multi["simulations"], "single": single["simulations"]},
+            wall_time=time.perf_counter() - t_start, problem=cal.describe())
+        if folder is not None:
+            write_calibration(res, cal, problems, folder, details, figures=report)
+        return res
 
 
 def _references_in_memory(cal: Calibration, ex) -> dict:

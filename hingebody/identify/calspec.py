@@ -50,29 +50,14 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from .variants import Calibration, Variant, latin_hypercube
 from .optimisers import DEOptions, Options
 from .optimisers.sqp import FINE_TOL_FUN
+from .schema import CALIBRATE, validate
 from .spec import OPTION_KEYS
+from .variants import Calibration, Variant, latin_hypercube
 
-KEYS = {"substitute", "reference_vehicle", "scenario", "groups", "bounds", "accelerometers", "objective", "velocity",
-        "single", "fd_step", "workers", "scheduler", "out", "variant", "latin_hypercube", "de", "options"}
 DE_KEYS = {"population": "population", "CR": "cr", "F": "f", "generations": "generations", "strategy": "strategy",
            "tol": "tol", "seed": "seed", "penalty": "penalty", "polish": "polish"}
-VARIANT_KEYS = {"name", "set", "factors", "mass", "reference", "scenario", "map"}
-LHS_KEYS = {"n", "calibration", "seed", "factors", "mass"}
-
-
-def _unknown(data: dict, allowed: set, where: str, key: str | None = None) -> None:
-    bad = sorted(set(data) - set(allowed))
-    if bad:
-        raise InputError(f"unknown key(s) {', '.join(bad)}; allowed: {', '.join(sorted(allowed))}", file=where, key=key)
-
-
-def _range(v, key: str, where: str) -> tuple[float, float]:
-    if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and v[0] < v[1]):
-        raise InputError(f"expected [low, high] with low < high, got {v!r}", file=where, key=key)
-    return float(v[0]), float(v[1])
 
 
 def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options, dict]:
@@ -81,49 +66,31 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
     path = Path(path)
     where = str(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as e:
         raise InputError(f"cannot read: {e.strerror}", file=where) from None
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"not valid TOML: {e}", file=where) from None
-    _unknown(data, KEYS, where)
-    if "substitute" not in data:
-        raise InputError("the spec needs 'substitute' (the vehicle to calibrate)", file=where, key="substitute")
+    data = validate(data, CALIBRATE, file=where)
+    lhs = data.get("latin_hypercube")
+    if lhs and not lhs.get("calibration", 0) <= lhs.get("n", 12):
+        raise InputError(f"calibration = {lhs['calibration']}: between 0 and n = {lhs.get('n', 12)}", file=where,
+                         key="latin_hypercube.calibration")
+    if not data.get("variant") and not lhs:
+        raise InputError("no variants: give [[variant]] entries or a [latin_hypercube]", file=where)
     base = path.parent
     substitute = load_vehicle(base / data["substitute"])
     reference = load_vehicle(base / data["reference_vehicle"]) if data.get("reference_vehicle") else None
-    variants = []
-    for i, v in enumerate(data.get("variant") or []):
-        _unknown(v, VARIANT_KEYS, where, f"variant[{i}]")
-        if "name" not in v:
-            raise InputError("a variant needs a name", file=where, key=f"variant[{i}]")
-        factors = {str(k): float(x) for k, x in dict(v.get("factors") or {}).items()}
-        variants.append(Variant(str(v["name"]), factors, None if v.get("mass") is None else float(v["mass"]),
-                                str(v.get("set", "calibration")),
-                                base / v["reference"] if v.get("reference") else None,
-                                v.get("scenario"), {str(a): str(c) for a, c in dict(v.get("map") or {}).items()} or None))
-    lhs = data.get("latin_hypercube")
+    variants = [Variant(v["name"], v.get("factors", {}), v.get("mass"), v.get("set", "calibration"),
+                        base / v["reference"] if v.get("reference") else None, v.get("scenario"), v.get("map") or None)
+                for v in data.get("variant", [])]
     if lhs:
-        _unknown(lhs, LHS_KEYS, where, "latin_hypercube")
-        n, k = int(lhs.get("n", 12)), int(lhs.get("calibration", 0))
-        if not 0 <= k <= n:
-            raise InputError(f"calibration = {k}: between 0 and n = {n}", file=where, key="latin_hypercube")
-        factors = {g: _range(r, f"latin_hypercube.factors.{g}", where) for g, r in dict(lhs.get("factors") or {}).items()}
-        mass = _range(lhs["mass"], "latin_hypercube.mass", where) if lhs.get("mass") else None
-        variants += latin_hypercube(n, factors, mass, k, int(lhs.get("seed", 0)))
-    if not variants:
-        raise InputError("no variants: give [[variant]] entries or a [latin_hypercube]", file=where)
+        variants += latin_hypercube(lhs.get("n", 12), {g: tuple(r) for g, r in lhs.get("factors", {}).items()},
+                                    lhs.get("mass"), lhs.get("calibration", 0), lhs.get("seed", 0))
     groups = data.get("groups") or list(substitute.meta.get("design_groups") or substitute.groups)
-    de_data = dict(data.get("de") or {})
-    _unknown(de_data, set(DE_KEYS), where, "de")
-    de = DEOptions(**{DE_KEYS[k]: v for k, v in de_data.items()})
-    try:
-        de.check()
-    except ValueError as e:
-        raise InputError(str(e), file=where, key="de") from None
-    opts = dict(data.get("options") or {})
-    _unknown(opts, set(OPTION_KEYS), where, "options")
-    options = Options(**({"tol_fun": FINE_TOL_FUN} | {OPTION_KEYS[k]: v for k, v in opts.items()}))
+    _check_names(substitute, reference, data, groups, where)
+    de = DEOptions(**{DE_KEYS[k]: v for k, v in data.get("de", {}).items()})
+    options = Options(**({"tol_fun": FINE_TOL_FUN} | {OPTION_KEYS[k]: v for k, v in data.get("options", {}).items()}))
     try:
         cal = Calibration(substitute, reference, data.get("scenario"), variants, list(groups), data.get("bounds"),
                           data.get("accelerometers"), data.get("objective", "hybrid"), data.get("velocity", False),
@@ -135,3 +102,26 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
     run = {k: data[k] for k in ("workers", "scheduler") if data.get(k) is not None}
     run["out"] = base / data["out"] if data.get("out") else None
     return cal, de, options, run
+
+
+def _check_names(substitute, reference, data: dict, groups: list[str], where: str) -> None:
+    """The scenarios and groups the spec names exist in the vehicles, before any reference is simulated."""
+    cars = [substitute] + ([reference] if reference is not None else [])
+    variants = data.get("variant", [])
+    scenarios = {"scenario": data.get("scenario")} | {f"variant[{i}].scenario": v.get("scenario")
+                                                     for i, v in enumerate(variants)}
+    for key, sc in scenarios.items():
+        for car in cars:
+            try:
+                car.scenario(sc)
+            except KeyError as e:
+                raise InputError(e.args[0], file=where, key=key) from None
+    factors = {"groups": dict.fromkeys(groups)} | {f"variant[{i}].factors": v.get("factors", {})
+                                                   for i, v in enumerate(variants)}
+    factors["latin_hypercube.factors"] = data.get("latin_hypercube", {}).get("factors", {})
+    for key, named in factors.items():
+        for car in cars[:1] if key == "groups" else cars:
+            bad = sorted(set(named) - set(car.groups))
+            if bad:
+                raise InputError(f"unknown group(s) {', '.join(bad)}; vehicle {car.name!r} has: "
+                                 f"{', '.join(car.groups)}", file=where, key=key)

@@ -50,20 +50,29 @@ class History:
         self._next = 0
         self.traces_dir = self.path.with_name("traces")
         self.traces_dir.mkdir(exist_ok=True)
-        if resume and self.path.is_file():
-            self._load()
+        if resume and self.path.is_file() and self._load():
             self.fh = open(self.path, "a", newline="")
         else:
             self.fh = open(self.path, "w", newline="")
             _write_line(self.fh, self.header)
 
-    def _load(self) -> None:
-        text = self.path.read_text()
+    def _load(self) -> bool:
+        """Read the history back for replay; False when it holds nothing yet."""
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as e:
+            raise InputError(f"damaged history: byte {e.start} is not UTF-8 text; allowed: the history.csv a run "
+                             "wrote, else start afresh in a new --out folder", file=str(self.path)) from None
         if not text.endswith("\n"):  # a row cut by a kill: drop it, it is simulated again
             text = text[: text.rfind("\n") + 1]
             self.path.write_text(text)
-        rows = list(csv.reader(io.StringIO(text)))
-        if not rows or rows[0] != self.header:
+        try:
+            rows = list(csv.reader(io.StringIO(text)))
+        except csv.Error as e:
+            raise InputError(f"not a history: {e}", file=str(self.path)) from None
+        if not rows:  # killed before its header was written: nothing to replay
+            return False
+        if rows[0] != self.header:
             raise InputError("the history belongs to another problem (its columns differ); resume with the "
                              "same groups and accelerometers or use a new --out folder", file=str(self.path))
         n = len(self.problem.groups)
@@ -76,6 +85,7 @@ class History:
                 raise InputError("not a history row", file=str(self.path), row=i) from None
             self.replay[x] = ev
             self._next = max(self._next, ev.id + 1)
+        return True
 
     def _trace_path(self, id: int) -> Path:
         return self.traces_dir / f"{id}.csv.gz"
@@ -137,7 +147,11 @@ def check_problem(path: Path, description: dict, resume: bool) -> None:
     """Write ``DIR/problem.json``; on resume, refuse a folder that holds another problem."""
     text = json.dumps(description, indent=2, sort_keys=True, default=str) + "\n"
     if resume and path.is_file():
-        if json.loads(path.read_text()) != json.loads(text):
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as e:
+            raise InputError(f"not a problem description ({e}); use a new --out folder", file=str(path)) from None
+        if saved != json.loads(text):
             raise InputError("the folder holds another identification problem (problem.json differs); "
                              "resume with the same spec or use a new --out folder", file=str(path))
         return

@@ -28,8 +28,8 @@ from ..metrics import f_norm_eq27, normalised_l2
 from ..units import G0
 from .objective import PENALTY, residuals
 from .problem import Target
+from .schema import OBJECTIVE, Table, validate
 
-KINDS = ("seed001", "normalised", "hybrid")
 QUANTITIES = ("acceleration", "velocity", "displacement")
 PEAK = "peak CFC60 [g]"
 INTRUSION = "intrusion [m]"
@@ -170,37 +170,28 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
     """
     if spec is None:
         return None
-    spec = {"kind": spec} if isinstance(spec, str) else dict(spec)
-    allowed = {"kind", "beta", "omega", "peak", "intrusion", "gamma", "reference"}
-    unknown = sorted(set(spec) - allowed)
-    if unknown:
-        raise InputError(f"unknown objective key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}",
-                         key="objective")
+    spec = validate({"objective": spec}, Table({"objective": OBJECTIVE}))["objective"]
+    spec = {"kind": spec} if isinstance(spec, str) else spec
     kind = spec.get("kind", "seed001")
-    if kind not in KINDS:
-        raise InputError(f"objective kind {kind!r}; allowed: {', '.join(KINDS)}", key="objective.kind")
     if kind == "seed001":
         return None
-    beta = float(spec.get("beta", 0.5))
-    if not 0.0 <= beta <= 1.0:
-        raise InputError(f"beta = {beta:g}; allowed: 0 to 1", key="objective.beta")
-    omega = {q: float(v) for q, v in ({q: 1.0 for q in QUANTITIES} | dict(spec.get("omega") or {})).items()}
-    bad = sorted(set(omega) - set(QUANTITIES))
-    if bad or any(v < 0 for v in omega.values()) or not any(omega.values()):
-        raise InputError(f"omega: weights >= 0 of {', '.join(QUANTITIES)}, not all zero", key="objective.omega")
+    beta = spec.get("beta", 0.5)
+    omega = {q: 1.0 for q in QUANTITIES} | dict(spec.get("omega") or {})
+    if not any(omega.values()):
+        raise InputError(f"weights of {', '.join(QUANTITIES)} are all zero; allowed: at least one > 0",
+                         key="objective.omega")
     peak = spec.get("peak")
     if kind == "hybrid" and peak is None:
         peak = "B_pillar_bot" if "B_pillar_bot" in targets else next(iter(targets))
     if peak is not None and peak not in targets:
         raise InputError(f"peak accelerometer {peak!r} is not in the problem ({', '.join(targets)})",
                          key="objective.peak")
-    intrusion = {str(k): str(v) for k, v in dict(spec.get("intrusion") or {}).items()}
-    gamma = {str(k): float(v) for k, v in dict(spec.get("gamma") or {}).items()}
+    intrusion, gamma = dict(spec.get("intrusion") or {}), dict(spec.get("gamma") or {})
     bad = sorted(set(gamma) - {"peak", *intrusion})
     if bad:
         raise InputError(f"gamma for {', '.join(bad)}, which is neither 'peak' nor an intrusion point",
                          key="objective.gamma")
-    reference = {str(k): float(v) for k, v in dict(spec.get("reference") or {}).items()}
+    reference = dict(spec.get("reference") or {})
     if peak is not None:
         t = targets[peak]
         reference.setdefault(f"{PEAK}: {peak}", peak_g(t.acc))

@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import signals
-from ..errors import InputError
+from ..errors import InputError, expect
 from ..metrics import pick_channel
 from ..trace import Trace
 from ..vehicle import Scenario, Vehicle
+from .schema import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
 
 SMOOTHING = 0.02  # ε of the optimiser's rounded |r|: this fraction of the reference's RMS acceleration
 SEED001_ACCELEROMETERS = ("A_pillar", "FW_center", "front_sill", "B_pillar_mid", "B_pillar_bot")
@@ -242,10 +243,9 @@ def fd_settings(fd_step, vehicle: Vehicle) -> tuple[float, float | None, str]:
     Without it, ``noise_study.json`` in the vehicle's folder is read when present, else
     the default relative step of 1e-2.
     """
-    if isinstance(fd_step, (int, float)) and not isinstance(fd_step, bool):
-        if not (0 < fd_step < 0.5):
-            raise InputError(f"fd_step must be a relative step in (0, 0.5), got {fd_step!r}", key="fd_step")
-        return float(fd_step), None, "given"
+    expect(fd_step, (int, float, str, Path), "fd_step", none=True)
+    if isinstance(fd_step, (int, float)):
+        return checked(fd_step, FD_STEP, "fd_step"), None, "given"
     path = Path(fd_step) if fd_step else None
     if path is None and vehicle.source:
         path = Path(vehicle.source).parent / NOISE_STUDY_FILE
@@ -255,17 +255,20 @@ def fd_settings(fd_step, vehicle: Vehicle) -> tuple[float, float | None, str]:
         return DEFAULT_FD_STEP, None, "default"
     try:
         data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, ValueError) as e:
         raise InputError(f"cannot read the noise study: {e}", file=str(path), key="fd_step") from None
 
     def largest(v):
         return max(float(u) for u in v.values()) if isinstance(v, dict) else (None if v is None else float(v))
     try:
         step, noise = largest(data["fd_step"]), largest(data.get("noise"))
-    except (KeyError, TypeError, ValueError):
+    except (KeyError, TypeError, ValueError, AttributeError):
         raise InputError("expected a key 'fd_step' holding a number or {group: number}", file=str(path),
                          key="fd_step") from None
-    return step, noise, str(path)
+    try:
+        return checked(step, FD_STEP, "fd_step"), checked(noise, NONNEGATIVE, "noise"), str(path)
+    except InputError as e:
+        raise InputError(e.message, file=str(path), key=e.key) from None
 
 
 def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str | Scenario | None = None,
@@ -285,7 +288,21 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     a seed 000 objective (:func:`.hybrid.make_criterion`). ``design``: factors every run multiplies
     the design variables by (a calibration variant's, :mod:`.variants`).
     """
-    splits = {k: list(v) for k, v in (splits or {}).items()}
+    expect(vehicle, Vehicle, "vehicle")
+    expect(reference, dict, "reference")
+    expect(scenario, (str, Scenario), "scenario", none=True)
+    expect(constraints, (list, tuple), "constraints", none=True)
+    for i, c in enumerate(constraints or []):
+        expect(c, Constraint, f"constraints[{i}]")
+        checked(c.lower, LIMIT, f"constraints[{i}].lower")
+        checked(c.upper, LIMIT, f"constraints[{i}].upper")
+    args = {"groups": groups, "splits": splits, "mapping": mapping, "accelerometers": accelerometers,
+            "weights": weights, "bounds": bounds, "velocity": velocity, "design": design}
+    args = validate({k: v for k, v in args.items() if v is not None}, PROBLEM)
+    groups, splits, mapping, accelerometers, weights, bounds, velocity, design = (
+        args.get(k) for k in ("groups", "splits", "mapping", "accelerometers", "weights", "bounds", "velocity",
+                              "design"))
+    splits = splits or {}
     vehicle = split_groups(vehicle, splits) if splits else vehicle
     try:
         sc = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
@@ -321,10 +338,13 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         if a not in names:
             raise InputError(f"no accelerometer {a!r} in the model; it has: {', '.join(names)}", key="accelerometers")
     targets = {a: make_target(a, reference, mapping.get(a), t_model, sc.speed) for a in accelerometers}
-    weights = {a: float((weights or {}).get(a, 1.0)) for a in accelerometers}
     extra = set(weights or {}) - set(accelerometers)
     if extra:
         raise InputError(f"weights for accelerometer(s) not in the problem: {', '.join(sorted(extra))}", key="weights")
+    weights = {a: float((weights or {}).get(a, 1.0)) for a in accelerometers}
+    if not any(weights.values()):
+        raise InputError("every accelerometer's weight is 0, so F is 0 everywhere; allowed: at least one weight > 0",
+                         key="weights")
     cons = _velocity_constraints(velocity, accelerometers) + list(constraints or [])
     for c in cons:
         if c.kind not in CONSTRAINT_KINDS:

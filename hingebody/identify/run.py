@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import Executor
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
-from ..errors import SimulationError
+from ..errors import SimulationError, expect
+from ..files import work_folder
 from .checkpoint import History, Iterations, check_problem
 from .evaluate import Evaluator, ProblemFunction, executor_for
 from .identifiability import identifiability
@@ -19,6 +20,9 @@ from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem
+
+
+HISTORY = "history.csv"  # every identification folder holds it from its first simulation on
 
 
 def default_options(problem) -> Options:
@@ -75,7 +79,7 @@ def checkpointed(problem: Problem, folder: Path | None, description: dict, resum
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
         check_problem(folder / "problem.json", description, resume)
-    history = History(folder / "history.csv", problem, resume) if folder else _NoHistory()
+    history = History(folder / HISTORY, problem, resume) if folder else _NoHistory()
     iterations = Iterations(folder / "iterations.csv", problem.groups) if folder else None
     bar = _Progress(progress)
 
@@ -112,6 +116,10 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     With ``out`` every finished simulation and iteration is written there as it happens,
     ``resume`` replays them, and ``report`` writes the tables, plots and ``best/``.
     """
+    expect(problem, Problem, "problem")
+    expect(options, Options, "options", none=True)
+    expect(search, SearchOptions, "search", none=True)
+    expect(executor, Executor, "executor", none=True)
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     options = options or default_options(problem)
@@ -119,64 +127,63 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     if method == "global":
         search.check()
     t_start = time.perf_counter()
-    folder = Path(out) if out is not None else None
     points = starts_for(problem, x0, designs, starts, seed)
     description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {})
-    phase = None
-    with checkpointed(problem, folder, description, resume, progress) as (history, on_iteration, bar):
-        with executor_for(workers, scheduler, executor) as ex:
-            ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
-            raw = ev([np.ones(problem.n)])[0]
-            if raw.failed:
-                raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
-            constraints = resolve(problem.constraints, raw.measures)
-            fun = ProblemFunction(problem, constraints, ev)
+    with work_folder(out, marker=HISTORY, resume=resume) if out is not None else nullcontext() as folder:
+        phase = None
+        with checkpointed(problem, folder, description, resume, progress) as (history, on_iteration, bar):
+            with executor_for(workers, scheduler, executor) as ex:
+                ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
+                raw = ev([np.ones(problem.n)])[0]
+                if raw.failed:
+                    raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
+                constraints = resolve(problem.constraints, raw.measures)
+                fun = ProblemFunction(problem, constraints, ev)
 
-            def recorded(label: str, row: dict) -> None:
-                on_iteration(label, row | {"simulations": len(ev.used)})
-            level, first = explained(problem), points[0][1]
-            if method == "global":
-                phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded, level)
-            else:
-                results, candidates = [], len(points)
-                for label, p in points:
-                    ev.max_fev = len(ev.used) + options.budget(problem.n)
-                    results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints, options,
-                                         label, recorded))
-            found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
-            best = found[0]
-            initial = best.x0 if method == "local" else first  # the global phase started from the user's x0
-            nfev = len(ev.used)
-            ev.max_fev = 10 ** 9  # the Jacobian at the optimum is not the optimiser's budget
-            ident = identifiability(problem, ev, best.x)
-            details = ev.detail([initial, best.x], "result") if report and folder else None
-            replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
-            simulated = ev.simulations
-    x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
-    success, message = _verdict(method, best, found[1:], level, len(results), candidates)
-    res = OptimizeResult(
-        x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=success,
-        message=message, nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial), start=best.label,
-        method=method,
-        fun_explained=level,
-        basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
-        errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},
-        raw={"fun": objective(problem, raw.measures), "errors": error_table(problem, raw.measures)},
-        constraints=[{"name": c.name, "lower": c.lower, "upper": c.upper,
-                      "value": x_ev.measures[c.name]} for c in constraints],
-        starts=[_start_summary(problem, r, ev) for r in results],
-        iterations=[{**row, "x": problem.scales(row["x"])} for row in best.iterations],
-        identifiability=ident, fd_step=problem.fd_step, noise=problem.noise, fd_source=problem.fd_source,
-        subproblem=options.method, options=vars(options) | {"max_fev": options.budget(problem.n)},
-        simulations={"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used), "simulated": simulated,
-                     "replayed": replayed},
-        wall_time=time.perf_counter() - t_start, problem=problem.describe())
-    if phase is not None:
-        res["global"] = phase
-    if folder is not None:
-        from .report import write_report
-        write_report(res, problem, folder, details, figures=report)
-    return res
+                def recorded(label: str, row: dict) -> None:
+                    on_iteration(label, row | {"simulations": len(ev.used)})
+                level, first = explained(problem), points[0][1]
+                if method == "global":
+                    phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded, level)
+                else:
+                    results, candidates = [], len(points)
+                    for label, p in points:
+                        ev.max_fev = len(ev.used) + options.budget(problem.n)
+                        results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints,
+                                             options, label, recorded))
+                found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
+                best = found[0]
+                initial = best.x0 if method == "local" else first  # the global phase started from the user's x0
+                nfev = len(ev.used)
+                ev.max_fev = 10 ** 9  # the Jacobian at the optimum is not the optimiser's budget
+                ident = identifiability(problem, ev, best.x)
+                details = ev.detail([initial, best.x], "result") if report and folder else None
+                replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
+                simulated = ev.simulations
+        x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
+        success, message = _verdict(method, best, found[1:], level, len(results), candidates)
+        res = OptimizeResult(
+            x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=success,
+            message=message, nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial),
+            start=best.label, method=method, fun_explained=level,
+            basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
+            errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},
+            raw={"fun": objective(problem, raw.measures), "errors": error_table(problem, raw.measures)},
+            constraints=[{"name": c.name, "lower": c.lower, "upper": c.upper,
+                          "value": x_ev.measures[c.name]} for c in constraints],
+            starts=[_start_summary(problem, r, ev) for r in results],
+            iterations=[{**row, "x": problem.scales(row["x"])} for row in best.iterations],
+            identifiability=ident, fd_step=problem.fd_step, noise=problem.noise, fd_source=problem.fd_source,
+            subproblem=options.method, options=vars(options) | {"max_fev": options.budget(problem.n)},
+            simulations={"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used),
+                         "simulated": simulated, "replayed": replayed},
+            wall_time=time.perf_counter() - t_start, problem=problem.describe())
+        if phase is not None:
+            res["global"] = phase
+        if folder is not None:
+            from .report import write_report
+            write_report(res, problem, folder, details, figures=report)  # then the folder takes its place
+        return res
 
 
 def _search_summary(search: SearchOptions) -> dict:

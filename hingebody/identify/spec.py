@@ -55,20 +55,16 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
 from .optimisers import DEOptions, Options, SearchOptions
-from .optimisers.sqp import METHODS
 from .problem import Constraint, Problem, make_problem
 from .run import default_options
+from .schema import IDENTIFY, validate
 
-KEYS = {"vehicle", "reference", "scenario", "groups", "accelerometers", "x0", "designs", "starts", "seed",
-        "method", "workers", "scheduler", "fd_step", "bounds", "out", "split", "map", "weights", "constraints",
-        "options", "objective", "search"}
 CONSTRAINT_KEYS = {"velocity": "velocity error", "displacement": "displacement error",
                    "peak_acceleration": "peak acceleration [g]", "dynamic_crush": "dynamic crush [m]"}
 OPTION_KEYS = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxIter": "max_iter",
@@ -85,8 +81,8 @@ def is_spec(path: Path) -> bool:
         return False
     try:
         data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError:
-        return False
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return "[vehicle]" not in path.read_text(errors="replace")  # load_spec says what is wrong
     return isinstance(data.get("vehicle"), str) or "reference" in data
 
 
@@ -94,14 +90,12 @@ def load_spec(path: str | Path) -> dict:
     """The spec as a dict with paths made absolute; InputError naming the key on a mistake."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as e:
         raise InputError(f"cannot read: {e.strerror}", file=str(path)) from None
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"not valid TOML: {e}", file=str(path)) from None
-    unknown = sorted(set(data) - KEYS)
-    if unknown:
-        raise InputError(f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(KEYS))}", file=str(path))
+    data = validate(data, IDENTIFY, file=str(path))
     for key in ("vehicle", "reference", "out"):
         if key in data:
             data[key] = path.parent / str(data[key])
@@ -111,25 +105,11 @@ def load_spec(path: str | Path) -> dict:
     return data
 
 
-def _constraints(data: dict, where: str | None) -> tuple[object, list[Constraint]]:
-    unknown = sorted(set(data) - set(CONSTRAINT_KEYS))
-    if unknown:
-        raise InputError(f"unknown constraint(s) {', '.join(unknown)}; allowed: {', '.join(CONSTRAINT_KEYS)}",
-                         file=where, key="constraints")
-    out = []
-    disp = data.get("displacement")
-    if disp is not None:
-        if not isinstance(disp, dict):
-            raise InputError("displacement = {ACCELEROMETER = upper bound or \"raw\"}", file=where,
-                             key="constraints.displacement")
-        out += [Constraint("displacement error", a, upper=v) for a, v in disp.items()]
+def _constraints(data: dict) -> tuple[object, list[Constraint]]:
+    """The velocity bound and the other constraints of a (validated) [constraints] table."""
+    out = [Constraint("displacement error", a, upper=v) for a, v in (data.get("displacement") or {}).items()]
     for key in ("peak_acceleration", "dynamic_crush"):
-        for a, v in (data.get(key) or {}).items():
-            if not (isinstance(v, list) and len(v) == 2):
-                raise InputError(f"{a} = [lower, upper] (either may be \"\" for none), got {v!r}", file=where,
-                                 key=f"constraints.{key}")
-            lo, hi = (None if b in ("", None) else float(b) for b in v)
-            out.append(Constraint(CONSTRAINT_KEYS[key], a, lower=lo, upper=hi))
+        out += [Constraint(CONSTRAINT_KEYS[key], a, lower=lo, upper=hi) for a, (lo, hi) in (data.get(key) or {}).items()]
     return data.get("velocity", "raw"), out
 
 
@@ -138,45 +118,29 @@ def problem_from_spec(spec: dict) -> tuple[Problem, dict, Options]:
     from ..table import load_vehicle
     from ..readers import read_reference
     where = spec.get("_file")
+    spec = validate(spec, IDENTIFY, file=where)
     for key in ("vehicle", "reference"):
         if not spec.get(key):
             raise InputError(f"the spec needs '{key}'", file=where, key=key)
     vehicle = load_vehicle(spec["vehicle"])
     reference = read_reference(spec["reference"])
-    velocity, extra = _constraints(dict(spec.get("constraints") or {}), where)
+    velocity, extra = _constraints(spec.get("constraints") or {})
     problem = make_problem(
         vehicle, reference, scenario=spec.get("scenario"), groups=spec.get("groups"), splits=spec.get("split"),
         mapping=spec.get("map"), accelerometers=spec.get("accelerometers"), weights=spec.get("weights"),
         bounds=spec.get("bounds"), velocity=velocity, constraints=extra, fd_step=spec.get("fd_step"),
         objective=spec.get("objective"), source={"vehicle path": spec["vehicle"], "reference path": spec["reference"]})
-    opts = dict(spec.get("options") or {})
-    unknown = sorted(set(opts) - set(OPTION_KEYS))
-    if unknown:
-        raise InputError(f"unknown option(s) {', '.join(unknown)}; allowed: {', '.join(OPTION_KEYS)}",
-                         file=where, key="options")
-    method = spec.get("method", "slsqp")
-    if method not in METHODS:
-        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}", file=where, key="method")
-    options = replace(default_options(problem), method=method, **{OPTION_KEYS[k]: v for k, v in opts.items()})
+    opts = spec.get("options") or {}
+    options = replace(default_options(problem), method=spec.get("method", "slsqp"),
+                      **{OPTION_KEYS[k]: v for k, v in opts.items()})
     run = {k: spec[k] for k in RUN_KEYS if spec.get(k) is not None}
-    run.update(_search(dict(spec.get("search") or {}), where))
+    run.update(_search(dict(spec.get("search") or {})))
     return problem, run, options
 
 
-def _search(data: dict, where: str | None) -> dict:
-    """``identify``'s method and search keyword arguments from the spec's [search] table."""
-    unknown = sorted(set(data) - set(SEARCH_KEYS))
-    if unknown:
-        raise InputError(f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(SEARCH_KEYS)}", file=where,
-                         key="search")
+def _search(data: dict) -> dict:
+    """``identify``'s method and search keyword arguments from the (validated) [search] table."""
     glob = data.pop("global", False)
-    if not isinstance(glob, bool):
-        raise InputError(f"global = true or false, got {glob!r}", file=where, key="search.global")
     de = {k: data.pop(k) for k in ("population", "generations") if k in data}
-    try:
-        search = SearchOptions(**{SEARCH_KEYS[k]: v for k, v in data.items()},
-                               de=DEOptions(**{"generations": 12, **de}))
-        search.check()
-    except (TypeError, ValueError) as e:
-        raise InputError(str(e), file=where, key="search") from None
+    search = SearchOptions(**{SEARCH_KEYS[k]: v for k, v in data.items()}, de=DEOptions(**{"generations": 12, **de}))
     return {"method": "global" if glob else "local", "search": search}

@@ -1,0 +1,274 @@
+"""The one place where the keys of identification and calibration specs are checked.
+
+A spec section is a :class:`Table`: each key's check takes the value and returns it (made
+plain: a float, an int, a list) or raises :class:`Bad` saying what is wrong and what is
+allowed. :func:`validate` runs a section before anything is loaded or simulated and turns
+the first mistake into an :class:`~hingebody.errors.InputError` naming the file (or the
+flag) and the key, e.g. ``spec.toml: options.MaxIter: 1.5 is not an integer; allowed: an
+integer >= 1``. Flags go through the same checks as the spec keys they set.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from ..errors import InputError
+from .optimisers.de import STRATEGIES as DE_STRATEGIES
+from .optimisers.search import STRATEGIES as SEARCH_STRATEGIES
+from .optimisers.sqp import METHODS
+
+Check = Callable[[object], object]
+
+
+class Bad(ValueError):
+    """A value that does not fit its key; ``path`` the keys below the one being checked."""
+
+    def __init__(self, message: str, path: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.message, self.path = message, path
+
+
+def _show(v: object) -> str:
+    """A value as the spec writes it (true, not True), cut to 60 characters."""
+    text = str(v).lower() if isinstance(v, bool) else repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def integer(lo: int = 0, hi: int = 2 ** 31 - 1) -> Check:
+    """An integer (not a bool, not 1.5) in [lo, hi]."""
+    allowed = f"an integer from {lo} to {hi}" if hi < 2 ** 31 - 1 else f"an integer >= {lo}"
+
+    def check(v: object) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise Bad(f"{_show(v)} is not an integer; allowed: {allowed}")
+        if not lo <= v <= hi:
+            raise Bad(f"{v} is out of range; allowed: {allowed}")
+        return int(v)
+    return check
+
+
+def number(lo: float = -math.inf, hi: float = math.inf, *, above: bool = False, below: bool = False) -> Check:
+    """A finite number (int or float, not a bool) from ``lo`` to ``hi``; ``above``/``below``
+    exclude the ends."""
+    ends = [f"{'>' if above else '>='} {lo:g}" if lo > -math.inf else "",
+            f"{'<' if below else '<='} {hi:g}" if hi < math.inf else ""]
+    allowed = "a finite number" + (" " + " and ".join(e for e in ends if e) if any(ends) else "")
+
+    def check(v: object) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise Bad(f"{_show(v)} is not a number; allowed: {allowed}")
+        f = float(v)
+        if not (math.isfinite(f) and (lo < f if above else lo <= f) and (f < hi if below else f <= hi)):
+            raise Bad(f"{_show(v)} is out of range; allowed: {allowed}")
+        return f
+    return check
+
+
+def flag(v: object) -> bool:
+    if not isinstance(v, bool):
+        raise Bad(f"{_show(v)} is not true or false; allowed: true, false")
+    return v
+
+
+def text(v: object) -> str:
+    """A non-empty string (a path, a scenario, a channel)."""
+    if isinstance(v, Path):
+        v = str(v)
+    if not isinstance(v, str) or not v.strip():
+        raise Bad(f"{_show(v)} is not a non-empty string; allowed: a name or path in quotes")
+    return v
+
+
+def name(v: object) -> str:
+    """A group, accelerometer or hinge name: non-empty, no ':' (channel names use it)."""
+    if not isinstance(v, str) or not v.strip() or ":" in v:
+        raise Bad(f"{_show(v)} is not a name; allowed: a non-empty name without ':'")
+    return v.strip()
+
+
+def choice(*options: object) -> Check:
+    allowed = ", ".join(map(_show, options))
+
+    def check(v: object) -> object:
+        if not any(type(v) is type(o) and v == o for o in options):
+            raise Bad(f"{_show(v)} is not allowed; allowed: {allowed}")
+        return v
+    return check
+
+
+def address(v: object) -> str:
+    """A Dask scheduler address: [tcp|tls|ws|wss|ucx|inproc://]host:port."""
+    if not isinstance(v, str) or not re.fullmatch(r"((tcp|tls|ws|wss|ucx|inproc)://)?[\w.\-\[\]]+:\d{1,5}", v.strip()):
+        raise Bad(f"{_show(v)} is not a scheduler address; allowed: HOST:PORT or tcp://HOST:PORT such as "
+                  "tcp://127.0.0.1:8786")
+    return v.strip()
+
+
+def either(*checks: Check) -> Check:
+    """The first check that accepts the value; else every check's 'allowed'."""
+    def check(v: object) -> object:
+        errors = []
+        for c in checks:
+            try:
+                return c(v)
+            except Bad as e:
+                if e.path:
+                    raise
+                errors.append(e.message.partition("; allowed: ")[2])
+        raise Bad(f"{_show(v)} is not allowed; allowed: {' or '.join(errors)}")
+    return check
+
+
+def listof(item: Check, what: str, *, least: int = 1, most: int = 100_000, unique: bool = False) -> Check:
+    """A list of ``least`` to ``most`` entries (``what``, e.g. "[NAME, ...]")."""
+    def check(v: object) -> list:
+        if not isinstance(v, (list, tuple)) or not least <= len(v) <= most:
+            raise Bad(f"{_show(v)} is not a list of {least} to {most} entries; allowed: {what}")
+        out = [_at(item, x, f"[{i}]") for i, x in enumerate(v)]
+        if unique and len(set(map(str, out))) != len(out):
+            raise Bad(f"{_show(v)} names an entry twice; allowed: each once")
+        return out
+    return check
+
+
+def mapping(value: Check, what: str, key: Check = name, *, least: int = 0) -> Check:
+    """A table {key: value} (``what``, e.g. "{GROUP = factor, ...}"); keys are names unless ``key`` says otherwise."""
+    def check(v: object) -> dict:
+        if not isinstance(v, Mapping) or len(v) < least:
+            raise Bad(f"{_show(v)} is not a table{' of at least one entry' if least else ''}; allowed: {what}")
+        out = {}
+        for k, x in v.items():
+            out[_at(key, k, str(k))] = _at(value, x, str(k))
+        return out
+    return check
+
+
+def pair(item: Check) -> Check:
+    """``[low, high]`` with low < high."""
+    def check(v: object) -> list:
+        if not isinstance(v, (list, tuple)) or len(v) != 2:
+            raise Bad(f"{_show(v)} is not [low, high]; allowed: two numbers, low < high")
+        lo, hi = _at(item, v[0], "[0]"), _at(item, v[1], "[1]")
+        if not lo < hi:
+            raise Bad(f"{_show(v)}: low is not below high; allowed: low < high")
+        return [lo, hi]
+    return check
+
+
+def limits(item: Check) -> Check:
+    """``[lower, upper]``, either "" (none), not both, lower < upper."""
+    def check(v: object) -> list:
+        if not isinstance(v, (list, tuple)) or len(v) != 2 or v[0] == v[1] == "":
+            raise Bad(f"{_show(v)} is not [lower, upper]; allowed: two numbers, either may be \"\" for none")
+        lo, hi = (None if b == "" else _at(item, b, f"[{i}]") for i, b in enumerate(v))
+        if lo is not None and hi is not None and not lo < hi:
+            raise Bad(f"{_show(v)}: lower is not below upper; allowed: lower < upper")
+        return [lo, hi]
+    return check
+
+
+def _at(check: Check, v: object, key: str) -> object:
+    try:
+        return check(v)
+    except Bad as e:
+        raise Bad(e.message, (key, *e.path)) from None
+
+
+class Table:
+    """A spec section: its keys' checks and the required keys."""
+
+    def __init__(self, keys: dict[str, Check], required: tuple[str, ...] = ()) -> None:
+        self.keys, self.required = keys, required
+
+    def __call__(self, v: object) -> dict:
+        if not isinstance(v, Mapping):
+            raise Bad(f"{_show(v)} is not a table; allowed: a table with keys {', '.join(self.keys)}")
+        for k in self.required:
+            if k not in v:
+                raise Bad("required, but missing", (k,))
+        unknown = [k for k in v if k not in self.keys]
+        if unknown:
+            raise Bad(f"unknown key; allowed: {', '.join(self.keys)}", (str(unknown[0]),))
+        return {k: _at(self.keys[k], x, k) for k, x in v.items()}
+
+
+def checked(value: object, check: Check, key: str) -> object:
+    """One value checked (None passes); InputError naming ``key``."""
+    return None if value is None else validate({key: value}, Table({key: check}))[key]
+
+
+def validate(data: dict, table: Table, *, file: str | None = None, section: str | None = None,
+             flags: Mapping[str, str] | None = None) -> dict:
+    """``data`` checked against ``table``; InputError naming ``file`` and the key (``section.key``;
+    or the flag ``flags`` maps the key to) on the first mistake. Keys starting with '_' pass."""
+    inner = {k: v for k, v in data.items() if not str(k).startswith("_")}
+    try:
+        checked = table(inner)
+    except Bad as e:
+        head, *rest = e.path or ("",)
+        dotted = ".".join(p for p in (section, head) if p) + "".join(p if p.startswith("[") else f".{p}" for p in rest)
+        raise InputError(e.message, file=file, key=flags.get(head, dotted) if flags else dotted or None) from None
+    return checked | {k: v for k, v in data.items() if str(k).startswith("_")}
+
+
+# ---------------------------------------------------------------- the sections
+FACTOR = number(0, 1e3, above=True)  # a group scale factor
+POSITIVE = number(0, above=True)
+NONNEGATIVE = number(0)
+DESIGN = either(FACTOR, listof(FACTOR, "[factor, ...] in group order"),
+                mapping(FACTOR, "{GROUP = factor, ...}", least=1))
+BOUNDS = either(pair(FACTOR), mapping(pair(FACTOR), "{GROUP = [low, high], ...}", least=1))
+FD_STEP = number(1e-6, 0.5, below=True)  # relative forward-difference step
+WORKERS = integer(1, 1024)
+SEED = integer(0, 2 ** 32 - 1)
+NAMES = listof(name, "[NAME, ...]", unique=True)
+CHANNELS = mapping(text, '{ACCELEROMETER = "CHANNEL", ...}', least=1)
+BOUND = either(choice("raw"), NONNEGATIVE)  # an upper bound of an error: a number or the raw model's
+LIMIT = either(choice("raw"), number())  # a constraint's bound in the API (a Constraint)
+VELOCITY = either(choice(False, "raw"), NONNEGATIVE, mapping(BOUND, '{ACCELEROMETER = bound, ...}', least=1))
+LIMITS = mapping(limits(NONNEGATIVE), "{ACCELEROMETER = [lower, upper], ...}", least=1)
+
+OPTIONS = Table({"TolFun": POSITIVE, "TolX": POSITIVE, "TolCon": NONNEGATIVE, "MaxIter": integer(1),
+                 "MaxFunEvals": integer(1)})
+CONSTRAINTS = Table({"velocity": VELOCITY, "displacement": mapping(BOUND, "{ACCELEROMETER = bound, ...}", least=1),
+                     "peak_acceleration": LIMITS, "dynamic_crush": LIMITS})
+OBJECTIVE_KINDS = ("seed001", "normalised", "hybrid")
+OBJECTIVE = either(choice(*OBJECTIVE_KINDS), Table({
+    "kind": choice(*OBJECTIVE_KINDS), "beta": number(0, 1),
+    "omega": mapping(NONNEGATIVE, "{QUANTITY = weight, ...}", choice("acceleration", "velocity", "displacement")),
+    "peak": name, "intrusion": mapping(name, '{POINT = "HINGE", ...}'),
+    "gamma": mapping(NONNEGATIVE, "{peak = weight, POINT = weight, ...}"),
+    "reference": mapping(number(), '{"MEASURE: NAME" = value, ...}', text)}))
+SEARCH = Table({"global": flag, "strategy": choice(*SEARCH_STRATEGIES), "points": integer(1, 100_000),
+                "polish": integer(1, 1000), "distance": number(0, 1, above=True, below=True),
+                "MaxFunEvals": integer(1), "seed": SEED, "population": integer(5, 100_000),
+                "generations": integer(1, 100_000)})
+SPLIT = mapping(NAMES, "{NEW_GROUP = [HINGE, ...], ...}", least=1)
+WEIGHTS = mapping(NONNEGATIVE, "{ACCELEROMETER = weight, ...}", least=1)
+PROBLEM = Table({"groups": NAMES, "splits": SPLIT, "mapping": CHANNELS, "accelerometers": NAMES, "weights": WEIGHTS,
+                 "bounds": BOUNDS, "velocity": VELOCITY, "design": mapping(FACTOR, "{GROUP = factor, ...}")})
+IDENTIFY = Table({
+    "vehicle": text, "reference": text, "scenario": text, "groups": NAMES, "accelerometers": NAMES, "x0": DESIGN,
+    "designs": listof(DESIGN, "[x0-like design, ...]", least=0), "starts": integer(0, 10_000), "seed": SEED,
+    "method": choice(*METHODS), "workers": WORKERS, "scheduler": address,
+    "fd_step": either(FD_STEP, text), "bounds": BOUNDS, "out": text,
+    "split": SPLIT, "map": CHANNELS, "weights": WEIGHTS, "constraints": CONSTRAINTS,
+    "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH})
+
+DE = Table({"population": integer(5, 100_000), "CR": number(0, 1), "F": number(0, 2, above=True),
+            "generations": integer(1, 100_000), "strategy": choice(*DE_STRATEGIES), "tol": POSITIVE, "seed": SEED,
+            "penalty": POSITIVE, "polish": flag})
+VARIANT = Table({"name": name, "set": choice("calibration", "validation"),
+                 "factors": mapping(FACTOR, "{GROUP = factor, ...}"), "mass": number(1, 1e6), "reference": text,
+                 "scenario": text, "map": CHANNELS}, required=("name",))
+LATIN_HYPERCUBE = Table({"n": integer(1, 10_000), "calibration": integer(0, 10_000), "seed": SEED,
+                         "factors": mapping(pair(FACTOR), "{GROUP = [low, high], ...}"),
+                         "mass": pair(number(1, 1e6))})
+CALIBRATE = Table({
+    "substitute": text, "reference_vehicle": text, "scenario": text, "groups": NAMES, "bounds": BOUNDS,
+    "accelerometers": NAMES, "objective": OBJECTIVE, "velocity": VELOCITY, "single": text, "fd_step": FD_STEP,
+    "workers": WORKERS, "scheduler": address, "out": text, "variant": listof(VARIANT, "[[variant]] tables", least=0),
+    "latin_hypercube": LATIN_HYPERCUBE, "de": DE, "options": OPTIONS}, required=("substitute",))
