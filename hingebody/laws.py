@@ -34,6 +34,7 @@ the hinge opens a gap, e.g. a contact or a crushed tube pulled apart),
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,6 +60,11 @@ class Curve:
     @property
     def slopes(self) -> np.ndarray:
         return np.diff(self.f) / np.diff(self.x)
+
+    @functools.cached_property
+    def steepest(self) -> float:
+        """The largest slope (0 for a one-point curve); computed once, a table's hinges share curves."""
+        return float(np.max(self.slopes, initial=0.0))
 
     def ramps(self) -> tuple[float, np.ndarray, np.ndarray]:
         """``f(u) = f0 + Σ dk_i·max(u − x_i, 0)`` for ``u ≥ 0``: returns ``(f0, x_i, dk_i)``."""

@@ -102,11 +102,12 @@ def _vec(where: _Where, key: str, value: object, dim: str = "length", n: int = 3
     return v
 
 
-def _coordinates(where: _Where, key: str, v: np.ndarray) -> None:
+def _coordinates(where: _Where, key: str, v) -> None:
     """Lengths and positions within ±100 m: beyond, a unit mistake (and rounding ruins the solve)."""
     lo, hi, allowed = RANGES["coordinate"]
-    if np.any(v < lo) or np.any(v > hi):
-        raise where.error(key, f"{v[(v < lo) | (v > hi)][0]:g} m is out of range; allowed: {allowed}")
+    for c in v:
+        if not lo <= c <= hi:
+            raise where.error(key, f"{c:g} m is out of range; allowed: {allowed}")
 
 
 def _name(where: _Where, key: str, value: object) -> str:
@@ -187,31 +188,23 @@ def _warn_if_cut(path: Path, text: str, records: list[tuple[int, list[str]]]) ->
         warnings.warn(str(InputError(msg, file=str(path), row=row)), InputWarning, stacklevel=3)
 
 
-def _cell(where: _Where, row: dict, units: dict, key: str, dim: str, **kw) -> float:
+def _cell(where: _Where, row: dict, units: dict, key: str, dim: str, *, positive: bool = False,
+          nonneg: bool = False) -> float:
     value: object = row[key]
     unit = units.get(key)
-    if unit:
-        try:
-            factor = unit_factor(unit, dim)
-        except ValueError as e:
-            raise where.error(key, f"column unit does not fit this row: {e}") from None
-        try:
-            number = float(value)  # type: ignore[arg-type]
-        except ValueError:
-            number = None  # the cell carries its own unit
-        if number is not None:
-            v = _num(where, key, number, dim, **kw) * factor
-            if not math.isfinite(v):
-                raise where.error(key, f"{value} {unit} is out of range")
-            return v
-    return _num(where, key, _maybe_float(value), dim, **kw)
-
-
-def _maybe_float(value: object) -> object:
     try:
-        return float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return value
+        factor = unit_factor(unit, dim) if unit else 1.0
+    except ValueError as e:
+        raise where.error(key, f"column unit does not fit this row: {e}") from None
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except ValueError:  # the cell carries its own unit
+        return _num(where, key, value, dim, positive=positive, nonneg=nonneg)
+    v = number * factor
+    if math.isfinite(v) and (v > 0 if positive else v >= 0 if nonneg else True):
+        return v
+    _num(where, key, number, dim, positive=positive, nonneg=nonneg)  # says what is wrong, if it is the number
+    raise where.error(key, f"{value} {unit} is out of range")
 
 
 # ---------------------------------------------------------------- curves
@@ -317,7 +310,7 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     k = vals.get("unloading_stiffness")
     if k is None or k <= 0:
         raise where.error("unloading_stiffness", "required and positive for every hinge law")
-    steepest = float(np.max(curve.slopes, initial=0.0))
+    steepest = curve.steepest
     if k < steepest * (1 - 1e-9):
         raise where.error("unloading_stiffness", f"{k:g} is below the steepest slope of curve '{name}' "
                                                  f"({steepest:g}); it must be at least that")
@@ -328,7 +321,7 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
         neg_curve, neg_nature = curves[negative]
         if neg_nature != nature:
             raise where.error("curve_neg", f"curve '{negative}' is {neg_nature}, this DOF is {nature}")
-        if k < np.max(neg_curve.slopes, initial=0.0) * (1 - 1e-9):
+        if k < neg_curve.steepest * (1 - 1e-9):
             raise where.error("unloading_stiffness", f"below the steepest slope of curve '{negative}'")
         negative = neg_curve
     if ("densification" in vals) != ("densification_stiffness" in vals):
@@ -344,16 +337,20 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
                     structural_damping=vals.get("structural_damping", 0.0))
 
 
-def _direction(v: np.ndarray) -> np.ndarray | None:
+def _direction(v) -> tuple[float, float, float] | None:
     """Unit vector along ``v`` (overflow-safe), None for the zero vector."""
-    m = np.max(np.abs(v))
+    x, y, z = v
+    m = max(abs(x), abs(y), abs(z))
     if not m > 0:
         return None
-    v = v / m
-    return v / np.linalg.norm(v)
+    x, y, z = x / m, y / m, z / m
+    n = math.sqrt(x * x + y * y + z * z)
+    return x / n, y / n, z / n
 
 
-def _frame(where: _Where, axis: np.ndarray, up: np.ndarray | None) -> np.ndarray:
+def _frame(where: _Where, axis, up) -> np.ndarray:
+    """Columns e1 (the axis), e2 (towards ``up``, default z, else y) and e3 = e1 × e2, in plain
+    floats (a table of 100,000 hinges spends its time here otherwise)."""
     e1 = _direction(axis)
     if e1 is None:
         raise where.error("ax", "axis (ax, ay, az) must not be the zero vector")
@@ -361,24 +358,27 @@ def _frame(where: _Where, axis: np.ndarray, up: np.ndarray | None) -> np.ndarray
         up = _direction(up)
         if up is None:
             raise where.error("upx", "up vector (upx, upy, upz) must not be the zero vector")
-    ref = up if up is not None else np.array([0.0, 0.0, 1.0])
-    if abs(ref @ e1) > 0.99:
+    x, y, z = e1
+    r = up if up is not None else (0.0, 0.0, 1.0)
+    if abs(r[0] * x + r[1] * y + r[2] * z) > 0.99:
         if up is not None:
             raise where.error("upx", "up vector (upx, upy, upz) must not be parallel to the axis")
-        ref = np.array([0.0, 1.0, 0.0])
-    e2 = ref - (ref @ e1) * e1
-    e2 /= np.linalg.norm(e2)
-    return np.column_stack([e1, e2, np.cross(e1, e2)])
+        r = (0.0, 1.0, 0.0)
+    d = r[0] * x + r[1] * y + r[2] * z
+    a, b, c = r[0] - d * x, r[1] - d * y, r[2] - d * z
+    n = math.sqrt(a * a + b * b + c * c)
+    a, b, c = a / n, b / n, c / n
+    return np.array([[x, a, y * c - z * b], [y, b, z * a - x * c], [z, c, x * b - y * a]])
 
 
 def _point(where: _Where, row: dict, units: dict, keys=("x", "y", "z")) -> np.ndarray:
     for k in keys:
         if k not in row:
             raise where.error(k, "missing coordinate")
-    p = np.array([_cell(where, row, units, k, "length") for k in keys])
+    p = [_cell(where, row, units, k, "length") for k in keys]
     for k, c in zip(keys, p):
-        _coordinates(where, k, np.array([c]))
-    return p
+        _coordinates(where, k, [c])
+    return np.array(p)
 
 
 def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]) -> Joint:
@@ -394,10 +394,10 @@ def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]
     if row["parent"] == row["child"]:
         raise where.error("child", "parent and child are the same body")
     location = _point(where, row, units)
-    axis = np.array([_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("ax", "ay", "az")])
+    axis = [_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("ax", "ay", "az")]
     up = None
     if any(k in row for k in ("upx", "upy", "upz")):
-        up = np.array([_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("upx", "upy", "upz")])
+        up = [_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("upx", "upy", "upz")]
     frame = _frame(where, axis, up)
     if kind == "rigid":
         stray = sorted(set(row) & (LAW_FIELDS - {"curve_neg"}))
@@ -487,9 +487,11 @@ def _shape(where: _Where, key: str, spec: object, base: Path):
             clean[k] = _vec(where, f"{key}.{k}", v, "ratio" if k == "axis" else "length")
             if k == "axis" and not np.any(clean[k]):
                 raise where.error(f"{key}.axis", "must not be the zero vector")
+            if k == "size" and not np.all(clean[k] > 0):
+                raise where.error(f"{key}.size", f"{clean[k].tolist()} m: a box has three positive edge lengths")
         elif k in ("radius", "inner_radius", "length"):
             clean[k] = _num(where, f"{key}.{k}", v, "length", positive=True)
-            _coordinates(where, f"{key}.{k}", np.array([clean[k]]))
+            _coordinates(where, f"{key}.{k}", [clean[k]])
         elif k == "scale":
             if spec["type"] != "mesh":
                 raise where.error(f"{key}.scale", "only a mesh file takes a scale; give the size of a primitive")
@@ -600,45 +602,43 @@ def load_vehicle(path: str | Path) -> Vehicle:
     bodies_raw = data.get("body", [])
     if not isinstance(bodies_raw, list) or not bodies_raw:
         raise where.error("body", "a vehicle needs at least one [[body]]")
-    bodies, body_wheres = [], []
+    bodies, body_names = [], _Names("body")
     for i, b in enumerate(bodies_raw, start=1):
         if not isinstance(b, dict):
             raise where.error("body", f"entry {i} is not a table")
-        body_wheres.append(_Where(f"{path} [[body]] entry {i}"))
-        bodies.append(_body(body_wheres[-1], b, base))
-    _unique("body", list(zip(body_wheres, [b.name for b in bodies])))
+        w = _Where(f"{path} [[body]] entry {i}")
+        bodies.append(_body(w, b, base))
+        body_names.add(w, bodies[-1].name)
     names = {b.name for b in bodies}
 
     curves_raw = data.get("curve", {})
     if not isinstance(curves_raw, dict):
         raise where.error("curve", "expected [curve.NAME] tables with 'points' or 'file'")
     curves = _curves(where, curves_raw, base)
-    hinge_rows = _entries(where, data, "hinge", HINGE_FIELDS, base, "hinges")
-    joints = [_joint(w, row, units, curves, names) for w, row, units in hinge_rows]
-    _unique("hinge", [(w, j.name) for (w, _, _), j in zip(hinge_rows, joints)])
+    joints, hinge_names = [], _Names("hinge or contact")
+    for w, row, units in _entries(where, data, "hinge", HINGE_FIELDS, base, "hinges"):
+        hinge_names.add(w, _name(w, "name", row.get("name")))
+        joints.append(_joint(w, row, units, curves, names))
 
-    contacts, contact_wheres = [], []
+    contacts = []
     for w, row, units in _entries(where, data, "contact", CONTACT_FIELDS, base, "contacts"):
-        contact_wheres.append(w)
         name = _name(w, "name", row.get("name"))
+        hinge_names.add(w, name)
         if row.get("body") not in names:
             raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(names))}")
         radius = _cell(w, row, units, "radius", "length", nonneg=True) if "radius" in row else 0.0
-        _coordinates(w, "radius", np.array([radius]))
+        _coordinates(w, "radius", [radius])
         law = _law(w, row, units, curves, False, default_negative="free")
         contacts.append(Contact(name=name, body=row["body"], point=_point(w, row, units), law=law,
                                 radius=radius, group=row.get("group", "contact")))
-    _unique("hinge or contact", [(w, j.name) for (w, _, _), j in zip(hinge_rows, joints)]
-            + list(zip(contact_wheres, [c.name for c in contacts])))
 
-    accels, accel_wheres = [], []
+    accels, accel_names = [], _Names("accelerometer")
     for w, row, units in _entries(where, data, "accelerometer", ACCEL_FIELDS, base, None):
-        accel_wheres.append(w)
         name = _name(w, "name", row.get("name"))
+        accel_names.add(w, name)
         if row.get("body") not in names:
             raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(names))}")
         accels.append(Accelerometer(name=name, body=row["body"], point=_point(w, row, units)))
-    _unique("accelerometer", list(zip(accel_wheres, [a.name for a in accels])))
 
     scen_raw = data.get("scenario", {})
     if not isinstance(scen_raw, dict) or not scen_raw:
@@ -668,13 +668,16 @@ def _warn_if_no_cell_is_hit(where: _Where, sc: Scenario, contacts: list[Contact]
                                       "cell_origin and cell_size")), InputWarning, stacklevel=3)
 
 
-def _unique(what: str, items: list[tuple[_Where, str]]) -> None:
-    """Raise at the second of two entries with the same name, naming the first."""
-    seen: dict[str, _Where] = {}
-    for w, n in items:
-        if n in seen:
-            first = seen[n]
+class _Names:
+    """Names seen so far: ``add`` raises at the second of two entries with the same name, naming the
+    first (as rows are read, so a big table's duplicate is reported at once)."""
+
+    def __init__(self, what: str) -> None:
+        self.what, self.seen = what, {}
+
+    def add(self, w: _Where, n: str) -> None:
+        first = self.seen.setdefault(n, w)
+        if first is not w:
             row = f"row {first.row}" if first.row is not None else ""
             at = (row or "an earlier entry") if first.file == w.file else f"{first.file} {row}".strip()
-            raise w.error("name", f"duplicate {what} name '{n}' (also at {at}); names must be unique")
-        seen[n] = w
+            raise w.error("name", f"duplicate {self.what} name '{n}' (also at {at}); names must be unique")

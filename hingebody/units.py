@@ -146,6 +146,7 @@ def _dimensionality(dimension: str) -> frozenset:
     return parse(DIMENSIONS[dimension][0])[0]
 
 
+@functools.lru_cache(maxsize=4096)  # a table's column and cell units repeat row after row
 def unit_factor(unit: str, dimension: str) -> float:
     """SI factor of ``unit`` for ``dimension``; ValueError naming the allowed units."""
     allowed = DIMENSIONS[dimension][1]
