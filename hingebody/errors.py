@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 
+def _one_line(text: str) -> str:
+    return text.replace("\r", "\\r").replace("\n", "\\n")
+
+
 class InputError(ValueError):
     """Bad vehicle or reference input; ``str(err)`` is one line naming file, row and key."""
 
     def __init__(self, message: str, *, file: str | None = None, row: int | None = None,
                  key: str | None = None) -> None:
         # one line whatever the input held (a stray quote can make a CSV field span lines)
-        message = message.replace("\r", "\\r").replace("\n", "\\n")
-        self.file, self.row, self.key, self.message = file, row, key, message
+        self.file, self.row, self.key, self.message = file, row, key, _one_line(message)
         where = ":".join(p for p in (file, f"row {row}" if row is not None else None) if p)
         field = f"{key}: " if key else ""
-        super().__init__(f"{where}: {field}{message}" if where else f"{field}{message}")
+        super().__init__(_one_line(f"{where}: {field}{message}" if where else f"{field}{message}"))
 
 
 def expect(value: object, kind: type | tuple[type, ...], name: str, *, none: bool = False) -> None:

@@ -168,17 +168,21 @@ def read_table(path: Path, allowed: set[str]) -> list[tuple[int, dict[str, str],
 
 
 def _warn_if_cut(path: Path, text: str, records: list[tuple[int, list[str]]]) -> None:
-    """Warn when the table looks cut off: its last row is shorter than all the others, or the file
-    ends without a newline in a value shorter than any other in its column (cut mid-number)."""
-    body = records[1:]
-    if len(body) < 2:
+    """Warn when the table looks cut off: its last row is shorter than all the others (or, ending
+    without a newline, than the header), or the file ends without a newline in a value shorter
+    than any other in its column (cut mid-number)."""
+    header, body = records[0][1], records[1:]
+    if not body:
         return
     row, last = body[-1]
-    width = min(len(c) for _, c in body[:-1])
+    unended = not text.endswith(("\n", "\r"))
+    width = min((len(c) for _, c in body[:-1]), default=len(header) if unended else 0)
     msg = None
     if len(last) < width:
-        msg = f"last row has {len(last)} cells, every other row at least {width}: was the file cut off?"
-    elif not text.endswith(("\n", "\r")):
+        msg = (f"last row has {len(last)} cells, every other row at least {width}: was the file cut off?"
+               if len(body) > 1 else f"last row has {len(last)} cells, the header {len(header)}, and the file "
+               "ends without a newline: was the file cut off?")
+    elif unended:
         col = len(last) - 1
         others = [len(c[col].strip()) for _, c in body[:-1] if len(c) > col and c[col].strip()]
         if others and 0 < len(last[col].strip()) < min(others):
@@ -258,6 +262,8 @@ def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str
         if not isinstance(spec, dict):
             raise w.error(key, "expected a table with 'file' or 'points'")
         _known(w, spec, {"file", "points", "units"}, key)
+        if "file" in spec and ("points" in spec or "units" in spec):
+            raise w.error(key, "give 'file' or 'points' (with 'units'), not both")
         if "file" in spec:
             path = base / str(spec["file"])
             if not path.is_file():
@@ -575,8 +581,11 @@ def _entries(where: _Where, data: dict, key: str, allowed: set[str], base: Path,
         path = base / str(csv_name)
         if not path.is_file():
             raise where.error(f"vehicle.{table_key}", f"no such table: {path}")
-        for i, row, units in read_table(path, allowed):
-            out.append((_Where(str(path), i), row, units))
+        rows = read_table(path, allowed)
+        if not rows:
+            raise where.error(f"vehicle.{table_key}", f"{path} has a header but no rows; allowed: at least one "
+                                                       f"row (or no {table_key} table)")
+        out += [(_Where(str(path), i), row, units) for i, row, units in rows]
     return out
 
 

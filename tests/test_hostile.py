@@ -3,6 +3,7 @@ InputError (or a warning) that names the place and what is allowed; never a trac
 
 import re
 import subprocess
+from pathlib import Path
 import sys
 import warnings
 
@@ -434,3 +435,320 @@ def test_a_stray_quote_in_a_table_gives_a_one_line_error(tmp_path):
     with pytest.raises(InputError) as e:
         load_vehicle(car)
     assert "\n" not in str(e.value) and "contacts.csv:row 3" in str(e.value)  # the third line of the file
+
+
+# ---------------------------------------------------------------- identify and calibrate (issue 20)
+TINY = """\
+[vehicle]
+name = "tiny"
+hinges = "hinges.csv"
+contacts = "contacts.csv"
+
+[scenario.frontal]
+speed = "56 km/h"
+duration = "100 ms"
+
+[curve.crush]
+points = [[0, 50], [100, 50]]
+units = ["mm", "kN"]
+
+[[body]]
+name = "front"
+mass = "100 kg"
+cog = [0.5, 0.0, 0.5]
+inertia = [10.0, 10.0, 10.0]
+
+[[body]]
+name = "rear"
+mass = "0.9 t"
+cog = [-1.5, 0.0, 0.5]
+inertia = [300.0, 1200.0, 1300.0]
+
+[[accelerometer]]
+name = "cg"
+body = "rear"
+x = -1.5
+y = 0.0
+z = 0.5
+"""
+TINY_HINGES = ("name,group,kind,parent,child,x [mm],y [mm],z [mm],ax,ay,az,curve,unloading_stiffness\n"
+               "rail,front,prismatic,rear,front,0,0,500,1,0,0,crush,50 kN/mm\n")
+TINY_CONTACTS = ("name,body,x [mm],y,z,curve,unloading_stiffness,group\n"
+                 "bumper,front,1000,0.0,0.5,crush,50 kN/mm,contact\n")
+
+
+class Reached(Exception):
+    """The identification (calibration) was reached with everything checked: a valid run."""
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory) -> tuple[Path, Path]:
+    """A two-body car with CSV tables (no closed loop: `check` passes) and a reference CSV of its cg."""
+    root = tmp_path_factory.mktemp("tiny")
+    car = root / "car"
+    car.mkdir()
+    (car / "vehicle.toml").write_text(TINY)
+    (car / "hinges.csv").write_text(TINY_HINGES)
+    (car / "contacts.csv").write_text(TINY_CONTACTS)
+    t = np.arange(0, 0.1001, 1e-4)
+    (root / "ref.csv").write_text("time [s],cg: acceleration x [g]\n" + "".join(
+        f"{x:.4f},{-20 * np.sin(np.pi * x / 0.1):.5f}\n" for x in t))
+    return car, root / "ref.csv"
+
+
+@pytest.fixture
+def stubbed(monkeypatch):
+    """identify and calibrate stop where they would start simulating, after checking what they got."""
+    import hingebody.identify
+    import hingebody.identify.calrun
+    from hingebody.identify import DEOptions, Options, Problem
+    from hingebody.identify.variants import Calibration
+
+    def identify(problem, *, options, **kw):
+        assert isinstance(problem, Problem) and isinstance(options, Options)
+        assert all(np.isfinite(v) for v in (options.tol_fun, options.tol_x, options.tol_con, problem.fd_step))
+        assert options.tol_fun > 0 and options.tol_x > 0 and all(w >= 0 for w in problem.weights.values())
+        assert np.all(np.isfinite(problem.lower)) and np.all(problem.lower > 0) and np.all(problem.upper > problem.lower)
+        assert any(problem.weights.values()) and all(isinstance(g, str) and g and ":" not in g for g in problem.groups)
+        assert isinstance(kw.get("workers", 1), int) and kw.get("workers", 1) >= 1
+        assert isinstance(kw.get("starts", 0), int) and kw.get("starts", 0) >= 0
+        raise Reached
+
+    def calibrate(cal, *, de, options, **kw):
+        assert isinstance(cal, Calibration) and isinstance(de, DEOptions) and isinstance(options, Options)
+        de.check()
+        raise Reached
+    monkeypatch.setattr(hingebody.identify, "identify", identify)
+    monkeypatch.setattr(hingebody.identify.calrun, "calibrate", calibrate)
+
+
+def clean_or_valid(capsys, *args) -> str:
+    """Run the CLI in this process: a one-line error (exit 2) or a valid run; returns which."""
+    try:
+        code = main([str(a) for a in args])
+    except Reached:
+        capsys.readouterr()
+        return "valid"
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and code in (0, 2), (args, code, err)
+    if code == 2:
+        lines = [ln for ln in err.splitlines() if not ln.startswith("hingebody: warning: ")]
+        assert len(lines) == 1 and ONE_LINE.match(lines[0]), (args, err)
+    return "error" if code else "valid"
+
+
+SPEC_KEYS = ["scenario", "groups", "accelerometers", "x0", "designs", "starts", "seed", "method", "workers",
+             "scheduler", "fd_step", "bounds", "split", "map", "weights", "constraints.velocity",
+             "constraints.displacement", "constraints.peak_acceleration", "constraints.dynamic_crush", "constraints",
+             "options.TolFun", "options.TolX", "options.TolCon", "options.MaxIter", "options.MaxFunEvals", "options",
+             "objective", "objective.kind", "objective.beta", "objective.gamma", "objective.peak", "search.global",
+             "search.strategy", "search.points", "search.polish", "search.distance", "search.MaxFunEvals",
+             "search.seed", "search.population", "out", "nope"]
+SPEC_VALUES = ["0", "-1", "1", "1.5", "2", "1099511627776", "nan", "inf", "-inf", '"x"', '""', '":"', '"a:b"', "true",
+               "false", "[]", "[0.1]", "[0.1, 2.0]", "[nan, 1]", "[2.0, 0.1]", "[0.1, inf]", "{}", "{cg = 1}",
+               '{cg = "a"}', "{nope = 1}", '{front = "a"}', '"raw"', "1e-300", "0.01", "[1]", '["cg"]', '["front"]',
+               '["front", "front"]', "{front = [0.5, 1.5]}", '{x = ["rail"]}', '{x = [""]}', '{cg = [1, 2]}',
+               '{cg = ["", 40]}', '{cg = ["a", 1]}', '"slsqp"', '"hybrid"', '"normalised"', '"de"', '"frontal"',
+               '"tcp://127.0.0.1:1"', '"::"', "{peak = -1}", "[[0.5], [1.5]]", "{cg = 0}", "{cg = 0.5}", "[x]"]
+FLAGS = {"--workers": ["-1", "0", "1", "2", "x", "1e3"], "--starts": ["-1", "0", "2", "x"],
+         "--scheduler": ["nope", "tcp://", "::", "", "tcp://127.0.0.1:1"],
+         "--fd-step": ["1e-300", "0.01", "nan", "-1", "0.6", "inf"],
+         "--groups": ["", ",", "a:b", "front", "front,x=rail", "x=", "=rail", "front,front", "x=rail+", "nope"],
+         "--x0": ["1", "nan", "0", "1,1", "1,1,1", "x", "-1", "inf"], "--map": ["cg=cg: acceleration x", "x=y", "=", "cg="],
+         "--method": ["slsqp", "x"], "--out": ["", " "], "--scenario": ["frontal", "nope"], "--global": [None],
+         "--resume": [None]}
+TABLE_CELLS = ["", "x", "nan", "-1", "0", "1e400", "1 kg", '"', "a:b", "front", "rear", "crush", "1e-300", "50 kN/mm",
+               "prismatic", "rigid", "universal", "5 mm"]
+CAL_KEYS = ["scenario", "groups", "bounds", "accelerometers", "velocity", "single", "fd_step", "workers", "scheduler",
+            "out", "de.population", "de.CR", "de.F", "de.generations", "de.strategy", "de.tol", "de.penalty",
+            "de.polish", "options.MaxFunEvals", "latin_hypercube.n", "latin_hypercube.calibration",
+            "latin_hypercube.factors", "latin_hypercube.mass", "objective.kind", "substitute", "nope"]
+
+
+def test_any_spec_flag_or_table_is_a_clean_error_or_a_valid_run(capsys, tmp_path, tiny, stubbed):
+    """Seeded fuzz over identification specs, identify flags, calibration specs and vehicle tables (issue 20):
+    every case ends in one line (exit 2, no traceback) or reaches the run with checked settings."""
+    import random
+    car, ref = tiny
+    rnd = random.Random(20)
+    seen = {"valid": 0, "error": 0}
+    spec = tmp_path / "spec.toml"
+    for i in range(160):
+        lines = [f"{rnd.choice(SPEC_KEYS)} = {rnd.choice(SPEC_VALUES)}" for _ in range(rnd.randint(1, 3))]
+        spec.write_text(f'vehicle = "{car}"\nreference = "{ref}"\n' + "\n".join(lines) + "\n")
+        seen[clean_or_valid(capsys, "identify", spec, "--out", tmp_path / f"o{i}")] += 1
+    for i in range(120):
+        args = []
+        for flag in rnd.sample(sorted(FLAGS), rnd.randint(1, 3)):
+            value = rnd.choice(FLAGS[flag])
+            args += [flag] if value is None else [flag, value]
+        out = [] if "--out" in args else ["--out", tmp_path / f"f{i}"]
+        seen[clean_or_valid(capsys, "identify", car, "--reference", ref, *args, *out)] += 1
+    cal = tmp_path / "cal.toml"
+    for i in range(60):
+        lines = [f"{rnd.choice(CAL_KEYS)} = {rnd.choice(SPEC_VALUES)}" for _ in range(rnd.randint(1, 2))]
+        cal.write_text(f'substitute = "{car}"\nreference_vehicle = "{car}"\naccelerometers = ["cg"]\n'
+                       'objective = "normalised"\n' + "\n".join(lines) + '\n[[variant]]\nname = "nominal"\n')
+        seen[clean_or_valid(capsys, "calibrate", cal, "--out", tmp_path / f"c{i}")] += 1
+    import shutil
+    for i in range(100):
+        bad = tmp_path / f"car{i}"
+        shutil.copytree(car, bad)
+        table = bad / rnd.choice(["hinges.csv", "contacts.csv"])
+        text = table.read_text()
+        if rnd.random() < 0.3:
+            table.write_text(text[:rnd.randrange(len(text))])
+        else:
+            rows = [r.split(",") for r in text.splitlines()]
+            r = rnd.randrange(len(rows))
+            rows[r][rnd.randrange(len(rows[r]))] = rnd.choice(TABLE_CELLS)
+            table.write_text("\n".join(",".join(c) for c in rows) + "\n")
+        seen[clean_or_valid(capsys, "check", bad)] += 1
+    assert seen["valid"] > 20 and seen["error"] > 200, seen  # both sides are exercised
+
+
+@pytest.mark.parametrize("body,needle", [
+    ("bounds = [0.1]", "bounds: [0.1] is not allowed"), ('weights = {cg = "a"}', "weights.cg: 'a' is not a number"),
+    ("options.MaxFunEvals = 0", "options.MaxFunEvals: 0 is out of range; allowed: an integer >= 1"),
+    ("workers = 1.5", "workers: 1.5 is not an integer"), ('starts = "3"', "starts: '3' is not an integer"),
+    ("weights = {cg = 0}", "weights: every accelerometer's weight is 0"),
+    ("constraints.velocity = nan", "constraints.velocity: nan is not allowed"),
+    ("options.TolX = 0", "options.TolX: 0 is out of range"), ("x0 = true", "x0: true is not allowed"),
+    ('split = {x = ["a:b"]}', "split.x[0]: 'a:b' is not a name"),
+    ("objective = {kind = \"hybrid\", gamma = {peak = -1}}", "objective.gamma.peak: -1 is out of range"),
+    ('vehicle = "a"', "not valid TOML"),  # a duplicate key
+])
+def test_identification_spec_mistakes_name_the_key(capsys, tmp_path, tiny, stubbed, body, needle):
+    car, ref = tiny
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'vehicle = "{car}"\nreference = "{ref}"\n{body}\n')
+    code, err = cli(capsys, "identify", spec, "--out", tmp_path / "o")
+    assert code == 2 and needle in err and str(spec) in err and ONE_LINE.match(err), err
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--scheduler", "nope"], "--scheduler: 'nope' is not a scheduler address"),
+    (["--workers", "-1"], "--workers: -1 is out of range"), (["--starts", "-1"], "--starts: -1 is out of range"),
+    (["--fd-step", "1e-300"], "--fd-step: 1e-300 is not allowed"), (["--groups", "front,"], "--groups: '' is not a name"),
+    (["--groups", "x=a:b"], "--groups: 'a:b' is not a name"), (["--out", ""], "--out: '' is not a non-empty string"),
+])
+def test_identify_flag_mistakes_name_the_flag(capsys, tmp_path, tiny, stubbed, args, needle):
+    car, ref = tiny
+    code, err = cli(capsys, "identify", car, "--reference", ref, *args)
+    assert code == 2 and needle in err and ONE_LINE.match(err), err
+
+
+@pytest.mark.parametrize("body,needle", [
+    ('scenario = "nope"', "scenario: vehicle 'tiny' has no scenario 'nope'"),
+    ("latin_hypercube.factors = {nope = [0.8, 1.2]}", "latin_hypercube.factors: unknown group(s) nope"),
+    ("substitute = 5", "substitute: 5 is not a non-empty string"), ("de.CR = 2", "de.CR: 2 is out of range"),
+])
+def test_calibration_spec_mistakes_name_the_key(capsys, tmp_path, tiny, stubbed, body, needle):
+    car, _ = tiny
+    spec = tmp_path / "cal.toml"
+    head = "" if body.startswith("substitute") else f'substitute = "{car}"\n'
+    spec.write_text(f'{head}reference_vehicle = "{car}"\naccelerometers = ["cg"]\nobjective = "normalised"\n{body}\n'
+                    '[[variant]]\nname = "nominal"\n')
+    code, err = cli(capsys, "calibrate", spec, "--out", tmp_path / "o")
+    assert code == 2 and needle in err and str(spec) in err and ONE_LINE.match(err), err
+
+
+def test_identify_and_calibrate_check_their_folder_first(capsys, tmp_path, tiny, stubbed):
+    car, ref = tiny
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("precious")
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "ident").mkdir()
+    (tmp_path / "ident" / "history.csv").write_text("id\n")
+    spec = tmp_path / "cal.toml"
+    spec.write_text(f'substitute = "{car}"\nreference_vehicle = "{car}"\naccelerometers = ["cg"]\n'
+                    'objective = "normalised"\n[[variant]]\nname = "nominal"\n')
+    for out, needle in ((tmp_path / "mine", "other content"), (tmp_path / "file", "not a folder"),
+                        ("", "--out: ")):
+        code, err = cli(capsys, "identify", car, "--reference", ref, "--out", out)
+        assert code == 2 and needle in err and ONE_LINE.match(err), err
+        code, err = cli(capsys, "calibrate", spec, "--out", out)
+        assert code == 2 and needle in err and ONE_LINE.match(err), err
+    code, err = cli(capsys, "calibrate", spec, "--out", tmp_path / "ident")  # an identification is not a calibration
+    assert code == 2 and "other content (no variants)" in err
+    assert (tmp_path / "mine" / "thesis.tex").read_text() == "precious"
+
+
+def test_python_api_misuse_is_a_type_error(tiny):
+    import hingebody as hb
+    from hingebody.identify import identify, make_problem
+    from hingebody.readers import read_reference
+    car, ref_path = tiny
+    v, ref = load_vehicle(car), read_reference(ref_path)
+    problem = make_problem(v, ref)
+    for call, needle in ((lambda: hb.CrashModel("x"), "vehicle: expected Vehicle"),
+                         (lambda: make_problem(None, ref), "vehicle: expected Vehicle"),
+                         (lambda: make_problem(v, ref, constraints="x"), "constraints: expected list"),
+                         (lambda: hb.compare(ref, ref, "x"), "mapping: expected dict"),
+                         (lambda: hb.compare(None, ref, {"a": "b"}), "model_traces: expected dict or CrashResult"),
+                         (lambda: identify(problem, options="x"), "options: expected Options"),
+                         (lambda: identify(problem, executor="x"), "executor: expected Executor")):
+        with pytest.raises(TypeError, match=needle):
+            call()
+    for kw, needle in (({"bounds": [float("nan"), 1]}, "bounds"), ({"weights": {"cg": float("nan")}}, "weights.cg"),
+                       ({"velocity": float("nan")}, "velocity"), ({"design": {"front": float("nan")}}, "design.front")):
+        with pytest.raises(InputError, match=needle):
+            make_problem(v, ref, **kw)
+
+
+def test_damaged_checkpoints_on_resume_are_one_line_errors(tiny):
+    from hingebody.identify import make_problem
+    from hingebody.identify.checkpoint import History, check_problem
+    from hingebody.readers import read_reference
+    car, ref = tiny
+    problem = make_problem(load_vehicle(car), read_reference(ref))
+    folder = ref.parent / "damaged"
+    folder.mkdir()
+    (folder / "problem.json").write_text("{x")
+    with pytest.raises(InputError, match="problem.json: not a problem description"):
+        check_problem(folder / "problem.json", problem.describe(), resume=True)
+    (folder / "history.csv").write_bytes(b"id,x:front\n0,\xff\xfe\n")
+    with pytest.raises(InputError, match="history.csv: damaged history: byte 13 is not UTF-8"):
+        History(folder / "history.csv", problem, resume=True)
+    (folder / "history.csv").write_text("")  # killed before its header: nothing to replay, not another problem
+    History(folder / "history.csv", problem, resume=True).close()
+    assert (folder / "history.csv").read_text().startswith("id,x:contact,x:front,f,")
+
+
+def test_cut_and_empty_tables_are_warned_about_or_refused(tmp_path):
+    import shutil
+    car = tmp_path / "gcm"
+    shutil.copytree(VEHICLES / "gcm", car)
+    whole = (car / "contacts.csv").read_bytes()
+    (car / "contacts.csv").write_bytes(whole[:197])  # the header and most of one row
+    with pytest.warns(InputWarning, match=r"contacts\.csv:row 2: last row has 8 cells, the header 12"):
+        load_vehicle(car)
+    (car / "contacts.csv").write_bytes(whole)
+    (car / "hinges.csv").write_text((VEHICLES / "gcm" / "hinges.csv").read_text().splitlines()[0] + "\n")
+    with pytest.raises(InputError, match="vehicle.hinges: .*hinges.csv has a header but no rows"):
+        load_vehicle(car)
+
+
+@pytest.mark.parametrize("old,new,needle", [
+    ('type = "box", size = [2.0, 1.4, 1.0]', 'type = "box", size = [2.0, 0.0, 1.0]', "three positive edge lengths"),
+])
+def test_a_flat_box_is_refused(tmp_path, old, new, needle):
+    text = (VEHICLES / "frame3d" / "vehicle.toml").read_text()
+    assert old in text
+    path = VEHICLES / "frame3d"
+    import shutil
+    shutil.copytree(path, tmp_path / "car")
+    (tmp_path / "car" / "vehicle.toml").write_text(text.replace(old, new))
+    with pytest.raises(InputError, match=needle):
+        load_vehicle(tmp_path / "car")
+
+
+def test_a_curve_with_a_file_and_points_is_refused(tmp_path):
+    import shutil
+    shutil.copytree(VEHICLES / "gcm", tmp_path / "car")
+    toml = tmp_path / "car" / "vehicle.toml"
+    text = toml.read_text()
+    head = re.search(r'\[curve\.(\w+)\]\nfile = "[^"]+"\n', text)
+    toml.write_text(text.replace(head.group(0), head.group(0) + "points = [[0, 1], [1, 1]]\n"))
+    with pytest.raises(InputError, match=f"curve.{head.group(1)}: give 'file' or 'points'"):
+        load_vehicle(tmp_path / "car")

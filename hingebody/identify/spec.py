@@ -125,11 +125,17 @@ def problem_from_spec(spec: dict) -> tuple[Problem, dict, Options]:
     vehicle = load_vehicle(spec["vehicle"])
     reference = read_reference(spec["reference"])
     velocity, extra = _constraints(spec.get("constraints") or {})
-    problem = make_problem(
-        vehicle, reference, scenario=spec.get("scenario"), groups=spec.get("groups"), splits=spec.get("split"),
-        mapping=spec.get("map"), accelerometers=spec.get("accelerometers"), weights=spec.get("weights"),
-        bounds=spec.get("bounds"), velocity=velocity, constraints=extra, fd_step=spec.get("fd_step"),
-        objective=spec.get("objective"), source={"vehicle path": spec["vehicle"], "reference path": spec["reference"]})
+    try:
+        problem = make_problem(
+            vehicle, reference, scenario=spec.get("scenario"), groups=spec.get("groups"), splits=spec.get("split"),
+            mapping=spec.get("map"), accelerometers=spec.get("accelerometers"), weights=spec.get("weights"),
+            bounds=spec.get("bounds"), velocity=velocity, constraints=extra, fd_step=spec.get("fd_step"),
+            objective=spec.get("objective"),
+            source={"vehicle path": spec["vehicle"], "reference path": spec["reference"]})
+    except InputError as e:
+        if e.file is not None or where is None:
+            raise
+        raise InputError(e.message, file=where, key=e.key) from None
     opts = spec.get("options") or {}
     options = replace(default_options(problem), method=spec.get("method", "slsqp"),
                       **{OPTION_KEYS[k]: v for k, v in opts.items()})
