@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import subprocess
 import sys
 import warnings
@@ -330,3 +331,55 @@ def test_gcm_five_groups_come_back_from_the_raw_model(tmp_path):
         assert res.x[g] == pytest.approx(v, rel=0.02), (g, res.x)
     assert res.fun < 0.05 * res.fun0
     assert res.success and res.maxcv <= 1e-6
+
+
+def test_a_new_identification_over_an_earlier_one_leaves_the_old_or_the_new_never_a_mix(tmp_path):
+    """Issue 20: without --resume a new identification works beside the earlier one and replaces it
+    as a whole when it ends; killed at random points (seeded), the folder is the old complete result
+    or the new complete one, and --resume continues the killed run where it worked."""
+    import os
+    import random
+    import signal
+    import time
+    car = hb.load_vehicle(ROOT / "vehicles" / "one_element")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = hb.CrashModel(car).run({"front_structure": 0.8})
+    write_run(result, car, tmp_path / "ref", pictures=False)
+    specs = {}
+    for name, bounds in (("old", "[0.5, 1.5]"), ("new", "[0.4, 1.6]")):
+        specs[name] = tmp_path / f"{name}.toml"
+        specs[name].write_text(f'vehicle = "{ROOT / "vehicles" / "one_element"}"\nreference = "{tmp_path / "ref"}"\n'
+                               f"bounds = {bounds}\nworkers = 1\n")
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    first = _cli(specs["old"], "--out", out)
+    assert first.wait(timeout=300) == 0, first.stderr.read()
+    whole = time.perf_counter() - t0
+    old = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def state() -> str:
+        res = json.loads((out / "result.json").read_text())
+        assert res["problem"] == json.loads((out / "problem.json").read_text())  # one run's files, not two
+        assert not list(out.rglob(".*hingebody-*")) and (out / "best" / "traces.csv").is_file()
+        if res["problem"]["bounds"]["front_structure"] == [0.5, 1.5]:
+            assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == old
+            return "old"
+        return "new"
+    shutil.copytree(out, tmp_path / "keep")
+    rnd = random.Random(20)
+    for delay in [rnd.uniform(0.2, 1.2) for _ in range(3)] + [0.5]:  # the last one kills it mid-run
+        proc = _cli(specs["new"], "--out", out, start_new_session=True)
+        time.sleep(delay * whole)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        if state() == "new":  # it had finished: the next one replaces the old result again
+            shutil.rmtree(out)
+            shutil.copytree(tmp_path / "keep", out)
+    assert state() == "old" and len(list(tmp_path.glob(".out.hingebody-new-*"))) == 1
+    resumed = _cli(specs["new"], "--out", out, "--resume")
+    assert resumed.wait(timeout=300) == 0, resumed.stderr.read()
+    res = json.loads((out / "result.json").read_text())
+    assert state() == "new" and not list(tmp_path.glob(".out.hingebody-*"))
+    assert res["simulations"]["replayed"] > 0  # the killed run's simulations, found beside the folder
