@@ -508,7 +508,8 @@ def stubbed(monkeypatch):
         assert isinstance(problem, Problem) and isinstance(options, Options)
         assert all(np.isfinite(v) for v in (options.tol_fun, options.tol_x, options.tol_con, problem.fd_step))
         assert options.tol_fun > 0 and options.tol_x > 0 and all(w >= 0 for w in problem.weights.values())
-        assert np.all(np.isfinite(problem.lower)) and np.all(problem.lower > 0) and np.all(problem.upper > problem.lower)
+        assert np.all(np.isfinite(problem.lower)) and np.all(problem.lower > 0)
+        assert np.all(problem.upper > problem.lower)
         assert any(problem.weights.values()) and all(isinstance(g, str) and g and ":" not in g for g in problem.groups)
         assert isinstance(kw.get("workers", 1), int) and kw.get("workers", 1) >= 1
         assert isinstance(kw.get("starts", 0), int) and kw.get("starts", 0) >= 0
@@ -554,7 +555,8 @@ FLAGS = {"--workers": ["-1", "0", "1", "2", "x", "1e3"], "--starts": ["-1", "0",
          "--scheduler": ["nope", "tcp://", "::", "", "tcp://127.0.0.1:1"],
          "--fd-step": ["1e-300", "0.01", "nan", "-1", "0.6", "inf"],
          "--groups": ["", ",", "a:b", "front", "front,x=rail", "x=", "=rail", "front,front", "x=rail+", "nope"],
-         "--x0": ["1", "nan", "0", "1,1", "1,1,1", "x", "-1", "inf"], "--map": ["cg=cg: acceleration x", "x=y", "=", "cg="],
+         "--x0": ["1", "nan", "0", "1,1", "1,1,1", "x", "-1", "inf"],
+         "--map": ["cg=cg: acceleration x", "x=y", "=", "cg="],
          "--method": ["slsqp", "x"], "--out": ["", " "], "--scenario": ["frontal", "nope"], "--global": [None],
          "--resume": [None]}
 TABLE_CELLS = ["", "x", "nan", "-1", "0", "1e400", "1 kg", '"', "a:b", "front", "rear", "crush", "1e-300", "50 kN/mm",
@@ -629,7 +631,8 @@ def test_identification_spec_mistakes_name_the_key(capsys, tmp_path, tiny, stubb
 @pytest.mark.parametrize("args,needle", [
     (["--scheduler", "nope"], "--scheduler: 'nope' is not a scheduler address"),
     (["--workers", "-1"], "--workers: -1 is out of range"), (["--starts", "-1"], "--starts: -1 is out of range"),
-    (["--fd-step", "1e-300"], "--fd-step: 1e-300 is not allowed"), (["--groups", "front,"], "--groups: '' is not a name"),
+    (["--fd-step", "1e-300"], "--fd-step: 1e-300 is not allowed"),
+    (["--groups", "front,"], "--groups: '' is not a name"),
     (["--groups", "x=a:b"], "--groups: 'a:b' is not a name"), (["--out", ""], "--out: '' is not a non-empty string"),
 ])
 def test_identify_flag_mistakes_name_the_flag(capsys, tmp_path, tiny, stubbed, args, needle):

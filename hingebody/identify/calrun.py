@@ -17,7 +17,7 @@ from .evaluate import Evaluator, executor_for
 from .evaluate import ProblemFunction
 from .optimisers import DEOptions, Options, better, evolve, solve
 from .optimisers.sqp import FINE_TOL_FUN
-from .run import _NoHistory, _Progress
+from .run import _NoHistory, _Progress, enough_for_a_gradient
 from .variants import (ArrayEvaluator, Calibration, array_constraints, array_problem, batch_for, raw_constraints,
                        references)
 
@@ -79,6 +79,8 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
     expect(options, Options, "options", none=True)
     expect(executor, Executor, "executor", none=True)
     de, options = de or DEOptions(), options or Options(tol_fun=FINE_TOL_FUN)
+    if de.polish:
+        enough_for_a_gradient(options.budget(len(cal.groups)), len(cal.groups), "options.MaxFunEvals")
     t_start = time.perf_counter()
     with work_folder(out, marker=MARKER, resume=resume) if out is not None else nullcontext() as folder:
         if folder is not None:
@@ -89,7 +91,8 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
         log: dict[str, list] = {}
 
         def record(label, row):
-            log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation", "simulations")})
+            log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation",
+                                                                  "simulations")})
             bar.iteration(label, row)
             if iterations:
                 iterations.append(label, row)
@@ -106,15 +109,17 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
                               for n, p in problems.items()}
                 constraints = raw_constraints(problems, evaluators)
                 calib = [v.name for v in cal.of("calibration")]
-                runs = {"multi": _calibrate_set("multi", {n: problems[n] for n in calib}, {n: evaluators[n] for n in calib},
-                                                {n: constraints[n] for n in calib}, de, options, record),
+                runs = {"multi": _calibrate_set("multi", {n: problems[n] for n in calib},
+                                                {n: evaluators[n] for n in calib}, {n: constraints[n] for n in calib},
+                                                de, options, record),
                         "single": _calibrate_set("single", {cal.single: problems[cal.single]},
                                                  {cal.single: evaluators[cal.single]},
                                                  {cal.single: constraints[cal.single]}, de, options, record)}
                 everything = ArrayEvaluator(evaluators)
                 ones = np.ones(len(cal.groups))
                 at = dict(zip(LABELS, everything([ones, runs["single"]["x"], runs["multi"]["x"]])))
-                details = evaluators[cal.single].detail([ones, runs["multi"]["x"]], "result") if report and folder else None
+                details = (evaluators[cal.single].detail([ones, runs["multi"]["x"]], "result") if report and folder
+                           else None)
                 simulated = sum(ev.simulations for ev in evaluators.values())
                 replayed = sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values())
         finally:

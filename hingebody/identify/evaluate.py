@@ -106,7 +106,7 @@ def executor_for(workers: int | None = None, scheduler: str | None = None, execu
                              key="--scheduler") from None
         try:
             client = Client(scheduler, timeout="20s")
-        except OSError as e:
+        except (OSError, ValueError) as e:  # unreachable, or an address Dask cannot use
             raise InputError(f"cannot reach the Dask scheduler: {e}", key="--scheduler") from None
         try:
             yield client.get_executor(pure=False)

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
-from ..errors import SimulationError, expect
+from ..errors import InputError, SimulationError, expect
 from ..files import work_folder
 from .checkpoint import History, Iterations, check_problem
 from .evaluate import Evaluator, ProblemFunction, executor_for
@@ -28,6 +28,13 @@ HISTORY = "history.csv"  # every identification folder holds it from its first s
 def default_options(problem) -> Options:
     """Table 2's settings; TolFun is in F's units, so a seed 000 objective gets a finer one."""
     return Options(tol_fun=FINE_TOL_FUN) if problem.criterion is not None else Options()
+
+
+def enough_for_a_gradient(budget: int, n: int, key: str) -> None:
+    """A start's budget pays at least for its centre and forward differences (n + 1 simulations)."""
+    if budget < n + 1:
+        raise InputError(f"{budget} simulations cannot pay for one forward-difference gradient of {n} groups; "
+                         f"allowed: at least {n + 1} (n + 1)", key=key)
 
 
 def starts_for(problem: Problem, x0, designs, starts: int, seed: int) -> list[tuple[str, np.ndarray]]:
@@ -126,6 +133,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     search = search or SearchOptions()
     if method == "global":
         search.check()
+    enough_for_a_gradient(options.budget(problem.n), problem.n, "options.MaxFunEvals")
+    if method == "global":
+        enough_for_a_gradient(search.budget(problem.n), problem.n, "search.MaxFunEvals")
     t_start = time.perf_counter()
     points = starts_for(problem, x0, designs, starts, seed)
     description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {})

@@ -109,7 +109,8 @@ def _constraints(data: dict) -> tuple[object, list[Constraint]]:
     """The velocity bound and the other constraints of a (validated) [constraints] table."""
     out = [Constraint("displacement error", a, upper=v) for a, v in (data.get("displacement") or {}).items()]
     for key in ("peak_acceleration", "dynamic_crush"):
-        out += [Constraint(CONSTRAINT_KEYS[key], a, lower=lo, upper=hi) for a, (lo, hi) in (data.get(key) or {}).items()]
+        out += [Constraint(CONSTRAINT_KEYS[key], a, lower=lo, upper=hi)
+                for a, (lo, hi) in (data.get(key) or {}).items()]
     return data.get("velocity", "raw"), out
 
 
