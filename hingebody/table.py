@@ -11,6 +11,7 @@ import csv
 import math
 import tomllib
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,6 +59,7 @@ _LAW_DIMS = {
     "damping_ratio": ("ratio", "ratio"),
     "structural_damping": ("ratio", "ratio"),
 }
+_LAW_KEYS = (*_LAW_DIMS, "curve_neg")
 _CURVE_X = {"deformation": "length", "crush": "length", "displacement": "length",
             "rotation": "angle", "angle": "angle"}
 _CURVE_Y = {"force": "force", "moment": "moment"}
@@ -121,10 +123,18 @@ def _name(where: _Where, key: str, value: object) -> str:
 
 
 # ---------------------------------------------------------------- CSV tables
-def read_table(path: Path, allowed: set[str]) -> list[tuple[int, dict[str, str], dict[str, str | None]]]:
+Row = tuple[int, dict[str, str], dict[str, str | None]]
+
+
+def read_table(path: Path, allowed: set[str]) -> list[Row]:
     """Rows of a CSV as ``(row number, {column: cell}, {column: header unit})``; blank cells dropped."""
+    return list(iter_table(path, allowed))
+
+
+def iter_table(path: Path, allowed: set[str]) -> Iterator[Row]:
+    """:func:`read_table`'s rows one at a time, so that the first bad row of a big table is reported
+    before the rest is parsed; the check for a cut-off end runs before the last row is handed out."""
     where = _Where(str(path))
-    records: list[tuple[int, list[str]]] = []  # (line number in the file, cells)
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
             text = fh.read()
@@ -134,37 +144,49 @@ def read_table(path: Path, allowed: set[str]) -> list[tuple[int, dict[str, str],
         raise where.error(None, f"not a UTF-8 text file (byte {e.start}); save it as UTF-8") from None
     if "\x00" in text:
         raise where.error(None, "not a text table (it holds NUL bytes)")
+    records: list[tuple[int, list[str]]] = []  # (line number in the file, cells)
     reader = csv.reader(text.splitlines(keepends=True))
-    last = 0
+    names: list[str] = []
+    units: dict[str, str | None] = {}
+    last, held = 0, None
     try:
         for cells in reader:
-            first, last = last + 1, reader.line_num
-            if any(c.strip() for c in cells) and not cells[0].lstrip().startswith("#"):
-                records.append((first, cells))
+            first, last = last + 1, reader.line_num  # the header is on line 1 unless comments precede it
+            if not any(c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
+                continue
+            records.append((first, cells))
+            if len(records) == 1:
+                names, units = _header(path, cells, first, allowed)
+            elif len(cells) > len(names):
+                raise InputError(f"{len(cells)} cells but the header has {len(names)} columns", file=str(path),
+                                 row=first)
+            else:
+                if held:
+                    yield held
+                held = first, {n: v for n, c in zip(names, cells) if (v := c.strip())}, units
     except csv.Error as e:
         raise InputError(f"not a readable CSV table: {e}", file=str(path), row=last + 1) from None
     if not records:
         raise where.error(None, "empty table: expected a header row")
-    header = records[0][1]
+    _warn_if_cut(path, text, records)
+    if held:
+        yield held
+
+
+def _header(path: Path, header: list[str], row: int, allowed: set[str]) -> tuple[list[str], dict[str, str | None]]:
+    """Column names and units of a table's header row."""
+    where = _Where(str(path))
     if len(header) == 1 and any(sep in header[0] for sep in ";\t"):
         raise InputError(f"the header {header[0]!r} is one column: fields separated by ';' or tabs; allowed: "
-                         "comma-separated values with '.' as the decimal point", file=str(path), row=records[0][0])
+                         "comma-separated values with '.' as the decimal point", file=str(path), row=row)
     cols = [split_header(h) for h in header]
     names = [c[0] for c in cols]
-    units = dict(cols)
     for name in names:
         if name not in allowed:
             raise where.error(name, f"unknown column; allowed: {', '.join(sorted(allowed))}")
     if len(set(names)) != len(names):
         raise where.error(None, "a column name appears twice in the header")
-    rows = []
-    for i, cells in records[1:]:  # i: line number, the header being on line 1 unless comments precede it
-        if len(cells) > len(names):
-            raise InputError(f"{len(cells)} cells but the header has {len(names)} columns",
-                             file=str(path), row=i)
-        rows.append((i, {n: c.strip() for n, c in zip(names, cells) if c.strip()}, units))
-    _warn_if_cut(path, text, records)
-    return rows
+    return names, dict(cols)
 
 
 def _warn_if_cut(path: Path, text: str, records: list[tuple[int, list[str]]]) -> None:
@@ -289,7 +311,15 @@ def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str
 
 # ---------------------------------------------------------------- hinge laws
 def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, *, curve_key: str = "curve",
-         default_negative: str) -> HingeLaw:
+         default_negative: str, memo: dict | None = None) -> HingeLaw:
+    """The hinge law of a row; rows that spell the same law share one (``memo``: a big table repeats a few)."""
+    if memo is not None:
+        key = (row.get(curve_key), rotational, default_negative, *((row.get(k), units.get(k)) for k in _LAW_KEYS))
+        law = memo.get(key)
+        if law is None:
+            law = memo[key] = _law(where, row, units, curves, rotational, curve_key=curve_key,
+                                   default_negative=default_negative)
+        return law
     nature = "rotational" if rotational else "translational"
     name = row.get(curve_key)
     if not name:
@@ -387,7 +417,7 @@ def _point(where: _Where, row: dict, units: dict, keys=("x", "y", "z")) -> np.nd
     return np.array(p)
 
 
-def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]) -> Joint:
+def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str], memo: dict) -> Joint:
     name = _name(where, "name", row.get("name"))
     kind = row.get("kind", "")
     if kind not in JOINT_KINDS:
@@ -413,10 +443,10 @@ def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]
     else:
         rotational = kind in ("revolute", "torsion", "universal")
         neg = "mirror" if rotational else "elastic"
-        laws = (_law(where, row, units, curves, rotational, default_negative=neg),)
+        laws = (_law(where, row, units, curves, rotational, default_negative=neg, memo=memo),)
         if kind == "universal":
             second = dict(row, curve=row.get("curve2", row.get("curve")))
-            laws += (_law(where, second, units, curves, rotational, default_negative=neg),)
+            laws += (_law(where, second, units, curves, rotational, default_negative=neg, memo=memo),)
         elif "curve2" in row:
             raise where.error("curve2", "only a universal joint has a second bending DOF")
     return Joint(name=name, group=group, kind=kind, parent=row["parent"], child=row["child"],
@@ -563,9 +593,8 @@ def _scenario(where: _Where, name: str, data: object) -> Scenario:
 
 # ---------------------------------------------------------------- the vehicle
 def _entries(where: _Where, data: dict, key: str, allowed: set[str], base: Path,
-             table_key: str | None) -> list[tuple[_Where, dict, dict]]:
-    """Rows from inline ``[[key]]`` tables and from a CSV named in ``[vehicle]``."""
-    out = []
+             table_key: str | None) -> Iterator[tuple[_Where, dict, dict]]:
+    """Rows from inline ``[[key]]`` tables and from a CSV named in ``[vehicle]``, as they are read."""
     inline = data.get(key, [])
     if not isinstance(inline, list):
         raise where.error(key, f"expected [[{key}]] entries")
@@ -575,18 +604,19 @@ def _entries(where: _Where, data: dict, key: str, allowed: set[str], base: Path,
         _known(_Where(where.file), entry, allowed, f"[[{key}]] entry {i}")
         row = {k: (v if isinstance(v, str) else str(v)) if not isinstance(v, bool) else str(v).lower()
                for k, v in entry.items()}
-        out.append((_Where(f"{where.file} [[{key}]] entry {i}"), row, {}))
+        yield _Where(f"{where.file} [[{key}]] entry {i}"), row, {}
     csv_name = data.get("vehicle", {}).get(table_key) if table_key else None
     if csv_name:
         path = base / str(csv_name)
         if not path.is_file():
             raise where.error(f"vehicle.{table_key}", f"no such table: {path}")
-        rows = read_table(path, allowed)
-        if not rows:
+        empty = True
+        for i, row, units in iter_table(path, allowed):
+            empty = False
+            yield _Where(str(path), i), row, units
+        if empty:
             raise where.error(f"vehicle.{table_key}", f"{path} has a header but no rows; allowed: at least one "
                                                        f"row (or no {table_key} table)")
-        out += [(_Where(str(path), i), row, units) for i, row, units in rows]
-    return out
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
@@ -624,10 +654,10 @@ def load_vehicle(path: str | Path) -> Vehicle:
     if not isinstance(curves_raw, dict):
         raise where.error("curve", "expected [curve.NAME] tables with 'points' or 'file'")
     curves = _curves(where, curves_raw, base)
-    joints, hinge_names = [], _Names("hinge or contact")
+    joints, hinge_names, memo = [], _Names("hinge or contact"), {}
     for w, row, units in _entries(where, data, "hinge", HINGE_FIELDS, base, "hinges"):
         hinge_names.add(w, _name(w, "name", row.get("name")))
-        joints.append(_joint(w, row, units, curves, names))
+        joints.append(_joint(w, row, units, curves, names, memo))
 
     contacts = []
     for w, row, units in _entries(where, data, "contact", CONTACT_FIELDS, base, "contacts"):
@@ -637,7 +667,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
             raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(names))}")
         radius = _cell(w, row, units, "radius", "length", nonneg=True) if "radius" in row else 0.0
         _coordinates(w, "radius", [radius])
-        law = _law(w, row, units, curves, False, default_negative="free")
+        law = _law(w, row, units, curves, False, default_negative="free", memo=memo)
         contacts.append(Contact(name=name, body=row["body"], point=_point(w, row, units), law=law,
                                 radius=radius, group=row.get("group", "contact")))
 
