@@ -241,8 +241,6 @@ def _identify(args) -> int:
              "groups": groups, "split": split, "map": _mapping(args.map) if args.map else None,
              "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0}
     flags = validate({k: v for k, v in flags.items() if v is not None}, IDENTIFY, flags=IDENTIFY_FLAGS)
-    if args.out is not None:
-        check_out(args.out, marker=HISTORY)  # now, not after the simulations
     if is_spec(args.spec_or_vehicle):
         spec = load_spec(args.spec_or_vehicle)
     else:
@@ -253,7 +251,7 @@ def _identify(args) -> int:
     if args.global_search:
         spec["search"] = {**(spec.get("search") or {}), "global": True}
     spec.setdefault("out", Path("identify"))
-    check_out(spec["out"], marker=HISTORY, key="out" if args.out is None else "--out")
+    check_out(spec["out"], marker=HISTORY, key="out" if args.out is None else "--out")  # now, not after the run
     problem, run, options = problem_from_spec(spec)
     res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
     print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
@@ -269,12 +267,10 @@ def _calibrate(args) -> int:
     from .files import check_out
     from .identify.calrun import MARKER, calibrate
     from .identify.calspec import load_calibration
-    if args.out is not None:
-        check_out(args.out, marker=MARKER)  # now, not after the references are simulated
     cal, de, options, run = load_calibration(args.spec)
     spec_out = run.pop("out")
     out = check_out(args.out if args.out is not None else spec_out or "calibrate", marker=MARKER,
-                    key="--out" if args.out is not None or spec_out is None else "out")
+                    key="--out" if args.out is not None or spec_out is None else "out")  # before the references
     res = calibrate(cal, de=de, options=options, out=out, resume=args.resume, progress=sys.stderr.isatty(), **run)
     print(f"{cal.substitute.name}: multi-model Φ* {res.fun0:.4g} -> {res.fun:.4g} on {len(cal.of('calibration'))} "
           f"variants; single-model ({cal.single}) {res.single['fun0']:.4g} -> {res.single['fun']:.4g}; "

@@ -73,8 +73,8 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
         raise InputError(f"not valid TOML: {e}", file=where) from None
     data = validate(data, CALIBRATE, file=where)
     lhs = data.get("latin_hypercube")
-    if lhs and not lhs.get("calibration", 0) <= lhs.get("n", 12):
-        raise InputError(f"calibration = {lhs['calibration']}: between 0 and n = {lhs.get('n', 12)}", file=where,
+    if lhs and not lhs.get("calibration", 0) <= lhs.setdefault("n", 12):
+        raise InputError(f"calibration = {lhs['calibration']}: between 0 and n = {lhs['n']}", file=where,
                          key="latin_hypercube.calibration")
     if not data.get("variant") and not lhs:
         raise InputError("no variants: give [[variant]] entries or a [latin_hypercube]", file=where)
@@ -85,7 +85,7 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
                         base / v["reference"] if v.get("reference") else None, v.get("scenario"), v.get("map") or None)
                 for v in data.get("variant", [])]
     if lhs:
-        variants += latin_hypercube(lhs.get("n", 12), {g: tuple(r) for g, r in lhs.get("factors", {}).items()},
+        variants += latin_hypercube(lhs["n"], {g: tuple(r) for g, r in lhs.get("factors", {}).items()},
                                     lhs.get("mass"), lhs.get("calibration", 0), lhs.get("seed", 0))
     groups = data.get("groups") or list(substitute.meta.get("design_groups") or substitute.groups)
     _check_names(substitute, reference, data, groups, where)
@@ -105,23 +105,28 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
 
 
 def _check_names(substitute, reference, data: dict, groups: list[str], where: str) -> None:
-    """The scenarios and groups the spec names exist in the vehicles, before any reference is simulated."""
-    cars = [substitute] + ([reference] if reference is not None else [])
+    """The scenarios and groups the spec names exist in the vehicles, before any reference is simulated:
+    in the substitute, and in the reference vehicle where it is simulated (no reference file)."""
+    def cars(simulated: bool) -> list:
+        return [substitute] + ([reference] if reference is not None and simulated else [])
     variants = data.get("variant", [])
-    scenarios = {"scenario": data.get("scenario")} | {f"variant[{i}].scenario": v.get("scenario")
-                                                     for i, v in enumerate(variants)}
-    for key, sc in scenarios.items():
-        for car in cars:
+    lhs = data.get("latin_hypercube", {})
+    any_simulated = bool(lhs) or any(not v.get("reference") for v in variants)
+    named = [("scenario", data.get("scenario"), cars(any_simulated))]
+    named += [(f"variant[{i}].scenario", v.get("scenario"), cars(not v.get("reference")))
+              for i, v in enumerate(variants)]
+    for key, sc, among in named:
+        for car in among:
             try:
                 car.scenario(sc)
             except KeyError as e:
                 raise InputError(e.args[0], file=where, key=key) from None
-    factors = {"groups": dict.fromkeys(groups)} | {f"variant[{i}].factors": v.get("factors", {})
-                                                   for i, v in enumerate(variants)}
-    factors["latin_hypercube.factors"] = data.get("latin_hypercube", {}).get("factors", {})
-    for key, named in factors.items():
-        for car in cars[:1] if key == "groups" else cars:
-            bad = sorted(set(named) - set(car.groups))
+    factors = [("groups", groups, [substitute]), ("latin_hypercube.factors", lhs.get("factors", {}), cars(True))]
+    factors += [(f"variant[{i}].factors", v.get("factors", {}), cars(not v.get("reference")))
+                for i, v in enumerate(variants)]
+    for key, names, among in factors:
+        for car in among:
+            bad = sorted(set(names) - set(car.groups))
             if bad:
                 raise InputError(f"unknown group(s) {', '.join(bad)}; vehicle {car.name!r} has: "
                                  f"{', '.join(car.groups)}", file=where, key=key)
