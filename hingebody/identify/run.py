@@ -84,7 +84,6 @@ def checkpointed(problem: Problem, folder: Path | None, description: dict, resum
     """``(history, record(label, row), progress bar)`` of a run: with ``folder``, its problem.json
     (refused on resume when it differs), history.csv and iterations.csv; all closed at the end."""
     if folder is not None:
-        folder.mkdir(parents=True, exist_ok=True)
         check_problem(folder / "problem.json", description, resume)
     history = History(folder / HISTORY, problem, resume) if folder else _NoHistory()
     iterations = Iterations(folder / "iterations.csv", problem.groups) if folder else None
@@ -131,10 +130,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     options = options or default_options(problem)
     search = search or SearchOptions()
-    if method == "global":
-        search.check()
     enough_for_a_gradient(options.budget(problem.n), problem.n, "options.MaxFunEvals")
     if method == "global":
+        search.check()
         enough_for_a_gradient(search.budget(problem.n), problem.n, "search.MaxFunEvals")
     t_start = time.perf_counter()
     points = starts_for(problem, x0, designs, starts, seed)
