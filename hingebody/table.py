@@ -11,6 +11,7 @@ import csv
 import math
 import tomllib
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,6 +59,7 @@ _LAW_DIMS = {
     "damping_ratio": ("ratio", "ratio"),
     "structural_damping": ("ratio", "ratio"),
 }
+_LAW_KEYS = (*_LAW_DIMS, "curve_neg")
 _CURVE_X = {"deformation": "length", "crush": "length", "displacement": "length",
             "rotation": "angle", "angle": "angle"}
 _CURVE_Y = {"force": "force", "moment": "moment"}
@@ -102,11 +104,12 @@ def _vec(where: _Where, key: str, value: object, dim: str = "length", n: int = 3
     return v
 
 
-def _coordinates(where: _Where, key: str, v: np.ndarray) -> None:
+def _coordinates(where: _Where, key: str, v) -> None:
     """Lengths and positions within ±100 m: beyond, a unit mistake (and rounding ruins the solve)."""
     lo, hi, allowed = RANGES["coordinate"]
-    if np.any(v < lo) or np.any(v > hi):
-        raise where.error(key, f"{v[(v < lo) | (v > hi)][0]:g} m is out of range; allowed: {allowed}")
+    for c in v:
+        if not lo <= c <= hi:
+            raise where.error(key, f"{c:g} m is out of range; allowed: {allowed}")
 
 
 def _name(where: _Where, key: str, value: object) -> str:
@@ -120,10 +123,18 @@ def _name(where: _Where, key: str, value: object) -> str:
 
 
 # ---------------------------------------------------------------- CSV tables
-def read_table(path: Path, allowed: set[str]) -> list[tuple[int, dict[str, str], dict[str, str | None]]]:
+Row = tuple[int, dict[str, str], dict[str, str | None]]
+
+
+def read_table(path: Path, allowed: set[str]) -> list[Row]:
     """Rows of a CSV as ``(row number, {column: cell}, {column: header unit})``; blank cells dropped."""
+    return list(iter_table(path, allowed))
+
+
+def iter_table(path: Path, allowed: set[str]) -> Iterator[Row]:
+    """:func:`read_table`'s rows one at a time, so that the first bad row of a big table is reported
+    before the rest is parsed; the check for a cut-off end runs before the last row is handed out."""
     where = _Where(str(path))
-    records: list[tuple[int, list[str]]] = []  # (line number in the file, cells)
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
             text = fh.read()
@@ -133,51 +144,67 @@ def read_table(path: Path, allowed: set[str]) -> list[tuple[int, dict[str, str],
         raise where.error(None, f"not a UTF-8 text file (byte {e.start}); save it as UTF-8") from None
     if "\x00" in text:
         raise where.error(None, "not a text table (it holds NUL bytes)")
+    records: list[tuple[int, list[str]]] = []  # (line number in the file, cells)
     reader = csv.reader(text.splitlines(keepends=True))
-    last = 0
+    names: list[str] = []
+    units: dict[str, str | None] = {}
+    last, held = 0, None
     try:
         for cells in reader:
-            first, last = last + 1, reader.line_num
-            if any(c.strip() for c in cells) and not cells[0].lstrip().startswith("#"):
-                records.append((first, cells))
+            first, last = last + 1, reader.line_num  # the header is on line 1 unless comments precede it
+            if not any(c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
+                continue
+            records.append((first, cells))
+            if len(records) == 1:
+                names, units = _header(path, cells, first, allowed)
+            elif len(cells) > len(names):
+                raise InputError(f"{len(cells)} cells but the header has {len(names)} columns", file=str(path),
+                                 row=first)
+            else:
+                if held:
+                    yield held
+                held = first, {n: v for n, c in zip(names, cells) if (v := c.strip())}, units
     except csv.Error as e:
         raise InputError(f"not a readable CSV table: {e}", file=str(path), row=last + 1) from None
     if not records:
         raise where.error(None, "empty table: expected a header row")
-    header = records[0][1]
+    _warn_if_cut(path, text, records)
+    if held:
+        yield held
+
+
+def _header(path: Path, header: list[str], row: int, allowed: set[str]) -> tuple[list[str], dict[str, str | None]]:
+    """Column names and units of a table's header row."""
+    where = _Where(str(path))
     if len(header) == 1 and any(sep in header[0] for sep in ";\t"):
         raise InputError(f"the header {header[0]!r} is one column: fields separated by ';' or tabs; allowed: "
-                         "comma-separated values with '.' as the decimal point", file=str(path), row=records[0][0])
+                         "comma-separated values with '.' as the decimal point", file=str(path), row=row)
     cols = [split_header(h) for h in header]
     names = [c[0] for c in cols]
-    units = dict(cols)
     for name in names:
         if name not in allowed:
             raise where.error(name, f"unknown column; allowed: {', '.join(sorted(allowed))}")
     if len(set(names)) != len(names):
         raise where.error(None, "a column name appears twice in the header")
-    rows = []
-    for i, cells in records[1:]:  # i: line number, the header being on line 1 unless comments precede it
-        if len(cells) > len(names):
-            raise InputError(f"{len(cells)} cells but the header has {len(names)} columns",
-                             file=str(path), row=i)
-        rows.append((i, {n: c.strip() for n, c in zip(names, cells) if c.strip()}, units))
-    _warn_if_cut(path, text, records)
-    return rows
+    return names, dict(cols)
 
 
 def _warn_if_cut(path: Path, text: str, records: list[tuple[int, list[str]]]) -> None:
-    """Warn when the table looks cut off: its last row is shorter than all the others, or the file
-    ends without a newline in a value shorter than any other in its column (cut mid-number)."""
-    body = records[1:]
-    if len(body) < 2:
+    """Warn when the table looks cut off: its last row is shorter than all the others (or, ending
+    without a newline, than the header), or the file ends without a newline in a value shorter
+    than any other in its column (cut mid-number)."""
+    header, body = records[0][1], records[1:]
+    if not body:
         return
     row, last = body[-1]
-    width = min(len(c) for _, c in body[:-1])
+    unended = not text.endswith(("\n", "\r"))
+    width = min((len(c) for _, c in body[:-1]), default=len(header) if unended else 0)
     msg = None
     if len(last) < width:
-        msg = f"last row has {len(last)} cells, every other row at least {width}: was the file cut off?"
-    elif not text.endswith(("\n", "\r")):
+        msg = (f"last row has {len(last)} cells, every other row at least {width}: was the file cut off?"
+               if len(body) > 1 else f"last row has {len(last)} cells, the header {len(header)}, and the file "
+               "ends without a newline: was the file cut off?")
+    elif unended:
         col = len(last) - 1
         others = [len(c[col].strip()) for _, c in body[:-1] if len(c) > col and c[col].strip()]
         if others and 0 < len(last[col].strip()) < min(others):
@@ -187,31 +214,23 @@ def _warn_if_cut(path: Path, text: str, records: list[tuple[int, list[str]]]) ->
         warnings.warn(str(InputError(msg, file=str(path), row=row)), InputWarning, stacklevel=3)
 
 
-def _cell(where: _Where, row: dict, units: dict, key: str, dim: str, **kw) -> float:
+def _cell(where: _Where, row: dict, units: dict, key: str, dim: str, *, positive: bool = False,
+          nonneg: bool = False) -> float:
     value: object = row[key]
     unit = units.get(key)
-    if unit:
-        try:
-            factor = unit_factor(unit, dim)
-        except ValueError as e:
-            raise where.error(key, f"column unit does not fit this row: {e}") from None
-        try:
-            number = float(value)  # type: ignore[arg-type]
-        except ValueError:
-            number = None  # the cell carries its own unit
-        if number is not None:
-            v = _num(where, key, number, dim, **kw) * factor
-            if not math.isfinite(v):
-                raise where.error(key, f"{value} {unit} is out of range")
-            return v
-    return _num(where, key, _maybe_float(value), dim, **kw)
-
-
-def _maybe_float(value: object) -> object:
     try:
-        return float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return value
+        factor = unit_factor(unit, dim) if unit else 1.0
+    except ValueError as e:
+        raise where.error(key, f"column unit does not fit this row: {e}") from None
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except ValueError:  # the cell carries its own unit
+        return _num(where, key, value, dim, positive=positive, nonneg=nonneg)
+    v = number * factor
+    if math.isfinite(v) and (v > 0 if positive else v >= 0 if nonneg else True):
+        return v
+    _num(where, key, number, dim, positive=positive, nonneg=nonneg)  # says what is wrong, if it is the number
+    raise where.error(key, f"{value} {unit} is out of range")
 
 
 # ---------------------------------------------------------------- curves
@@ -265,6 +284,8 @@ def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str
         if not isinstance(spec, dict):
             raise w.error(key, "expected a table with 'file' or 'points'")
         _known(w, spec, {"file", "points", "units"}, key)
+        if "file" in spec and ("points" in spec or "units" in spec):
+            raise w.error(key, "give 'file' or 'points' (with 'units'), not both")
         if "file" in spec:
             path = base / str(spec["file"])
             if not path.is_file():
@@ -290,7 +311,15 @@ def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str
 
 # ---------------------------------------------------------------- hinge laws
 def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, *, curve_key: str = "curve",
-         default_negative: str) -> HingeLaw:
+         default_negative: str, memo: dict | None = None) -> HingeLaw:
+    """The hinge law of a row; rows that spell the same law share one (``memo``: a big table repeats a few)."""
+    if memo is not None:
+        key = (row.get(curve_key), rotational, default_negative, *((row.get(k), units.get(k)) for k in _LAW_KEYS))
+        law = memo.get(key)
+        if law is None:
+            law = memo[key] = _law(where, row, units, curves, rotational, curve_key=curve_key,
+                                   default_negative=default_negative)
+        return law
     nature = "rotational" if rotational else "translational"
     name = row.get(curve_key)
     if not name:
@@ -317,7 +346,7 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     k = vals.get("unloading_stiffness")
     if k is None or k <= 0:
         raise where.error("unloading_stiffness", "required and positive for every hinge law")
-    steepest = float(np.max(curve.slopes, initial=0.0))
+    steepest = curve.steepest
     if k < steepest * (1 - 1e-9):
         raise where.error("unloading_stiffness", f"{k:g} is below the steepest slope of curve '{name}' "
                                                  f"({steepest:g}); it must be at least that")
@@ -328,7 +357,7 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
         neg_curve, neg_nature = curves[negative]
         if neg_nature != nature:
             raise where.error("curve_neg", f"curve '{negative}' is {neg_nature}, this DOF is {nature}")
-        if k < np.max(neg_curve.slopes, initial=0.0) * (1 - 1e-9):
+        if k < neg_curve.steepest * (1 - 1e-9):
             raise where.error("unloading_stiffness", f"below the steepest slope of curve '{negative}'")
         negative = neg_curve
     if ("densification" in vals) != ("densification_stiffness" in vals):
@@ -344,16 +373,20 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
                     structural_damping=vals.get("structural_damping", 0.0))
 
 
-def _direction(v: np.ndarray) -> np.ndarray | None:
+def _direction(v) -> tuple[float, float, float] | None:
     """Unit vector along ``v`` (overflow-safe), None for the zero vector."""
-    m = np.max(np.abs(v))
+    x, y, z = v
+    m = max(abs(x), abs(y), abs(z))
     if not m > 0:
         return None
-    v = v / m
-    return v / np.linalg.norm(v)
+    x, y, z = x / m, y / m, z / m
+    n = math.sqrt(x * x + y * y + z * z)
+    return x / n, y / n, z / n
 
 
-def _frame(where: _Where, axis: np.ndarray, up: np.ndarray | None) -> np.ndarray:
+def _frame(where: _Where, axis, up) -> np.ndarray:
+    """Columns e1 (the axis), e2 (towards ``up``, default z, else y) and e3 = e1 × e2, in plain
+    floats (a table of 100,000 hinges spends its time here otherwise)."""
     e1 = _direction(axis)
     if e1 is None:
         raise where.error("ax", "axis (ax, ay, az) must not be the zero vector")
@@ -361,27 +394,30 @@ def _frame(where: _Where, axis: np.ndarray, up: np.ndarray | None) -> np.ndarray
         up = _direction(up)
         if up is None:
             raise where.error("upx", "up vector (upx, upy, upz) must not be the zero vector")
-    ref = up if up is not None else np.array([0.0, 0.0, 1.0])
-    if abs(ref @ e1) > 0.99:
+    x, y, z = e1
+    r = up if up is not None else (0.0, 0.0, 1.0)
+    if abs(r[0] * x + r[1] * y + r[2] * z) > 0.99:
         if up is not None:
             raise where.error("upx", "up vector (upx, upy, upz) must not be parallel to the axis")
-        ref = np.array([0.0, 1.0, 0.0])
-    e2 = ref - (ref @ e1) * e1
-    e2 /= np.linalg.norm(e2)
-    return np.column_stack([e1, e2, np.cross(e1, e2)])
+        r = (0.0, 1.0, 0.0)
+    d = r[0] * x + r[1] * y + r[2] * z
+    a, b, c = r[0] - d * x, r[1] - d * y, r[2] - d * z
+    n = math.sqrt(a * a + b * b + c * c)
+    a, b, c = a / n, b / n, c / n
+    return np.array([[x, a, y * c - z * b], [y, b, z * a - x * c], [z, c, x * b - y * a]])
 
 
 def _point(where: _Where, row: dict, units: dict, keys=("x", "y", "z")) -> np.ndarray:
     for k in keys:
         if k not in row:
             raise where.error(k, "missing coordinate")
-    p = np.array([_cell(where, row, units, k, "length") for k in keys])
+    p = [_cell(where, row, units, k, "length") for k in keys]
     for k, c in zip(keys, p):
-        _coordinates(where, k, np.array([c]))
-    return p
+        _coordinates(where, k, [c])
+    return np.array(p)
 
 
-def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]) -> Joint:
+def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str], memo: dict) -> Joint:
     name = _name(where, "name", row.get("name"))
     kind = row.get("kind", "")
     if kind not in JOINT_KINDS:
@@ -394,10 +430,10 @@ def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]
     if row["parent"] == row["child"]:
         raise where.error("child", "parent and child are the same body")
     location = _point(where, row, units)
-    axis = np.array([_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("ax", "ay", "az")])
+    axis = [_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("ax", "ay", "az")]
     up = None
     if any(k in row for k in ("upx", "upy", "upz")):
-        up = np.array([_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("upx", "upy", "upz")])
+        up = [_cell(where, row, units, k, "ratio") if k in row else 0.0 for k in ("upx", "upy", "upz")]
     frame = _frame(where, axis, up)
     if kind == "rigid":
         stray = sorted(set(row) & (LAW_FIELDS - {"curve_neg"}))
@@ -407,10 +443,10 @@ def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]
     else:
         rotational = kind in ("revolute", "torsion", "universal")
         neg = "mirror" if rotational else "elastic"
-        laws = (_law(where, row, units, curves, rotational, default_negative=neg),)
+        laws = (_law(where, row, units, curves, rotational, default_negative=neg, memo=memo),)
         if kind == "universal":
             second = dict(row, curve=row.get("curve2", row.get("curve")))
-            laws += (_law(where, second, units, curves, rotational, default_negative=neg),)
+            laws += (_law(where, second, units, curves, rotational, default_negative=neg, memo=memo),)
         elif "curve2" in row:
             raise where.error("curve2", "only a universal joint has a second bending DOF")
     return Joint(name=name, group=group, kind=kind, parent=row["parent"], child=row["child"],
@@ -487,9 +523,11 @@ def _shape(where: _Where, key: str, spec: object, base: Path):
             clean[k] = _vec(where, f"{key}.{k}", v, "ratio" if k == "axis" else "length")
             if k == "axis" and not np.any(clean[k]):
                 raise where.error(f"{key}.axis", "must not be the zero vector")
+            if k == "size" and not np.all(clean[k] > 0):
+                raise where.error(f"{key}.size", f"{clean[k].tolist()} m: a box has three positive edge lengths")
         elif k in ("radius", "inner_radius", "length"):
             clean[k] = _num(where, f"{key}.{k}", v, "length", positive=True)
-            _coordinates(where, f"{key}.{k}", np.array([clean[k]]))
+            _coordinates(where, f"{key}.{k}", [clean[k]])
         elif k == "scale":
             if spec["type"] != "mesh":
                 raise where.error(f"{key}.scale", "only a mesh file takes a scale; give the size of a primitive")
@@ -555,9 +593,8 @@ def _scenario(where: _Where, name: str, data: object) -> Scenario:
 
 # ---------------------------------------------------------------- the vehicle
 def _entries(where: _Where, data: dict, key: str, allowed: set[str], base: Path,
-             table_key: str | None) -> list[tuple[_Where, dict, dict]]:
-    """Rows from inline ``[[key]]`` tables and from a CSV named in ``[vehicle]``."""
-    out = []
+             table_key: str | None) -> Iterator[tuple[_Where, dict, dict]]:
+    """Rows from inline ``[[key]]`` tables and from a CSV named in ``[vehicle]``, as they are read."""
     inline = data.get(key, [])
     if not isinstance(inline, list):
         raise where.error(key, f"expected [[{key}]] entries")
@@ -567,15 +604,19 @@ def _entries(where: _Where, data: dict, key: str, allowed: set[str], base: Path,
         _known(_Where(where.file), entry, allowed, f"[[{key}]] entry {i}")
         row = {k: (v if isinstance(v, str) else str(v)) if not isinstance(v, bool) else str(v).lower()
                for k, v in entry.items()}
-        out.append((_Where(f"{where.file} [[{key}]] entry {i}"), row, {}))
+        yield _Where(f"{where.file} [[{key}]] entry {i}"), row, {}
     csv_name = data.get("vehicle", {}).get(table_key) if table_key else None
     if csv_name:
         path = base / str(csv_name)
         if not path.is_file():
             raise where.error(f"vehicle.{table_key}", f"no such table: {path}")
-        for i, row, units in read_table(path, allowed):
-            out.append((_Where(str(path), i), row, units))
-    return out
+        empty = True
+        for i, row, units in iter_table(path, allowed):
+            empty = False
+            yield _Where(str(path), i), row, units
+        if empty:
+            raise where.error(f"vehicle.{table_key}", f"{path} has a header but no rows; allowed: at least one "
+                                                       f"row (or no {table_key} table)")
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
@@ -600,45 +641,43 @@ def load_vehicle(path: str | Path) -> Vehicle:
     bodies_raw = data.get("body", [])
     if not isinstance(bodies_raw, list) or not bodies_raw:
         raise where.error("body", "a vehicle needs at least one [[body]]")
-    bodies, body_wheres = [], []
+    bodies, body_names = [], _Names("body")
     for i, b in enumerate(bodies_raw, start=1):
         if not isinstance(b, dict):
             raise where.error("body", f"entry {i} is not a table")
-        body_wheres.append(_Where(f"{path} [[body]] entry {i}"))
-        bodies.append(_body(body_wheres[-1], b, base))
-    _unique("body", list(zip(body_wheres, [b.name for b in bodies])))
+        w = _Where(f"{path} [[body]] entry {i}")
+        bodies.append(_body(w, b, base))
+        body_names.add(w, bodies[-1].name)
     names = {b.name for b in bodies}
 
     curves_raw = data.get("curve", {})
     if not isinstance(curves_raw, dict):
         raise where.error("curve", "expected [curve.NAME] tables with 'points' or 'file'")
     curves = _curves(where, curves_raw, base)
-    hinge_rows = _entries(where, data, "hinge", HINGE_FIELDS, base, "hinges")
-    joints = [_joint(w, row, units, curves, names) for w, row, units in hinge_rows]
-    _unique("hinge", [(w, j.name) for (w, _, _), j in zip(hinge_rows, joints)])
+    joints, hinge_names, memo = [], _Names("hinge or contact"), {}
+    for w, row, units in _entries(where, data, "hinge", HINGE_FIELDS, base, "hinges"):
+        hinge_names.add(w, _name(w, "name", row.get("name")))
+        joints.append(_joint(w, row, units, curves, names, memo))
 
-    contacts, contact_wheres = [], []
+    contacts = []
     for w, row, units in _entries(where, data, "contact", CONTACT_FIELDS, base, "contacts"):
-        contact_wheres.append(w)
         name = _name(w, "name", row.get("name"))
+        hinge_names.add(w, name)
         if row.get("body") not in names:
             raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(names))}")
         radius = _cell(w, row, units, "radius", "length", nonneg=True) if "radius" in row else 0.0
-        _coordinates(w, "radius", np.array([radius]))
-        law = _law(w, row, units, curves, False, default_negative="free")
+        _coordinates(w, "radius", [radius])
+        law = _law(w, row, units, curves, False, default_negative="free", memo=memo)
         contacts.append(Contact(name=name, body=row["body"], point=_point(w, row, units), law=law,
                                 radius=radius, group=row.get("group", "contact")))
-    _unique("hinge or contact", [(w, j.name) for (w, _, _), j in zip(hinge_rows, joints)]
-            + list(zip(contact_wheres, [c.name for c in contacts])))
 
-    accels, accel_wheres = [], []
+    accels, accel_names = [], _Names("accelerometer")
     for w, row, units in _entries(where, data, "accelerometer", ACCEL_FIELDS, base, None):
-        accel_wheres.append(w)
         name = _name(w, "name", row.get("name"))
+        accel_names.add(w, name)
         if row.get("body") not in names:
             raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(names))}")
         accels.append(Accelerometer(name=name, body=row["body"], point=_point(w, row, units)))
-    _unique("accelerometer", list(zip(accel_wheres, [a.name for a in accels])))
 
     scen_raw = data.get("scenario", {})
     if not isinstance(scen_raw, dict) or not scen_raw:
@@ -668,13 +707,16 @@ def _warn_if_no_cell_is_hit(where: _Where, sc: Scenario, contacts: list[Contact]
                                       "cell_origin and cell_size")), InputWarning, stacklevel=3)
 
 
-def _unique(what: str, items: list[tuple[_Where, str]]) -> None:
-    """Raise at the second of two entries with the same name, naming the first."""
-    seen: dict[str, _Where] = {}
-    for w, n in items:
-        if n in seen:
-            first = seen[n]
+class _Names:
+    """Names seen so far: ``add`` raises at the second of two entries with the same name, naming the
+    first (as rows are read, so a big table's duplicate is reported at once)."""
+
+    def __init__(self, what: str) -> None:
+        self.what, self.seen = what, {}
+
+    def add(self, w: _Where, n: str) -> None:
+        first = self.seen.setdefault(n, w)
+        if first is not w:
             row = f"row {first.row}" if first.row is not None else ""
             at = (row or "an earlier entry") if first.file == w.file else f"{first.file} {row}".strip()
-            raise w.error("name", f"duplicate {what} name '{n}' (also at {at}); names must be unique")
-        seen[n] = w
+            raise w.error("name", f"duplicate {self.what} name '{n}' (also at {at}); names must be unique")
