@@ -190,9 +190,9 @@ def _header(path: Path, header: list[str], row: int, allowed: set[str]) -> tuple
 
 
 def _warn_if_cut(path: Path, text: str, records: list[tuple[int, list[str]]]) -> None:
-    """Warn when the table looks cut off: its last row is shorter than all the others (or, ending
-    without a newline, than the header), or the file ends without a newline in a value shorter
-    than any other in its column (cut mid-number)."""
+    """Refuse a table cut mid-row (it ends without a newline in a row shorter than all the others, or
+    than the header); warn when it looks cut off otherwise: its last row is shorter than all the
+    others, or the file ends without a newline in a value shorter than any other in its column."""
     header, body = records[0][1], records[1:]
     if not body:
         return
@@ -200,6 +200,10 @@ def _warn_if_cut(path: Path, text: str, records: list[tuple[int, list[str]]]) ->
     unended = not text.endswith(("\n", "\r"))
     width = min((len(c) for _, c in body[:-1]), default=len(header) if unended else 0)
     msg = None
+    if len(last) < width and unended:  # a short last row and no newline: the file was cut mid-row
+        raise InputError(f"the file ends without a newline in a row of {len(last)} cells where "
+                         f"{'every other row has' if len(body) > 1 else 'the header has'} at least {width}: it was "
+                         "cut off mid-row; allowed: complete rows (restore the file)", file=str(path), row=row)
     if len(last) < width:
         msg = (f"last row has {len(last)} cells, every other row at least {width}: was the file cut off?"
                if len(body) > 1 else f"last row has {len(last)} cells, the header {len(header)}, and the file "

@@ -211,10 +211,8 @@ def test_a_curve_cut_anywhere_is_an_error_a_warning_or_harmless(tmp_path, cut):
 def test_truncated_curve_warnings_name_file_and_row(tmp_path):
     lines = CURVE.read_text().splitlines()
     car = gcm_with_curve(tmp_path, "\n".join(lines) + "\n" + lines[-1].split(",")[0][:1])
-    with warnings.catch_warnings(record=True) as caught, pytest.raises(InputError, match="empty cell"):
-        warnings.simplefilter("always")
-        load_vehicle(car)  # a last row without its force: an error, after a warning that it looks cut off
-    assert any("last row has 1 cells" in str(w.message) for w in caught)
+    with pytest.raises(InputError, match=r"rail_crush\.csv:row \d+: .*row of 1 cells .*cut off mid-row"):
+        load_vehicle(car)  # a last row without its force and without a newline: cut mid-row
     last = lines[-1].rsplit(",", 1)
     car = gcm_with_curve(tmp_path, "\n".join(lines[:-1]) + "\n" + last[0] + "," + last[1][:1])
     with pytest.warns(InputWarning, match=r"rail_crush\.csv:row \d+: .*cut off mid-number"):
@@ -723,8 +721,12 @@ def test_cut_and_empty_tables_are_warned_about_or_refused(tmp_path):
     car = tmp_path / "gcm"
     shutil.copytree(VEHICLES / "gcm", car)
     whole = (car / "contacts.csv").read_bytes()
-    (car / "contacts.csv").write_bytes(whole[:197])  # the header and most of one row
-    with pytest.warns(InputWarning, match=r"contacts\.csv:row 2: last row has 8 cells, the header 12"):
+    (car / "contacts.csv").write_bytes(whole[:197])  # the header and most of one row, no newline
+    with pytest.raises(InputError, match=r"contacts\.csv:row 2: .*row of 8 cells where the header has at least 12"):
+        load_vehicle(car)
+    header, first, second = whole.decode().splitlines()[:3]
+    (car / "contacts.csv").write_text(f"{header}\n{first}\n{','.join(second.split(',')[:8])}\n")  # short, ended
+    with pytest.warns(InputWarning, match=r"contacts\.csv:row 3: last row has 8 cells, every other row at least 12"):
         load_vehicle(car)
     (car / "contacts.csv").write_bytes(whole)
     (car / "hinges.csv").write_text((VEHICLES / "gcm" / "hinges.csv").read_text().splitlines()[0] + "\n")
