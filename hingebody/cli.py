@@ -24,8 +24,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _scales(items: list[str]) -> dict[str, float]:
-    from .vehicle import RANGES
-    lo, hi, allowed = RANGES["scale"]
+    """``--scale GROUP=FACTOR`` items as {group: factor}; the factors' range is CrashModel.group_scales'."""
     scales: dict[str, float] = {}
     for item in items:
         group, sep, value = item.partition("=")
@@ -39,8 +38,6 @@ def _scales(items: list[str]) -> dict[str, float]:
         if group in scales:
             raise InputError(f"group '{group}' is scaled twice ({scales[group]:g} and {value.strip()}); give each "
                              "group once", key="--scale")
-        if not (math.isfinite(factor) and lo <= factor <= hi):
-            raise InputError(f"factor of group '{group}' is {value.strip()}; allowed: {allowed}", key="--scale")
         scales[group] = factor
     return scales
 

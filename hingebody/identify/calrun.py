@@ -12,12 +12,12 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import expect
 from ..files import work_folder
-from .checkpoint import History, Iterations, check_problem
+from .checkpoint import History, Iterations, NoHistory, check_problem
 from .evaluate import Evaluator, executor_for
 from .evaluate import ProblemFunction
 from .optimisers import DEOptions, Options, better, evolve, solve
 from .optimisers.sqp import FINE_TOL_FUN
-from .run import _NoHistory, _Progress, enough_for_a_gradient
+from .run import Progress, enough_for_a_gradient
 from .variants import (ArrayEvaluator, Calibration, array_constraints, array_problem, batch_for, raw_constraints,
                        references)
 
@@ -86,7 +86,7 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
         if folder is not None:
             (folder / MARKER).mkdir(exist_ok=True)  # first: it marks the folder as a calibration's
             check_problem(folder / "problem.json", {**cal.describe(), "de": vars(de), "sqp": vars(options)}, resume)
-        bar = _Progress(progress)
+        bar = Progress(progress)
         iterations = Iterations(folder / "iterations.csv", cal.groups) if folder else None
         log: dict[str, list] = {}
 
@@ -104,7 +104,7 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
                 for n, p in problems.items():
                     if folder:
                         (folder / MARKER / n).mkdir(parents=True, exist_ok=True)
-                    histories[n] = History(folder / MARKER / n / "history.csv", p, resume) if folder else _NoHistory()
+                    histories[n] = History(folder / MARKER / n / "history.csv", p, resume) if folder else NoHistory()
                 evaluators = {n: Evaluator(p, ex, histories[n], 10 ** 9, on_simulation=bar.simulation)
                               for n, p in problems.items()}
                 constraints = raw_constraints(problems, evaluators)

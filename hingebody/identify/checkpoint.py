@@ -158,3 +158,24 @@ def check_problem(path: Path, description: dict, resume: bool) -> None:
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(text)
     tmp.replace(path)
+
+
+class NoHistory:
+    """History stand-in when no output folder is given."""
+
+    def __init__(self) -> None:
+        self._next = 0
+        self.replay: dict = {}
+
+    def traces(self, id: int) -> None:
+        return None
+
+    def next_id(self) -> int:
+        self._next += 1
+        return self._next - 1
+
+    def append(self, ev) -> None:
+        pass
+
+    def close(self) -> None:
+        pass

@@ -13,7 +13,7 @@ from scipy.stats import qmc
 
 from ..errors import InputError, SimulationError, expect
 from ..files import work_folder
-from .checkpoint import History, Iterations, check_problem
+from .checkpoint import History, Iterations, NoHistory, check_problem
 from .evaluate import Evaluator, ProblemFunction, executor_for
 from .identifiability import identifiability
 from .objective import error_table, explained, objective, resolve
@@ -47,7 +47,7 @@ def starts_for(problem: Problem, x0, designs, starts: int, seed: int) -> list[tu
     return out
 
 
-class _Progress:
+class Progress:
     """tqdm line: start, iteration, f, max violation, simulations, elapsed."""
 
     def __init__(self, enabled: bool) -> None:
@@ -85,9 +85,9 @@ def checkpointed(problem: Problem, folder: Path | None, description: dict, resum
     (refused on resume when it differs), history.csv and iterations.csv; all closed at the end."""
     if folder is not None:
         check_problem(folder / "problem.json", description, resume)
-    history = History(folder / HISTORY, problem, resume) if folder else _NoHistory()
+    history = History(folder / HISTORY, problem, resume) if folder else NoHistory()
     iterations = Iterations(folder / "iterations.csv", problem.groups) if folder else None
-    bar = _Progress(progress)
+    bar = Progress(progress)
 
     def record(label: str, row: dict) -> None:
         bar.iteration(label, row)
@@ -304,25 +304,3 @@ def _start_summary(problem: Problem, r: StartResult, ev: Evaluator) -> dict:
     return {"start": r.label, "x0": problem.scales(r.x0), "x": problem.scales(r.x), "fun0": r.fun0, "fun": r.fun,
             "nit": r.nit, "nfev": r.nfev, "maxcv": r.maxcv, "success": r.success, "message": r.message,
             "errors": error_table(problem, m)}
-
-
-class _NoHistory:
-    """History stand-in when no output folder is given."""
-
-    def __init__(self) -> None:
-        self._next = 0
-        self.replay: dict = {}
-
-    def traces(self, id: int) -> None:
-        return None
-
-    def next_id(self) -> int:
-        self._next += 1
-        return self._next - 1
-
-    def append(self, ev) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
