@@ -129,8 +129,9 @@ def _report_run(args, vehicle, scenario, result, painters) -> int:
           f"{s['energy balance error [% of initial kinetic energy]']:.3f} % of E_kin,0")
     print(f"barrier force peak {s['barrier force peak CFC60 [kN]']:.0f} kN (CFC60)")
     for name, p in result.pulse.items():
-        print(f"  {name:<18} peak {_n(p['peak [g]'], '7.1f')} g  t(v=0) {_n(p['time to zero velocity [s]'] * 1e3, '6.1f')}"
-              f" ms  crush {_n(p['dynamic crush [m]'], '.3f')} m  rebound {_n(p['rebound velocity [m/s]'], '.2f')} m/s  "
+        print(f"  {name:<18} peak {_n(p['peak [g]'], '7.1f')} g  "
+              f"t(v=0) {_n(p['time to zero velocity [s]'] * 1e3, '6.1f')} ms  "
+              f"crush {_n(p['dynamic crush [m]'], '.3f')} m  rebound {_n(p['rebound velocity [m/s]'], '.2f')} m/s  "
               f"OLC {_n(p['OLC [g]'], '.1f')} g")
     if any(not math.isfinite(v) for p in result.pulse.values() for v in p.values()):
         print("  (n/a: not reached within the run, e.g. the velocity never falls to zero or the occupant "
@@ -256,7 +257,8 @@ def _identify(args) -> int:
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
     print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
     for b in res.basins[1:]:
-        print(f"  other basin ({b['start']}): F {b['fun']:.4g}, x = " + ", ".join(f"{g} {v:.4f}" for g, v in b["x"].items()))
+        factors = ", ".join(f"{g} {v:.4f}" for g, v in b["x"].items())
+        print(f"  other basin ({b['start']}): F {b['fun']:.4g}, x = {factors}")
     print(f"wrote {run['out']}: result.json, history.csv, iterations.csv, tables.md, best/, plots")
     return 0 if res.success else 1
 
@@ -328,17 +330,20 @@ def main(argv: list[str] | None = None) -> int:
                    help="simulate --out folder, CSV file, NHTSA EV5 folder or ISO-MME test")
     p.add_argument("--scenario", help="scenario name (default: the first in the vehicle file)")
     p.add_argument("--groups", metavar="A,B,NEW=HINGE+HINGE",
-                   help="design groups (default: the vehicle's design groups); NEW=H1+H2 splits hinges into a new group")
+                   help="design groups (default: the vehicle's design groups); NEW=H1+H2 splits hinges into a new "
+                        "group")
     p.add_argument("--map", action="append", default=[], metavar="MODEL_ACCELEROMETER=REF_CHANNEL",
                    help="pair a model accelerometer with a reference channel (repeatable)")
-    p.add_argument("--x0", type=_x0, metavar="1 | 0.1,0.2,...", help="start: one factor for all groups or one per group")
+    p.add_argument("--x0", type=_x0, metavar="1 | 0.1,0.2,...",
+                   help="start: one factor for all groups or one per group")
     p.add_argument("--starts", type=int, help="Latin-hypercube starts in addition to x0")
     p.add_argument("--global", action="store_true", dest="global_search",
                    help="explore the bounds first (spec [search]), then polish the best basins with the SQP")
     p.add_argument("--method", choices=["slsqp", "trust-constr"], help="SQP method (default slsqp)")
     p.add_argument("--workers", type=int, help="local processes (default one per core; 1 = serial)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the simulations on a Dask cluster, e.g. tcp://127.0.0.1:8786")
-    p.add_argument("--fd-step", type=float, dest="fd_step", help="relative forward-difference step (default: the noise study's, else 1e-2)")
+    p.add_argument("--fd-step", type=float, dest="fd_step",
+                   help="relative forward-difference step (default: the noise study's, else 1e-2)")
     p.add_argument("--out", help="output folder (default ./identify)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its history.csv without re-running")
     p.set_defaults(func=_identify)

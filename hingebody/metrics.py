@@ -206,7 +206,8 @@ def compare(model_traces, reference: dict[str, Trace], mapping: dict[str, str], 
         raise InputError("no channels to compare: give a mapping model_channel -> reference_channel")
     if not isinstance(model_traces, dict):
         model_traces = traces_from_result(model_traces)
-    pairs = {m: (pick_channel(model_traces, m, "model"), pick_channel(reference, r, "reference")) for m, r in mapping.items()}
+    pairs = {m: (pick_channel(model_traces, m, "model"), pick_channel(reference, r, "reference"))
+             for m, r in mapping.items()}
     for m, r in pairs.values():
         _same_quantity(m, r)
         _check_varies(r)

@@ -76,7 +76,8 @@ class _Motion:
         self.hinge_local = np.array([j.location - vehicle.bodies[i].cog for j, i in zip(self.hinges, self.parent)])
         self.time = result.poses["time [s]"]
         self.pos, self.rot = result.poses["position [m]"], result.poses["rotation"]
-        self.energy = np.array([np.interp(self.time, result.time, sum(result.hinges[n]["work [J]"] for n in _dof_names(j)))
+        self.energy = np.array([np.interp(self.time, result.time,
+                                          sum(result.hinges[n]["work [J]"] for n in _dof_names(j)))
                                 for j in self.hinges]).reshape(len(self.hinges), len(self.time)) / 1e3  # [kJ]
         self.wall_x = float(result.summary["wall x [m]"])
         pts = np.vstack([v for k in range(len(self.time)) for v in self.bodies(k)])

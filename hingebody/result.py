@@ -91,7 +91,8 @@ class CrashResult:
     cells: np.ndarray  # (n, rows, cols) wall cell forces [N]
     pulse: dict[str, dict[str, float]]
     summary: dict = field(default_factory=dict)
-    poses: dict[str, np.ndarray] = field(default_factory=dict)  # "time [s]", "position [m]", "rotation", "velocity [m/s]"
+    # "time [s]", "position [m]", "rotation", "velocity [m/s]"
+    poses: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __getitem__(self, key: str) -> np.ndarray:
         if key == "time [s]":
@@ -262,7 +263,8 @@ def _hinges_and_energies(vehicle: Vehicle, sc: Scenario, dofs: list, bank: LawBa
     e_hinge, e_contact = work[:, ~is_contact].sum(axis=1), work[:, is_contact].sum(axis=1)
     balance = ke[0] - ke - work.sum(axis=1) - (pe - pe[0])
     ch = {"energy kinetic [J]": ke[out], "energy hinges [J]": e_hinge[out], "energy contacts [J]": e_contact[out],
-          "energy damping [J]": damp_work.sum(axis=1)[out], "energy plastic [J]": (spring_work - elastic).sum(axis=1)[out],
+          "energy damping [J]": damp_work.sum(axis=1)[out],
+          "energy plastic [J]": (spring_work - elastic).sum(axis=1)[out],
           "energy elastic [J]": elastic.sum(axis=1)[out], "energy gravity [J]": -(pe - pe[0])[out]}
     for g in sorted({d.group for d in dofs}):
         sel = np.array([d.group == g for d in dofs])

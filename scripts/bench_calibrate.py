@@ -51,7 +51,8 @@ def substitute(args) -> None:
                 cpu.append(_cpu() - c)
         times[name] = statistics.median(cpu)
         print(f"{name}: {times[name]:.3f} s CPU per crash (median of {args.repeat})")
-    print(f"substitute / GCM: {times['gcm_lumped'] / times['gcm']:.3f} ({times['gcm'] / times['gcm_lumped']:.1f}x faster)")
+    ratio = times['gcm_lumped'] / times['gcm']
+    print(f"substitute / GCM: {ratio:.3f} ({1 / ratio:.1f}x faster)")
 
 
 def de(args) -> None:

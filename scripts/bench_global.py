@@ -61,8 +61,9 @@ def truths(n: int, seed: int) -> list[dict[str, float]]:
 def reference(truth: dict[str, float], folder: Path) -> Path:
     if not (folder / "traces.csv").is_file():
         scales = [a for g, v in truth.items() for a in ("--scale", f"{g}={v}")]
-        subprocess.run([sys.executable, "-m", "hingebody.cli", "simulate", str(ROOT / "vehicles" / "gcm"), "--scenario", "ece_r33", *scales,
-                        "--out", str(folder), "--no-plots"], check=True, stdout=subprocess.DEVNULL)
+        subprocess.run([sys.executable, "-m", "hingebody.cli", "simulate", str(ROOT / "vehicles" / "gcm"),
+                        "--scenario", "ece_r33", *scales, "--out", str(folder), "--no-plots"],
+                       check=True, stdout=subprocess.DEVNULL)
     return folder
 
 

@@ -85,10 +85,10 @@ def _frames(q, kind, parent, offset, R, o, axis):
 
 
 @njit(cache=True)
-def _point_x_row(l, p, kind, parent, o, axis, row):
-    """The x row of the Jacobian of point ``p`` on link ``l`` into ``row`` (zero elsewhere)."""
+def _point_x_row(lk, p, kind, parent, o, axis, row):
+    """The x row of the Jacobian of point ``p`` on link ``lk`` into ``row`` (zero elsewhere)."""
     row[:] = 0.0
-    j = l
+    j = lk
     while j >= 0:
         if kind[j] == PRISMATIC:
             row[j] = axis[j, 0]
@@ -102,10 +102,10 @@ def _contact_forces(q, qt, kind, parent, offset, link, local, R, o, axis, row, p
     _frames(q, kind, parent, offset, R, o, axis)
     out[:] = 0.0
     for c in range(link.size):
-        l = link[c]
+        lk = link[c]
         for a in range(3):
-            p[a] = o[l, a] + R[l, a, 0] * local[c, 0] + R[l, a, 1] * local[c, 1] + R[l, a, 2] * local[c, 2]
-        _point_x_row(l, p, kind, parent, o, axis, row)
+            p[a] = o[lk, a] + R[lk, a, 0] * local[c, 0] + R[lk, a, 1] * local[c, 1] + R[lk, a, 2] * local[c, 2]
+        _point_x_row(lk, p, kind, parent, o, axis, row)
         v = 0.0
         for j in range(q.size):
             v += row[j] * qt[j]
@@ -130,7 +130,7 @@ class _Tree:
     def points(self, q) -> np.ndarray:
         R, o, axis = self.work[:3]
         _frames(q, *self.args[:3], R, o, axis)
-        return np.array([o[l] + R[l] @ c for l, c in zip(*self.args[3:])])
+        return np.array([o[lk] + R[lk] @ c for lk, c in zip(*self.args[3:])])
 
 
 def tree_model(contacts: str):
@@ -168,8 +168,8 @@ def tree_model(contacts: str):
     link = [1 + 2 * k for k in range(CONTACTS)]
     local = rng.normal(scale=0.2, size=(CONTACTS, 3))
     model = _Tree(kind, parent, offset, link, local)
-    points = [mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=l, localPosition=list(c)))
-              for l, c in zip(link, local)] if contacts in ("springs", "loads") else []
+    points = [mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=lk, localPosition=list(c)))
+              for lk, c in zip(link, local)] if contacts in ("springs", "loads") else []
     for point in points:
         if contacts == "loads":
             mbs.AddLoad(LoadForceVector(markerNumber=point, loadVector=[-100.0, 0.0, 0.0]))
@@ -186,7 +186,8 @@ def tree_model(contacts: str):
         q = rng.normal(size=LINKS)
         mbs.systemData.SetODE2Coordinates(q)
         theirs = np.array([mbs.GetMarkerOutput(p, exu.OutputVariableType.Position) for p in points])
-        print(f"kernel's link points against exudyn's markers: max difference {np.max(np.abs(model.points(q) - theirs)):.1e} m")
+        gap = np.max(np.abs(model.points(q) - theirs))
+        print(f"kernel's link points against exudyn's markers: max difference {gap:.1e} m")
         mbs.systemData.SetODE2Coordinates(np.zeros(LINKS))
     return mbs, alive
 

@@ -46,7 +46,8 @@ plots.pulses(r, out / "pulses.png"); mark("pulses.png")
 plots.energies(r, out / "energy.png"); mark("energy.png")
 plots.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
 pictures.load_paths(r, out / "load_paths.png"); mark("load_paths.png")
-pictures.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png"); mark("sequence.png (6 frames; imports trimesh)")
+pictures.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png")
+mark("sequence.png (6 frames; imports trimesh)")
 print(json.dumps(marks))
 """
 

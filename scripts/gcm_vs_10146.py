@@ -58,7 +58,8 @@ def main() -> None:
     print(f"| dynamic crush | {p['dynamic crush [m]']:.3f} m | 0.5–0.9 m |")
     print(f"| rebound velocity | {p['rebound velocity [m/s]']:.2f} m/s | < 4 m/s |")
     print(f"| barrier force peak CFC60 | {s['barrier force peak CFC60 [kN]']:.0f} kN | 400–900 kN |")
-    print(f"| energy balance error | {s['energy balance error [% of initial kinetic energy]']:.3f} % of E_kin,0 | < 0.5 % |")
+    err = s['energy balance error [% of initial kinetic energy]']
+    print(f"| energy balance error | {err:.3f} % of E_kin,0 | < 0.5 % |")
     shares = ", ".join(f"{g} {v:.0f} %" for g, v in s["wall impulse share per load path [%]"].items())
     print(f"| wall impulse per load path | {shares} | |")
 

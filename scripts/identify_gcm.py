@@ -10,7 +10,8 @@
 is the reference (``--noise 0.01``: with Gaussian noise of 1 % of each channel's peak
 on its acceleration, velocity and displacement, seeded); the five design groups are
 identified from the raw model (x0 = 1) against seed 001's five accelerometers, and the
-factors found are printed beside the true ones. ``nhtsa``: the GCM is identified against NHTSA test 10146 (left and right
+factors found are printed beside the true ones. ``nhtsa``: the GCM is identified against NHTSA test 10146
+(left and right
 rear-seat crossmember X and engine top X: channels 093, 094, 095) in its ``nhtsa_10146``
 scenario, and the ISO/TS 18571 ratings and pulse figures before and after are printed.
 ``scan``: what scale factors can do for the rating at all, without an optimiser: R of the
@@ -95,7 +96,8 @@ def nhtsa(args) -> None:
         print(f"| {ch} {name.split(':')[0]} | {a['ISO 18571']['overall R']:.3f} | {b['ISO 18571']['overall R']:.3f} | "
               f"{pa['peak [g]']['reference']:.1f} / {pa['peak [g]']['model']:.1f} / {pb['peak [g]']['model']:.1f} | "
               f"{1e3 * pa['time to zero velocity [s]']['reference']:.1f} / "
-              f"{1e3 * pa['time to zero velocity [s]']['model']:.1f} / {1e3 * pb['time to zero velocity [s]']['model']:.1f} | "
+              f"{1e3 * pa['time to zero velocity [s]']['model']:.1f} / "
+              f"{1e3 * pb['time to zero velocity [s]']['model']:.1f} | "
               f"{pa['dynamic crush [m]']['reference']:.3f} / {pa['dynamic crush [m]']['model']:.3f} / "
               f"{pb['dynamic crush [m]']['model']:.3f} |")
 

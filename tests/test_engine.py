@@ -144,7 +144,8 @@ def test_group_scale_factor_is_physical(krash1):
     """Doubling the longitudinals' force doubles the deceleration and halves the crush."""
     model = CrashModel(krash1)
     base, stiff = model.run(), model.run({"contact": 2.0})
-    assert stiff.acceleration("cg", cfc=None)[200] == pytest.approx(2 * base.acceleration("cg", cfc=None)[200], rel=1e-3)
+    expected = 2 * base.acceleration("cg", cfc=None)[200]
+    assert stiff.acceleration("cg", cfc=None)[200] == pytest.approx(expected, rel=1e-3)
     assert stiff.pulse["cg"]["dynamic crush [m]"] == pytest.approx(base.pulse["cg"]["dynamic crush [m]"] / 2, rel=0.01)
     with pytest.raises(KeyError, match="unknown group"):
         model.run({"bonnet": 1.2})

@@ -237,7 +237,8 @@ def test_a_semicolon_table_is_named_as_such(tmp_path):
 def test_non_utf8_reference_csv(tmp_path):
     ref = tmp_path / "ref.csv"
     ref.write_bytes("time [s],sled [g]\n0,1\n0.001,2 \xb5\n".encode("latin-1"))
-    with pytest.raises(InputError, match=r"ref\.csv: not UTF-8 text \(byte 0xb5 at offset 30\); save the file as UTF-8"):
+    with pytest.raises(InputError,
+                       match=r"ref\.csv: not UTF-8 text \(byte 0xb5 at offset 30\); save the file as UTF-8"):
         read_csv(ref)
 
 

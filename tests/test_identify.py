@@ -187,7 +187,8 @@ def test_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, referen
     _, uninterrupted, _ = recovery
     assert res["x"] == uninterrupted.x  # bit for bit: the replayed path is the same path
     assert res["simulations"]["replayed"] >= done - 2  # finished simulations were not recomputed
-    assert res["simulations"]["simulated"] + res["simulations"]["replayed"] == res["simulations"]["total (with the identifiability Jacobian)"]
+    sims = res["simulations"]
+    assert sims["simulated"] + sims["replayed"] == sims["total (with the identifiability Jacobian)"]
 
 
 def test_dask_local_cluster_gives_the_process_pool_x(recovery):

@@ -181,7 +181,8 @@ def haversine_figures(v0, peak_g, length):
     """Time to zero velocity and crush from the start of a haversine pulse, by hand: v(u) = v0 - A(u/2 -
     L/(4 pi) sin(2 pi u/L)) and x(u) = v0 u - A(u^2/4 + L^2/(8 pi^2)(cos(2 pi u/L) - 1)), A = peak [m/s^2]."""
     a = peak_g * signals.G
-    v = lambda u: v0 - a * (u / 2 - length / (4 * np.pi) * np.sin(2 * np.pi * u / length))
+    def v(u):
+        return v0 - a * (u / 2 - length / (4 * np.pi) * np.sin(2 * np.pi * u / length))
     lo, hi = 0.0, length
     for _ in range(200):  # bisection: v falls monotonically over the pulse
         lo, hi = ((lo + hi) / 2, hi) if v((lo + hi) / 2) > 0 else (lo, (lo + hi) / 2)
@@ -200,7 +201,8 @@ def test_cli_compare_run_folder(tmp_path, capsys):
     ref = tmp_path / "ref.csv"
     ref.write_text("time [s],sled CFC60 [g]\n" + "\n".join(f"{ti:.9g},{a:.9g}" for ti, a in zip(T, pulse())) + "\n")
     out = tmp_path / "cmp"
-    assert main(["compare", str(run), str(ref), "--map", "cabin: acceleration x CFC60=sled CFC60", "--out", str(out)]) == 0
+    assert main(["compare", str(run), str(ref), "--map", "cabin: acceleration x CFC60=sled CFC60",
+                 "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "cabin: acceleration x CFC60" in text and "sled" in text and "nan" not in text
     assert (out / "cabin_acceleration_x_CFC60.png").is_file()
@@ -209,7 +211,8 @@ def test_cli_compare_run_folder(tmp_path, capsys):
     assert c["window [s]"] == pytest.approx([0.0, 0.1199])  # the model's span, inside the reference's
     # Eq. 2.1 on the common 10 kHz grid, from the analytic pulses (both already CFC60: not filtered again)
     grid = np.arange(1200) * DT
-    hav = lambda s: -40.0 * np.sin(np.pi * np.clip((grid - s) / 0.1, 0.0, 1.0)) ** 2 * signals.G
+    def hav(s):
+        return -40.0 * np.sin(np.pi * np.clip((grid - s) / 0.1, 0.0, 1.0)) ** 2 * signals.G
     assert c["seed 001 error (Eq. 2.1)"] == pytest.approx(np.sum(np.abs(hav(0.002) - hav(0.0))), rel=1e-6)
     assert c["peak"]["model"] == pytest.approx(-40.0 * signals.G, rel=1e-9)
     p = c["pulse"]
@@ -227,7 +230,8 @@ def test_cli_compare_run_folder(tmp_path, capsys):
 
 def one_mass_crash(mass, v0, x_curve, f_curve, dt=1e-6):
     """m x'' = -F(x) from x = 0, x' = v0 until x' = 0 (RK4): time and crush, by hand from the curve."""
-    acc = lambda x: -np.interp(x, x_curve, f_curve) / mass
+    def acc(x):
+        return -np.interp(x, x_curve, f_curve) / mass
     x, v, t = 0.0, v0, 0.0
     while True:
         k1 = (v, acc(x))

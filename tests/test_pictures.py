@@ -135,7 +135,8 @@ def test_a_painter_that_died_has_its_part_drawn_here(tmp_path, vehicles_dir):
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("one core: the painters are not forked")
     subprocess.run([sys.executable, "-c", DIED, str(vehicles_dir / "frame3d"), str(tmp_path / "run")], check=True)
-    assert {"hinges.png", "pulses.png", "energy.png", "load_paths.png"} <= {p.name for p in (tmp_path / "run").iterdir()}
+    written = {p.name for p in (tmp_path / "run").iterdir()}
+    assert {"hinges.png", "pulses.png", "energy.png", "load_paths.png"} <= written
 
 
 def test_unused_painters_end(frame3d):

@@ -32,5 +32,6 @@ class _CallableModule(types.ModuleType):
 sys.modules[__name__].__class__ = _CallableModule
 
 __all__ = ["Calibration", "Constraint", "DEOptions", "Options", "SearchOptions", "Variant", "calibrate", "evolve",
-           "latin_hypercube", "load_calibration", "Problem", "identify", "load_spec", "make_problem", "problem_from_spec",
+           "latin_hypercube", "load_calibration", "Problem", "identify", "load_spec", "make_problem",
+           "problem_from_spec",
            "split_groups"]

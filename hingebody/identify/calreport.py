@@ -57,7 +57,8 @@ def r2_table(rows: list[dict], which: str = "validation") -> dict:
             y, f = np.asarray(y)[ok], np.asarray(f)[ok]
             corr = float(np.corrcoef(y, f)[0, 1] ** 2) if y.size > 2 and np.std(f) > 0 else float("nan")
             out[target][label] = {"R2": r_squared(y, f) if y.size > 1 else float("nan"), "r2 (correlation)": corr,
-                                  "n": int(y.size), "RMS error": float(np.sqrt(np.mean((y - f) ** 2))) if y.size else None}
+                                  "n": int(y.size),
+                                  "RMS error": float(np.sqrt(np.mean((y - f) ** 2))) if y.size else None}
     return out
 
 

@@ -51,7 +51,8 @@ def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: di
                                                       "simulations": arr.simulations - sims0}))
         sq.fun = batch([sq.x])[0][0]
         out["polish"] = {"x": prob.scales(sq.x), "fun": sq.fun, "maxcv": sq.maxcv, "nit": sq.nit,
-                         "message": sq.message, "simulations": arr.simulations - s1, "wall [s]": time.perf_counter() - t1}
+                         "message": sq.message, "simulations": arr.simulations - s1,
+                         "wall [s]": time.perf_counter() - t1}
         if better((sq.fun, sq.maxcv), (fun, maxcv), options.tol_con):
             x, fun, maxcv = sq.x, sq.fun, sq.maxcv
         message += f"; SQP polish: {sq.message}"

@@ -244,7 +244,8 @@ class ProblemFunction:
                   objective(self.problem, m, smooth=True), ev.status)
         if traces is not None:
             w = self.problem.weights
-            r = np.concatenate([w[a] * np.asarray(traces[a]["acceleration"], dtype=float) for a in self.problem.targets])
+            r = np.concatenate([w[a] * np.asarray(traces[a]["acceleration"], dtype=float)
+                                for a in self.problem.targets])
             p.traces = Traces(r, self.eps, OBJECTIVE_FACTOR, {
                 name: (np.asarray(traces[a][q], dtype=float), eps) for name, (a, q, eps) in self.value_eps.items()})
         return p

@@ -5,7 +5,8 @@ units (acceleration m/s², velocity m/s, displacement m), plus the CFC60 peak
 acceleration [g] and dynamic crush [m] of each accelerometer's pulse.
 
 The optimiser minimises Eq. 3.1 with each |r| rounded within ε of the kink (Huber:
-r²/2ε + ε/2 there, |r| beyond), ε = 2 % of the reference's RMS acceleration (``Target.smoothing``, :func:`smoothed`). |r| has a kink at r = 0 in every
+r²/2ε + ε/2 there, |r| beyond), ε = 2 % of the reference's RMS acceleration (``Target.smoothing``,
+:func:`smoothed`). |r| has a kink at r = 0 in every
 sample; where the model can match the reference (a recovery, a near fit), the minimum
 sits on thousands of kinks at once, and SLSQP's quasi-Newton model, built from
 finite-difference gradients across them, stalls short of it. Residuals larger than ε

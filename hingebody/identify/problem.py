@@ -328,7 +328,8 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         if mapping:
             accelerometers = list(mapping)
         else:
-            covered = [a for a in names if f"{a}: acceleration x CFC60" in reference or f"{a}: acceleration x" in reference]
+            covered = [a for a in names
+                       if f"{a}: acceleration x CFC60" in reference or f"{a}: acceleration x" in reference]
             preferred = vehicle.meta.get("identify_accelerometers") or []
             accelerometers = [a for a in preferred if a in covered] or covered
             if not accelerometers:
@@ -348,7 +349,8 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     cons = _velocity_constraints(velocity, accelerometers) + list(constraints or [])
     for c in cons:
         if c.kind not in CONSTRAINT_KINDS:
-            raise InputError(f"unknown constraint {c.kind!r}; allowed: {', '.join(CONSTRAINT_KINDS)}", key="constraints")
+            raise InputError(f"unknown constraint {c.kind!r}; allowed: {', '.join(CONSTRAINT_KINDS)}",
+                             key="constraints")
         if c.accelerometer not in targets:
             raise InputError(f"constraint on {c.accelerometer!r}, which is not an accelerometer of the problem "
                              f"({', '.join(targets)})", key="constraints")

@@ -66,7 +66,8 @@ def tables(res, problem: Problem) -> str:
               f"forward-difference step {res['fd_step']:g} relative ({res['fd_source']}), noise "
               f"{'not measured' if res['noise'] is None else format(res['noise'], 'g')}."), "",
              "## Errors per accelerometer (seed 001 Eq. 2.1, SI units)", "",
-             table_row(["accelerometer", "f_acc initial [m/s²]", "f_acc optimal", "f_vel initial [m/s]", "f_vel optimal",
+             table_row(["accelerometer", "f_acc initial [m/s²]", "f_acc optimal", "f_vel initial [m/s]",
+                        "f_vel optimal",
                    "f_disp initial [m]", "f_disp optimal"]), table_row(["---"] * 7)]
     for a in problem.targets:
         i, o = res["errors"]["initial"][a], res["errors"]["optimal"][a]

@@ -202,7 +202,8 @@ class Calibration:
         return {"substitute": self.substitute.name, "reference vehicle": getattr(self.reference_vehicle, "name", None),
                 "scenario": self.scenario, "groups": list(self.groups), "bounds": self.bounds,
                 "accelerometers": self.accelerometers, "objective": self.objective, "velocity": self.velocity,
-                "single": self.single, "fd step (relative)": self.fd_step, "variants": {v.name: v.describe() for v in self.variants},
+                "single": self.single, "fd step (relative)": self.fd_step,
+                "variants": {v.name: v.describe() for v in self.variants},
                 **{k: str(v) for k, v in self.source.items()}}
 
     def variant_problem(self, v: Variant, reference: dict, intrusion: dict[str, float]) -> Problem:

@@ -36,7 +36,8 @@ def fe_facts(case: str) -> None:
     print(f"run reached / requested: {prov['end time [s]'] * 1e3:.2f} / {prov['duration requested [s]'] * 1e3:g} ms;"
           f" CPU {prov['cpu time [s]']} s, wall {prov['wall time [s]']} s")
     print(f"E0 {e0 / 1e3:.2f} kJ; energy balance max {100 * np.max(np.abs(bal)) / e0:.2f} % of E0; "
-          f"KE loss vs wall-force work max {100 * np.max(np.abs(e0 - tr['kinetic energy [J]'] - work)) / e0:.3f} % of E0")
+          f"KE loss vs wall-force work max "
+          f"{100 * np.max(np.abs(e0 - tr['kinetic energy [J]'] - work)) / e0:.3f} % of E0")
     print(f"wall impulse {impulse:.1f} N*s vs momentum change {p[0] - p[-1]:.1f} N*s")
     absorbed = e0 - tr["kinetic energy [J]"]
     trail = absorbed - tr["internal energy [J]"] - tr["contact energy [J]"]

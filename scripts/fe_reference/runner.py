@@ -113,7 +113,8 @@ def collect(name: str, run: Path, dest: Path, until: float | None = None) -> dic
         "time step [s]": dt, "mass scaling": "none" if "Selective Mass Scaling is active" not in log
         else "selective", "numerical damping alpha": -0.05 if case.alpha is None else case.alpha,
         "impact mass [kg]": case.mass, "speed [m/s]": case.speed, "tube length [mm]": case.length,
-        "duration requested [s]": requested, **({"stored up to [s]": until} if until else {}), "completed": "Job finished" in log,
+        "duration requested [s]": requested, **({"stored up to [s]": until} if until else {}),
+        "completed": "Job finished" in log,
         "wall time [s]": round(t1 - t0 - paused), "cpu time [s]": cpu,
         "threads": int((run / "threads").read_text()) if (run / "threads").exists() else 1,
         "machine": "2 cores shared with other jobs; ccx at nice 19", **facts,
