@@ -14,7 +14,7 @@ from scipy.stats import qmc
 from ..errors import InputError, SimulationError, expect
 from ..files import work_folder
 from .checkpoint import History, Iterations, NoHistory, check_problem
-from .evaluate import Evaluator, ProblemFunction, executor_for
+from .evaluate import Evaluation, Evaluator, ProblemFunction, executor_for
 from .identifiability import identifiability
 from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
@@ -278,7 +278,7 @@ def _verdict(method: str, best: StartResult, others: list[StartResult], level: f
     local (plain SQP) or not certain (global); another basin almost as good is named."""
     above = level is not None and best.fun > level
     note = (f"F {best.fun:.4g} is {best.fun / level:.1f}× what the reference's noise explains ({level:.3g})"
-            if above else "")
+            if level is not None and above else "")
     if method == "local":
         message = f"local minimum ({best.label}): {best.message}"
         if above:
@@ -295,7 +295,7 @@ def _verdict(method: str, best: StartResult, others: list[StartResult], level: f
     return bool(best.success and not above and not others), message
 
 
-def history_lookup(ev: Evaluator, x) -> object:
+def history_lookup(ev: Evaluator, x) -> Evaluation:
     return ev.cache[Evaluator.key(x)]
 
 

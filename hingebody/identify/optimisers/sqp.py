@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,7 +110,7 @@ class Model:
         self.x = np.array(points[0].x)
         self.constraints = bounds
         n = len(steps)
-        traces = [p.traces for p in points]
+        traces = [p.traces for p in points if p.traces is not None]  # every point has them (linearise)
 
         def stack(vs: list) -> tuple[np.ndarray, np.ndarray]:
             r = [np.asarray(v, dtype=float) for v in vs]
@@ -118,7 +119,7 @@ class Model:
         self.r, self.J = stack([t.r for t in traces])
         self.eps, self.factor = traces[0].eps, traces[0].factor
         self.shift = 0.0  # a second-order correction: the constraints' error seen at a refused step
-        self.parts = []  # per constraint: (value at x, trace model or linear gradient)
+        self.parts: list[tuple[float, object]] = []  # per constraint: (value at x, trace model or linear gradient)
         for c in bounds:
             v0 = points[0].values[c.name]
             if c.name in traces[0].values:
@@ -206,7 +207,7 @@ class Step:
     multiplier: float
 
 
-def subproblem(model: Model, lo: np.ndarray, hi: np.ndarray, method: str, margin: float = 0.0) -> Step:
+def subproblem(model: Model | QuasiNewton, lo: np.ndarray, hi: np.ndarray, method: str, margin: float = 0.0) -> Step:
     """The model's minimum within lo ≤ d ≤ hi, its linearised constraints (aiming ``margin``
     inside) relaxed to the smallest fraction of the present violation that the region can meet."""
     n = len(lo)
@@ -222,7 +223,7 @@ def subproblem(model: Model, lo: np.ndarray, hi: np.ndarray, method: str, margin
     return Step(d, model.f(d)[0], model.g(d)[0], lam / scale)
 
 
-def _solve(model: Model, lo, hi, floor, scale: float, method: str) -> tuple[np.ndarray, float]:
+def _solve(model: Model | QuasiNewton, lo, hi, floor, scale: float, method: str) -> tuple[np.ndarray, float]:
     """(d, the largest multiplier of the model's constraints, in the scaled objective's units)."""
     n = len(lo)
 
@@ -255,7 +256,7 @@ class _Counted:
     """The batch callable, counting the distinct points this start asked for."""
 
     def __init__(self, fun) -> None:
-        self.fun, self.keys = fun, set()
+        self.fun, self.keys = fun, set[tuple[float, ...]]()
 
     def __call__(self, points, traces: bool = False) -> list[Point]:
         self.keys.update(key(p) for p in points)
@@ -316,7 +317,7 @@ def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: fl
 class _Box:
     """The function with its bounds and FD step: linearisations and the exact-penalty merit."""
 
-    fun: object
+    fun: Callable[..., list[Point]]
     bounds: list
     lower: np.ndarray
     upper: np.ndarray
@@ -355,7 +356,7 @@ def _violation(g: np.ndarray) -> float:
     return float(np.sum(np.maximum(-g, 0.0)))
 
 
-def _trust_region(box: _Box, centre: Point, model: Model | None, options: Options, record,
+def _trust_region(box: _Box, centre: Point, model: Model | QuasiNewton | None, options: Options, record,
                   iterations: list[dict]) -> tuple[np.ndarray, bool, str]:
     """The iterations from a linearised start; (x, converged, message). Steps are taken on the
     exact-penalty merit φ = F + μ·Σ violations, μ at least twice the largest multiplier seen."""
