@@ -200,7 +200,7 @@ def test_dask_local_cluster_gives_the_process_pool_x(recovery):
 
 
 FAR = {"firewall": 0.7, "frame": 1.35}  # from x0 = 1 the SQP ends in another valley (firewall 0.29)
-GLOBAL = '[search]\nglobal = true\npoints = 12\npolish = 2\n'  # a 13-point screen, then at most 2 polishes
+GLOBAL = '[search]\nglobal = true\nstrategy = "screen"\npoints = 12\npolish = 2\n'  # a 13-point screen, 2 polishes
 
 
 @pytest.fixture(scope="module")
@@ -214,7 +214,8 @@ def far(krash5, tmp_path_factory):
     problem = make_problem(krash5, hb.read_run(ref), groups=list(FAR))
     local = identify(problem, workers=2, report=False)
     out = tmp_path_factory.mktemp("far_global")
-    glob = identify(problem, method="global", search=SearchOptions(points=12, polish=2), workers=2, out=out)
+    search = SearchOptions(strategy="screen", points=12, polish=2)
+    glob = identify(problem, method="global", search=search, workers=2, out=out)
     return ref, problem, local, glob, out
 
 
@@ -258,7 +259,7 @@ def test_dask_gives_the_pools_global_x(far):
     distributed = pytest.importorskip("distributed")
     _, problem, _, glob, _ = far
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
-        res = identify(problem, method="global", search=SearchOptions(points=12, polish=2),
+        res = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2),
                        scheduler=c.scheduler_address, report=False)
     assert res.x == glob.x
 

@@ -34,9 +34,9 @@ BASIN_BAND = 0.2  # another basin is reported when its F is within this fraction
 class SearchOptions:
     """The global phase's settings (spec ``[search]``)."""
 
-    strategy: str = "screen"
+    strategy: str = "de"  # chosen by scripts/bench_global.py: DE recovered more far truths than the screen
     points: int = 64  # screen: Latin-hypercube points
-    polish: int = 3  # distinct candidates the SQP polishes
+    polish: int = 2  # distinct candidates the SQP polishes
     distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
     polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
     seed: int = 0
