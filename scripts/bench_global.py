@@ -1,7 +1,7 @@
 """Benchmark of the global identification (issue 17): far starts on the GCM at ECE R33.
 
     python scripts/bench_global.py [--methods local,screen,de] [--truths 8] [--seed 0]
-                                   [--out out/bench_global] [--workers 2] [--only 1,4] [--near]
+                                   [--out out/bench_global] [--workers 2] [--only 1,4] [--near] [--table]
 
 Hidden truths are drawn (seeded) from [0.55, 1.45]^5 over the five design groups, each with
 at least two groups 30 % or more off the start; their references are made by
@@ -9,6 +9,7 @@ at least two groups 30 % or more off the start; their references are made by
 (0.1–2) and constraints. A run's folder holds its whole identification (history.csv, …): an
 interrupted benchmark resumes each run where it stopped and skips finished ones, so no
 finished work is lost; wall times are reported only for runs that were not resumed.
+``--table`` runs nothing and prints the rows and tables of the runs finished in ``--out``.
 ``--near`` runs the README's near case instead (body 0.9, frame 0.85, bumper 1.15, subframe
 0.9, bumper_subframe 1.1): ``--global`` from a near start against plain ``identify``.
 
@@ -33,9 +34,8 @@ import numpy as np
 
 import hingebody as hb
 from hingebody.identify import make_problem
-from hingebody.identify.evolve import DEOptions
+from hingebody.identify.optimisers import DEOptions, SearchOptions
 from hingebody.identify.run import identify
-from hingebody.identify.search import SearchOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_subframe": 1.1}
@@ -112,6 +112,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("out/bench_global"))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--near", action="store_true", help="the README's near case instead of the far truths")
+    parser.add_argument("--table", action="store_true", help="print the finished runs' table, run nothing")
     args = parser.parse_args()
     methods = args.methods.split(",")
     unknown = [m for m in methods if m not in METHODS]
@@ -124,6 +125,18 @@ def main() -> None:
         keep = {int(i) for i in args.only.split(",")}
         cases = [(i, t) for i, t in cases if i in keep]
     rows = []
+    if args.table:
+        for method in methods:
+            for i, _ in cases:
+                done = args.out / method / f"truth{i}" / "bench.json"
+                if done.is_file():
+                    rows.append(json.loads(done.read_text()) | {"truth no.": i})
+        for r in rows:
+            print(f"{r['method']} truth {r['truth no.']}: worst error {100 * r['worst error']:.1f} %, success "
+                  f"{r['success']}, F {r['fun0']:.3g} -> {r['fun']:.3g}, {r['simulations']} simulations")
+        if rows:
+            table(rows)
+        return
     for method in methods:
         for i, truth in cases:
             ref = reference(truth, args.out / "references" / f"truth{i}")
