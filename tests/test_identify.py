@@ -49,15 +49,19 @@ def krash5(krash5_file):
     return hb.load_vehicle(krash5_file)
 
 
-@pytest.fixture(scope="module")
-def reference_run(krash5, tmp_path_factory):
-    """The car crashed at TRUE, written as `hingebody simulate --out` writes it."""
+def _crashed(vehicle, factors: dict, folder: Path):
+    """The vehicle crashed at ``factors``, written to ``folder`` as `hingebody simulate --out` writes it."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = hb.CrashModel(krash5).run(TRUE)
-    folder = tmp_path_factory.mktemp("reference")
-    write_run(result, krash5, folder, pictures=False)
+        result = hb.CrashModel(vehicle).run(factors)
+    write_run(result, vehicle, folder, pictures=False)
     return folder, result
+
+
+@pytest.fixture(scope="module")
+def reference_run(krash5, tmp_path_factory):
+    """The car crashed at TRUE."""
+    return _crashed(krash5, TRUE, tmp_path_factory.mktemp("reference"))
 
 
 @pytest.fixture(scope="module")
@@ -206,11 +210,7 @@ GLOBAL = '[search]\nglobal = true\nstrategy = "screen"\npoints = 12\npolish = 2\
 @pytest.fixture(scope="module")
 def far(krash5, tmp_path_factory):
     """The car crashed at FAR (a reference folder), the local and the global identification of it."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        result = hb.CrashModel(krash5).run(FAR)
-    ref = tmp_path_factory.mktemp("far_reference")
-    write_run(result, krash5, ref, pictures=False)
+    ref, _ = _crashed(krash5, FAR, tmp_path_factory.mktemp("far_reference"))
     problem = make_problem(krash5, hb.read_run(ref), groups=list(FAR))
     local = identify(problem, workers=2, report=False)
     out = tmp_path_factory.mktemp("far_global")
