@@ -14,12 +14,11 @@ _LAZY = {
     "Trace": "trace", "from_result": "readers", "read_csv": "readers", "read_ev5": "readers",
     "read_isomme": "readers", "read_reference": "readers", "read_run": "readers", "Vehicle": "vehicle",
     "CrashModel": "engine", "simulate": "engine",
+    "identify": "identification", "make_problem": "identification", "calibrate": "calibration",
 }
 
 
 def __getattr__(name: str):
-    if name == "identify":  # the identification room; the module is callable: hingebody.identify(problem)
-        return import_module(".identify", __name__)
     if name in _LAZY:
         value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
         globals()[name] = value
@@ -28,7 +27,7 @@ def __getattr__(name: str):
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY, "identify"])
+    return sorted([*globals(), *_LAZY])
 
 
 __all__ = [
@@ -45,10 +44,12 @@ __all__ = [
     "Vehicle",
     "__version__",
     "assert_matches",
+    "calibrate",
     "compare",
     "from_result",
     "identify",
     "load_vehicle",
+    "make_problem",
     "read_csv",
     "read_ev5",
     "read_isomme",

@@ -88,7 +88,7 @@ def _check(args) -> int:
 
 def _simulate(args) -> int:
     if args.out is not None:
-        from .report import check_run_folder
+        from .runfolder import check_run_folder
         check_run_folder(args.out)  # now, not after the crash
     from .engine import CrashModel
     from .table import load_vehicle
@@ -140,17 +140,17 @@ def _report_run(args, vehicle, scenario, result, painters) -> int:
         f"{g} {v:.0f} %" for g, v in s["wall impulse share per load path [%]"].items()))
     if s["broken hinges [s]"]:
         print("broken: " + ", ".join(f"{k} at {t * 1e3:.1f} ms" for k, t in s["broken hinges [s]"].items()))
-    from .report import invalid_because
+    from .runfolder import invalid_because
     problem = invalid_because(result)
     if problem:
         print(f"hingebody: INVALID RESULT: {problem}", file=sys.stderr)
     if args.out is not None:
-        from .report import write_run
+        from .runfolder import write_run
         files = write_run(result, vehicle, args.out, pictures=not args.no_plots, painters=painters)
         print(f"wrote {len(files)} files to {args.out}{' (marked invalid in summary.json)' if problem else ''}: "
               + ", ".join(f.name for f in files))
     if args.json:
-        from .report import summary_dict
+        from .runfolder import summary_dict
         print(json.dumps(summary_dict(result), indent=2))
     return EXIT_INVALID if problem else 0
 
@@ -202,7 +202,7 @@ def _compare(args) -> int:
         except KeyError as e:
             raise InputError(e.args[0], key="--scenario") from None
         model, label = result, f"{vehicle.name} (simulated)"
-        from .report import invalid_because
+        from .runfolder import invalid_because
         problem = invalid_because(result)
         if problem:
             print(f"hingebody: INVALID RESULT: {problem}", file=sys.stderr)
@@ -230,10 +230,10 @@ def _groups(text: str) -> tuple[list[str], dict[str, list[str]] | None]:
 
 def _identify(args) -> int:
     from .files import check_out
-    from .identify import identify
-    from .identify.run import HISTORY
-    from .identify.schema import IDENTIFY, validate
-    from .identify.spec import is_spec, load_spec, problem_from_spec
+    from .identification import identify
+    from .identification.run import HISTORY
+    from .identification.schema import IDENTIFY, validate
+    from .identification.spec import is_spec, load_spec, problem_from_spec
     groups, split = _groups(args.groups) if args.groups is not None else (None, None)
     flags = {"reference": args.reference, "scenario": args.scenario, "method": args.method, "workers": args.workers,
              "scheduler": args.scheduler, "out": args.out, "starts": args.starts, "fd_step": args.fd_step,
@@ -267,8 +267,8 @@ def _identify(args) -> int:
 
 def _calibrate(args) -> int:
     from .files import check_out
-    from .identify.calrun import MARKER, calibrate
-    from .identify.calspec import load_calibration
+    from .calibration.run import MARKER, calibrate
+    from .calibration.spec import load_calibration
     cal, de, options, run = load_calibration(args.spec)
     spec_out = run.pop("out")
     out = check_out(args.out if args.out is not None else spec_out or "calibrate", marker=MARKER,
@@ -350,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", action="store_true", help="continue in --out from its history.csv without re-running")
     p.set_defaults(func=_identify)
     p = sub.add_parser("calibrate", help="calibrate a substitute on an array of variant references (seed 000)")
-    p.add_argument("spec", type=Path, metavar="SPEC", help="calibration spec TOML (see hingebody.identify.calspec)")
+    p.add_argument("spec", type=Path, metavar="SPEC", help="calibration spec TOML (see hingebody.calibration.spec)")
     p.add_argument("--out", help="output folder (default: the spec's out, else ./calibrate)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its histories without re-running")
     p.set_defaults(func=_calibrate)

@@ -16,19 +16,19 @@ from .vehicle import Vehicle
 
 
 def _hinge_sheets(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import plots
-    plots.hinge_paths(result, vehicle, folder / "hinges.png")
+    from . import charts
+    charts.hinge_paths(result, vehicle, folder / "hinges.png")
 
 
 def _the_rest(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import pictures, plots
-    plots.pulses(result, folder / "pulses.png")
-    plots.energies(result, folder / "energy.png")
-    pictures.load_paths(result, folder / "load_paths.png")
+    from . import charts, drawings
+    charts.pulses(result, folder / "pulses.png")
+    charts.energies(result, folder / "energy.png")
+    drawings.load_paths(result, folder / "load_paths.png")
     if frames_ms:
-        pictures.deformation_sequence(result, vehicle, frames_ms, folder / "sequence.png")
+        drawings.deformation_sequence(result, vehicle, frames_ms, folder / "sequence.png")
     if gif:
-        pictures.animation(result, vehicle, folder / "animation.gif")
+        drawings.animation(result, vehicle, folder / "animation.gif")
 
 
 PARTS: tuple[Callable, ...] = (_hinge_sheets, _the_rest)  # about equal shares of the drawing
@@ -116,7 +116,7 @@ def _paint(conn, parent_ends: list, part: Callable, vehicle: Vehicle, frames_ms,
         ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
-    from . import pictures, plots  # noqa: F401  (loaded while the crash runs)
+    from . import charts, drawings  # noqa: F401  (loaded while the crash runs)
     try:
         result, folder = conn.recv()
     except EOFError:  # closed unused

@@ -25,7 +25,7 @@ import warnings
 from pathlib import Path
 
 import hingebody as hb
-from hingebody.identify import calibrate, load_calibration
+from hingebody.calibration import calibrate, load_calibration
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,8 +58,8 @@ def substitute(args) -> None:
 def de(args) -> None:
     import shutil
 
-    from hingebody.identify.evaluate import executor_for
-    from hingebody.identify.variants import references
+    from hingebody.identification.evaluate import executor_for
+    from hingebody.calibration.variants import references
     cal, de_opts, options, _ = load_calibration(SPEC)
     small = dataclasses.replace(de_opts, population=args.population, generations=args.generations, polish=False)
     cache = Path(args.out) / "references"

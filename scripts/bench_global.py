@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 import hingebody as hb
-from hingebody.identify import make_problem
-from hingebody.identify.optimisers import DEOptions, SearchOptions
-from hingebody.identify.run import identify
+from hingebody.identification import make_problem
+from hingebody.identification.optimisers import DEOptions, SearchOptions
+from hingebody.identification.run import identify
 
 ROOT = Path(__file__).resolve().parents[1]
 NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_subframe": 1.1}

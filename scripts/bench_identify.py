@@ -25,8 +25,8 @@ import warnings
 from pathlib import Path
 
 import hingebody as hb
-from hingebody.identify import identify, make_problem
-from hingebody.report import write_run
+from hingebody.identification import identify, make_problem
+from hingebody.runfolder import write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -32,7 +32,7 @@ from hingebody.engine import CrashModel; mark("import engine (exudyn)")
 v = load_vehicle(sys.argv[1]); m = CrashModel(v); mark("load vehicle, build model")
 r = m.run(); mark("crash (incl. result)")
 import matplotlib; matplotlib.use("Agg")
-from hingebody import plots, pictures; mark("import matplotlib, plots, pictures")
+from hingebody import charts, drawings; mark("import matplotlib, charts, drawings")
 from pathlib import Path
 import numpy as np
 out = Path(sys.argv[2]); out.mkdir(exist_ok=True)
@@ -42,11 +42,11 @@ hc = {"time [s]": r.time}
 for n, tr in r.hinges.items():
     hc.update({f"{n}: {k}": np.asarray(x, dtype=float) for k, x in tr.items()})
 report._csv(out / "hinges.csv", hc); mark("traces.csv, hinges.csv")
-plots.pulses(r, out / "pulses.png"); mark("pulses.png")
-plots.energies(r, out / "energy.png"); mark("energy.png")
-plots.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
-pictures.load_paths(r, out / "load_paths.png"); mark("load_paths.png")
-pictures.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png")
+charts.pulses(r, out / "pulses.png"); mark("pulses.png")
+charts.energies(r, out / "energy.png"); mark("energy.png")
+charts.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
+drawings.load_paths(r, out / "load_paths.png"); mark("load_paths.png")
+drawings.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png")
 mark("sequence.png (6 frames; imports trimesh)")
 print(json.dumps(marks))
 """

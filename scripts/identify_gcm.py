@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 import hingebody as hb
-from hingebody.identify import identify, make_problem
+from hingebody.identification import identify, make_problem
 from hingebody.metrics import compare
-from hingebody.report import write_run
+from hingebody.runfolder import write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,11 +22,12 @@ import pytest
 
 import hingebody as hb
 from hingebody.errors import InputError
-from hingebody.identify import DEOptions, evolve, load_calibration
-from hingebody.identify.calrun import calibrate
-from hingebody.identify.hybrid import make_criterion
-from hingebody.identify.problem import Target
-from hingebody.identify.variants import ArrayCriterion, with_mass
+from hingebody.calibration import load_calibration
+from hingebody.identification import DEOptions, evolve
+from hingebody.calibration.run import calibrate
+from hingebody.identification.hybrid import make_criterion
+from hingebody.identification.problem import Target
+from hingebody.calibration.variants import ArrayCriterion, with_mass
 from hingebody.units import G0
 
 from .conftest import ROOT, kill_after_lines
@@ -308,7 +309,7 @@ def test_calibration_spec_mistakes_are_one_line_errors(tmp_path):
 def _one_element_problem(kind):
     from dataclasses import replace
 
-    from hingebody.identify import make_problem
+    from hingebody.identification import make_problem
     from hingebody.readers import traces_from_result
     car = hb.load_vehicle(ROOT / "vehicles" / "one_element")
     sc = replace(car.scenario(), step=2e-4, sample_rate=5e3)  # half the CPU; a stiff-free single mass
@@ -321,7 +322,7 @@ def _one_element_problem(kind):
 def test_identify_with_the_normalised_objective(tmp_path):
     """Any identification problem can take seed 000's objective: the one-element car of seed 000
     §3.1 against itself at a known factor comes back to it, the history holding Eq. 24's terms."""
-    from hingebody.identify import identify
+    from hingebody.identification import identify
     res = identify(_one_element_problem("normalised"), workers=1, out=tmp_path, report=False)
     assert res.x["front_structure"] == pytest.approx(0.8, rel=0.01)
     assert res.fun < 0.05 * res.fun0
@@ -335,7 +336,7 @@ def test_de_finds_the_hybrid_optimum_the_sqp_misses(tmp_path):
     38.0 g at 0.8 to 29.0 g at 1.0 and rises again (a stronger front stops the car earlier, seed
     000 §5), so Φ* falls from 1.0 towards 1.1 and the SQP from x₀ = 1 walks away from 0.8. DE
     (population 8, 4 generations) finds 0.8; its polish lands on it."""
-    from hingebody.identify import SearchOptions, identify
+    from hingebody.identification import SearchOptions, identify
     problem = _one_element_problem("hybrid")
     sqp = identify(problem, workers=1, report=False)
     assert abs(sqp.x["front_structure"] - 0.8) > 0.1
@@ -401,7 +402,7 @@ def test_one_model_against_several_tests_in_their_own_scenarios(tmp_path):
     for mph in (35, 25, 30):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            from hingebody.report import write_run
+            from hingebody.runfolder import write_run
             write_run(hb.CrashModel(ref, f"{mph}mph").run(), ref, tmp_path / f"test{mph}", pictures=False)
     (tmp_path / "spec.toml").write_text(MULTI_SCENARIO_SPEC)
     cal, de, options, _ = load_calibration(tmp_path / "spec.toml")

@@ -115,7 +115,7 @@ def test_writer_killed_at_random_points(tmp_path):
 
 KILL_RUN = textwrap.dedent("""
     import pickle, sys
-    from hingebody.report import write_run
+    from hingebody.runfolder import write_run
     results, vehicle = pickle.load(open(sys.argv[1], "rb"))
     print("ready", flush=True)
     for n in range(10**6):
@@ -132,7 +132,7 @@ def test_write_run_killed_at_random_points(tmp_path):
     """Two different crashes written in turn into one folder and killed at random: the data files
     of the folder always come from one run."""
     from hingebody.engine import CrashModel
-    from hingebody.report import write_run
+    from hingebody.runfolder import write_run
     from hingebody.table import load_vehicle
     vehicle = load_vehicle(VEHICLES / "krash" / "model1.toml")
     model = CrashModel(vehicle)
@@ -172,7 +172,7 @@ def test_write_run_killed_at_random_points(tmp_path):
 
 def _write_in_worker(args):
     result, vehicle, out = args
-    from hingebody.report import write_run
+    from hingebody.runfolder import write_run
     return sorted(p.name for p in write_run(result, vehicle, out))
 
 

@@ -295,7 +295,7 @@ def test_argparse_errors_are_one_line():
 
 
 def test_energy_balance_over_5_percent_is_invalid():
-    from hingebody.report import invalid_because, summary_dict
+    from hingebody.runfolder import invalid_because, summary_dict
     from hingebody.result import CrashResult
 
     def result(err):
@@ -364,8 +364,8 @@ def test_an_invalid_run_exits_4_and_is_marked(capsys, tmp_path, monkeypatch):
     """The CLI wiring of the 5 % rule, with the limit lowered so that KRASH model 1 (0.002 %) breaks it."""
     import json
 
-    import hingebody.report
-    monkeypatch.setattr(hingebody.report, "BALANCE_INVALID", 1e-6)
+    import hingebody.runfolder
+    monkeypatch.setattr(hingebody.runfolder, "BALANCE_INVALID", 1e-6)
     code, err = cli(capsys, "simulate", VEHICLES / "krash" / "model1.toml", "--out", tmp_path / "run", "--no-plots")
     assert code == 4 and "hingebody: INVALID RESULT: energy balance error" in err
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
@@ -498,10 +498,10 @@ def tiny(tmp_path_factory) -> tuple[Path, Path]:
 @pytest.fixture
 def stubbed(monkeypatch):
     """identify and calibrate stop where they would start simulating, after checking what they got."""
-    import hingebody.identify
-    import hingebody.identify.calrun
-    from hingebody.identify import DEOptions, Options, Problem
-    from hingebody.identify.variants import Calibration
+    import hingebody.identification
+    import hingebody.calibration.run
+    from hingebody.identification import DEOptions, Options, Problem
+    from hingebody.calibration.variants import Calibration
 
     def identify(problem, *, options, **kw):
         assert isinstance(problem, Problem) and isinstance(options, Options)
@@ -518,8 +518,8 @@ def stubbed(monkeypatch):
         assert isinstance(cal, Calibration) and isinstance(de, DEOptions) and isinstance(options, Options)
         de.check()
         raise Reached
-    monkeypatch.setattr(hingebody.identify, "identify", identify)
-    monkeypatch.setattr(hingebody.identify.calrun, "calibrate", calibrate)
+    monkeypatch.setattr(hingebody.identification, "identify", identify)
+    monkeypatch.setattr(hingebody.calibration.run, "calibrate", calibrate)
 
 
 def clean_or_valid(capsys, *args) -> str:
@@ -678,7 +678,7 @@ def test_identify_and_calibrate_check_their_folder_first(capsys, tmp_path, tiny,
 
 def test_python_api_misuse_is_a_type_error(tiny):
     import hingebody as hb
-    from hingebody.identify import identify, make_problem
+    from hingebody.identification import identify, make_problem
     from hingebody.readers import read_reference
     car, ref_path = tiny
     v, ref = load_vehicle(car), read_reference(ref_path)
@@ -699,8 +699,8 @@ def test_python_api_misuse_is_a_type_error(tiny):
 
 
 def test_damaged_checkpoints_on_resume_are_one_line_errors(tiny):
-    from hingebody.identify import make_problem
-    from hingebody.identify.checkpoint import History, check_problem
+    from hingebody.identification import make_problem
+    from hingebody.identification.checkpoint import History, check_problem
     from hingebody.readers import read_reference
     car, ref = tiny
     problem = make_problem(load_vehicle(car), read_reference(ref))

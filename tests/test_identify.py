@@ -21,11 +21,11 @@ import pytest
 
 import hingebody as hb
 from hingebody.errors import InputError, SimulationError
-from hingebody.identify import Options, SearchOptions, evaluate, identify, make_problem, split_groups
-from hingebody.identify.evaluate import SerialExecutor
-from hingebody.identify.objective import measures, objective
+from hingebody.identification import Options, SearchOptions, evaluate, identify, make_problem, split_groups
+from hingebody.identification.evaluate import SerialExecutor
+from hingebody.identification.objective import measures, objective
 from hingebody.readers import traces_from_result
-from hingebody.report import write_run
+from hingebody.runfolder import write_run
 
 from .conftest import ROOT, kill_after_lines
 
@@ -286,7 +286,7 @@ def test_spec_mistakes_are_one_line_errors(tmp_path, reference_run, krash5):
     assert err.strip().count("\n") == 0 and "nosuch" in err and "frame" in err
     spec.write_text(f'vehicle = "{KRASH5}"\nreference = "{reference_run[0]}"\ntolfun = 1\n')
     with pytest.raises(InputError, match="unknown key"):
-        from hingebody.identify import load_spec
+        from hingebody.identification import load_spec
         load_spec(spec)
     problem = make_problem(krash5, hb.read_run(reference_run[0]), groups=["frame"])
     with pytest.raises(InputError, match="outside the bounds"):
@@ -301,8 +301,8 @@ def test_tube_crush_factor_returns_to_its_fe_derived_curve(x0):
     is deceleration-positive, so it is turned to hingebody's sign (x forward) here."""
     from dataclasses import replace
 
-    from hingebody.identify.evaluate import run_point
-    from hingebody.identify.objective import objective
+    from hingebody.identification.evaluate import run_point
+    from hingebody.identification.objective import objective
     tube = hb.load_vehicle(ROOT / "vehicles" / "tube_crush")
     fe = hb.read_csv(ROOT / "vehicles" / "tube_crush" / "reference" / f"{CONDITION_1}.csv")
     acc = fe["mass acceleration CFC60"]

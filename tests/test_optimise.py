@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hingebody.identify.objective import OBJECTIVE_FACTOR
-from hingebody.identify.optimisers import (Bound, DEOptions, Options, Point, SearchOptions, Traces, better,
+from hingebody.identification.objective import OBJECTIVE_FACTOR
+from hingebody.identification.optimisers import (Bound, DEOptions, Options, Point, SearchOptions, Traces, better,
                                           distinct, minimize, solve)
-from hingebody.identify.optimisers.sqp import Model, subproblem
+from hingebody.identification.optimisers.sqp import Model, subproblem
 
 T = np.linspace(0.0, 0.1, 200)
 SHAPES = np.stack([np.sin(40 * T), np.cos(25 * T) * T * 30, 1 - np.exp(-30 * T)])  # three groups' traces

@@ -3,8 +3,8 @@ import pytest
 from PIL import Image
 
 import hingebody as hb
-from hingebody import pictures
-from hingebody.pictures import _Motion
+from hingebody import drawings
+from hingebody.drawings import _Motion
 
 
 @pytest.fixture(scope="module")
@@ -34,20 +34,20 @@ def test_poses_carry_hinges_with_both_bodies(frame3d):
 
 def test_deformation_sequence_shows_motion(frame3d, tmp_path):
     vehicle, result = frame3d
-    still = pictures.deformation_sequence(result, vehicle, [0, 0], tmp_path / "still.png")
-    moved = pictures.deformation_sequence(result, vehicle, [0, 90], tmp_path / "moved.png")
+    still = drawings.deformation_sequence(result, vehicle, [0, 0], tmp_path / "still.png")
+    moved = drawings.deformation_sequence(result, vehicle, [0, 90], tmp_path / "moved.png")
     a, b = _pixels(still), _pixels(moved)
     assert a.shape == b.shape and a.shape[1] > 1.5 * a.shape[0] and a.shape[1] >= 600
     differs = np.flatnonzero(np.any(a != b, axis=(0, 2)))  # pixel columns that differ
     assert len(differs) > 0.1 * a.shape[1]
     assert differs.min() > 0.4 * a.shape[1]  # only the second frame column changed
-    four = pictures.deformation_sequence(result, vehicle, [0, 30, 60, 90], tmp_path / "four.png")
+    four = drawings.deformation_sequence(result, vehicle, [0, 30, 60, 90], tmp_path / "four.png")
     assert Image.open(four).width > 1.7 * a.shape[1]
 
 
 def test_animation_frames(frame3d, tmp_path):
     vehicle, result = frame3d
-    gif = Image.open(pictures.animation(result, vehicle, tmp_path / "crash.gif", fps=20))
+    gif = Image.open(drawings.animation(result, vehicle, tmp_path / "crash.gif", fps=20))
     assert gif.format == "GIF" and gif.size == (480, 300)
     assert gif.n_frames == len(result.poses["time [s]"][::2]) > 10
     gif.seek(0)
@@ -58,14 +58,14 @@ def test_animation_frames(frame3d, tmp_path):
 
 def test_model_picture(frame3d, tmp_path):
     vehicle, _ = frame3d
-    img = Image.open(pictures.model_picture(vehicle, tmp_path / "model.png"))
+    img = Image.open(drawings.model_picture(vehicle, tmp_path / "model.png"))
     assert img.format == "PNG" and img.width > img.height > 400
     assert len(np.unique(_pixels(img.filename).reshape(-1, 3), axis=0)) > 50  # drawn, not blank
 
 
 def test_load_paths(frame3d, tmp_path):
     _, result = frame3d
-    img = Image.open(pictures.load_paths(result, tmp_path / "loads.png"))
+    img = Image.open(drawings.load_paths(result, tmp_path / "loads.png"))
     assert img.format == "PNG" and img.width > 2 * img.height > 600
     red = _pixels(img.filename)
     assert np.count_nonzero((red[..., 0] > 150) & (red[..., 1] < 80)) > 500  # loaded cells in the heat map

@@ -1,6 +1,6 @@
 """Readers of reference time histories, one module per format: :mod:`.csv` (wide and long CSV),
 :mod:`.ev5` (NHTSA EV5 ASCII), :mod:`.isomme` (ISO-MME, folder or zip), :mod:`.lsdyna` (binout via
-lasso-python), :mod:`.run` (hingebody's own runs). They build :class:`~hingebody.trace.Trace`\\ s;
+lasso-python), :mod:`.runfolder` (hingebody's own run folders). They build :class:`~hingebody.trace.Trace`\\ s;
 :func:`read_reference` picks the reader from what is on disk.
 
 Every reader checks its data and raises :class:`~hingebody.errors.InputError` naming file, channel
@@ -21,7 +21,7 @@ from .csv import read_csv, write_csv
 from .ev5 import ev5_channels, read_ev5
 from .isomme import read_isomme
 from .lsdyna import read_binout, read_nodout
-from .run import from_result, read_run, traces_from_result
+from .runfolder import from_result, read_run, traces_from_result
 
 __all__ = ["ev5_channels", "from_result", "read_binout", "read_csv", "read_ev5", "read_isomme", "read_nodout",
            "read_reference", "read_run", "traces_from_result", "write_csv"]

@@ -15,7 +15,7 @@ from matplotlib.colors import Normalize
 from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull, QhullError
 
-from .plots import _save, figure
+from .charts import _save, figure
 from .result import CrashResult
 from .vehicle import Joint, Vehicle
 

@@ -50,10 +50,10 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from .optimisers import DEOptions, Options
-from .optimisers.sqp import FINE_TOL_FUN
-from .schema import CALIBRATE, validate
-from .spec import OPTION_KEYS
+from ..identification.optimisers import DEOptions, Options
+from ..identification.optimisers.sqp import FINE_TOL_FUN
+from ..identification.schema import CALIBRATE, validate
+from ..identification.spec import OPTION_KEYS
 from .variants import Calibration, Variant, latin_hypercube
 
 DE_KEYS = {"population": "population", "CR": "cr", "F": "f", "generations": "generations", "strategy": "strategy",

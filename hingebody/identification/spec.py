@@ -35,7 +35,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     intrusion = {firewall = "dash"}      # Eq. 31: final deformation of these hinges
     gamma = {peak = 1.0, firewall = 1.0}
     reference = {"intrusion [m]: firewall" = 0.017}   # target values a file reference lacks
-    [search]                             # the global phase (identify --global; hingebody.identify.search)
+    [search]                             # the global phase (identify --global; hingebody.identification.search)
     global = true                        # explore the bounds, then polish the best basins (default false)
     strategy = "screen"                  # or "de" (differential evolution)
     points = 64                          # screen: Latin-hypercube points

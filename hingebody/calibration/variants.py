@@ -25,11 +25,11 @@ from scipy.stats import qmc
 
 from ..errors import InputError, SimulationError
 from ..vehicle import Vehicle
-from .evaluate import Evaluation, Evaluator
-from .hybrid import INTRUSION
-from .objective import objective, resolve
-from .optimisers.base import BudgetExhausted, max_violation
-from .problem import Constraint, Problem, make_problem
+from ..identification.evaluate import Evaluation, Evaluator
+from ..identification.hybrid import INTRUSION
+from ..identification.objective import objective, resolve
+from ..identification.optimisers.base import BudgetExhausted, max_violation
+from ..identification.problem import Constraint, Problem, make_problem
 
 SETS = ("calibration", "validation")
 SEP = " | "  # variant | measure, in the merged measures of the array
@@ -248,7 +248,7 @@ def references(cal: Calibration, folder: Path, executor, progress=None) -> dict[
     and cached in ``folder/NAME`` (``hingebody simulate --out`` layout plus ``variant.json``); a
     cached run is reused when its variant, scenario and the reference vehicle's files are unchanged."""
     from ..readers import read_reference, read_run
-    from ..report import write_run
+    from ..runfolder import write_run
     spec = cal.objective if isinstance(cal.objective, dict) else {}
     hinges = dict(spec.get("intrusion") or {})
     out, todo = {}, []

@@ -21,7 +21,7 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
         return
     initial, optimal = (d.get("result") for d in details)
     if optimal is not None:
-        from ..report import write_run
+        from ..runfolder import write_run
         write_run(optimal, problem.vehicle, folder / "best", pictures=True)
     plot_history(res, folder / "objective_history.png")
     plot_candidates(res, problem, folder / "history.csv", folder / "candidates.png")

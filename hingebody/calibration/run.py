@@ -12,12 +12,12 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import expect
 from ..files import work_folder
-from .checkpoint import History, Iterations, NoHistory, check_problem
-from .evaluate import Evaluator, executor_for
-from .evaluate import ProblemFunction
-from .optimisers import DEOptions, Options, better, evolve, solve
-from .optimisers.sqp import FINE_TOL_FUN
-from .run import Progress, enough_for_a_gradient
+from ..identification.checkpoint import History, Iterations, NoHistory, check_problem
+from ..identification.evaluate import Evaluator, executor_for
+from ..identification.evaluate import ProblemFunction
+from ..identification.optimisers import DEOptions, Options, better, evolve, solve
+from ..identification.optimisers.sqp import FINE_TOL_FUN
+from ..identification.run import Progress, enough_for_a_gradient
 from .variants import (ArrayEvaluator, Calibration, array_constraints, array_problem, batch_for, raw_constraints,
                        references)
 
@@ -74,7 +74,7 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
     ``fun0`` that of the uncalibrated substitute, ``single`` the single-model calibration, the
     per-variant ``errors``, ``predictions`` (target values per variant), ``r2`` on the validation set.
     """
-    from .calreport import predictions, r2_table, variant_errors, write_calibration
+    from .report import predictions, r2_table, variant_errors, write_calibration
     expect(cal, Calibration, "cal")
     expect(de, DEOptions, "de", none=True)
     expect(options, Options, "options", none=True)

@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from .variants import Calibration, split
-from .hybrid import INTRUSION, PEAK, ZERO_VELOCITY
-from .objective import objective
+from ..identification.hybrid import INTRUSION, PEAK, ZERO_VELOCITY
+from ..identification.objective import objective
 from ..files import json_ready
-from .report import pyplot, save_figure, table_row, plot_accelerometer, plot_curves, write_result, write_whole
+from ..identification.report import (plot_accelerometer, plot_curves, pyplot, save_figure, table_row, write_result,
+                                     write_whole)
 
 LABELS = ("uncalibrated", "single", "multi")
 TARGET_KINDS = (PEAK, ZERO_VELOCITY, INTRUSION)
@@ -97,7 +98,7 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
     if details:
         initial, optimal = (d.get("result") for d in details)
         if optimal is not None:
-            from ..report import write_run
+            from ..runfolder import write_run
             write_run(optimal, nominal.vehicle, folder / "best", pictures=True)
         if initial is not None and optimal is not None:
             for a, t in nominal.targets.items():

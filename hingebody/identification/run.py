@@ -115,7 +115,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     Parameters
     ----------
     problem : Problem
-        What :func:`~hingebody.identify.make_problem` returns.
+        What :func:`~hingebody.identification.make_problem` returns.
     method : {"local", "global"}
         "local": the SQP from x₀ and the further starts. "global": first explore the bounds
         (``search``, :mod:`.optimisers.search`), then polish the best distinct candidates.

@@ -1,0 +1,21 @@
+"""Identification (seed 001, GCM3 SQP): scale hinge-group curves until the model matches a reference.
+
+:func:`identify` runs it; the pieces: :mod:`.problem` (design groups, the reference on the model
+grid, constraints), :mod:`.objective` (Eq. 2.1/3.1, the level the reference's noise explains),
+:mod:`.hybrid` (seed 000's normalised and hybrid objectives), :mod:`.optimisers` (the SQP, DE and
+the global phase on a batch callable), :mod:`.evaluate` (tasks, executors, cache, the bridge to
+the optimisers), :mod:`.checkpoint` (CSV/JSON, resume), :mod:`.identifiability`, :mod:`.report`,
+:mod:`.schema` and :mod:`.spec` (the TOML spec of the CLI), :mod:`.run` (the run). It sits on top
+of CrashModel and metrics; nothing below imports it, and calibration (:mod:`hingebody.calibration`)
+builds on it.
+"""
+
+from __future__ import annotations
+
+from .optimisers import DEOptions, Options, SearchOptions, evolve
+from .problem import Constraint, Problem, make_problem, split_groups
+from .run import identify
+from .spec import load_spec, problem_from_spec
+
+__all__ = ["Constraint", "DEOptions", "Options", "Problem", "SearchOptions", "evolve", "identify", "load_spec",
+           "make_problem", "problem_from_spec", "split_groups"]
