@@ -116,7 +116,7 @@ def test_objective_spec_mistakes_are_one_line_errors():
         with pytest.raises(InputError, match=match) as e:
             make_criterion(spec, targets, t, {})
         assert "\n" not in str(e.value)
-    assert make_criterion("seed001", targets, t, {}) is None
+    assert make_criterion("l1-acceleration", targets, t, {}) is None
 
 
 # ---------------------------------------------------------------- differential evolution
@@ -295,7 +295,7 @@ def test_calibration_spec_mistakes_are_one_line_errors(tmp_path):
     spec = _vehicles(tmp_path)
     for old, new, match in (("single = \"nominal\"", "single = \"nosuch\"", "single-model variant"),
                             ("[de]", "[de]\nmutation = 0.5", "unknown key"),
-                            ("kind = \"hybrid\"", "kind = \"seed001\"", "normalised"),
+                            ("kind = \"hybrid\"", "kind = \"l1-acceleration\"", "normalised"),
                             ("calibration = 0", "calibration = 9", "between 0 and n")):
         spec.write_text(SPEC.replace(old, new))
         with pytest.raises(InputError, match=match) as e:

@@ -175,7 +175,7 @@ class Calibration:
 
     def __post_init__(self) -> None:
         spec = {"kind": self.objective} if isinstance(self.objective, str) else dict(self.objective or {})
-        if spec.get("kind", "seed001") not in ("normalised", "hybrid"):
+        if spec.get("kind", "l1-acceleration") not in ("normalised", "hybrid"):
             raise InputError("a calibration reports predicted target values: objective kind \"normalised\" or "
                              "\"hybrid\"", key="objective.kind")
         spec.setdefault("peak", "B_pillar_bot")

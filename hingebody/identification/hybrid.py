@@ -172,8 +172,8 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
         return None
     spec = validate({"objective": spec}, Table({"objective": OBJECTIVE}))["objective"]
     spec = {"kind": spec} if isinstance(spec, str) else spec
-    kind = spec.get("kind", "seed001")
-    if kind == "seed001":
+    kind = spec.get("kind", "l1-acceleration")
+    if kind == "l1-acceleration":
         return None
     beta = spec.get("beta", 0.5)
     omega = {q: 1.0 for q in QUANTITIES} | dict(spec.get("omega") or {})

@@ -24,7 +24,6 @@ from ..vehicle import Scenario, Vehicle
 from .schema import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
 
 SMOOTHING = 0.02  # ε of the optimiser's rounded |r|: this fraction of the reference's RMS acceleration
-SEED001_ACCELEROMETERS = ("A_pillar", "FW_center", "front_sill", "B_pillar_mid", "B_pillar_bot")
 DEFAULT_BOUNDS = (0.1, 2.0)
 DEFAULT_FD_STEP = 1e-2  # relative forward-difference step when no noise study is given
 NOISE_STUDY_FILE = "noise_study.json"  # looked up in the vehicle's folder (scripts/noise_study.py)
@@ -284,7 +283,7 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     ``accelerometers``: default the mapped ones, else every accelerometer the reference
     covers by name (for the GCM, seed 001's five). ``velocity``: the upper bound f*ᵢ of
     each velocity error — "raw" (the raw model's own value), a number, a {accelerometer:
-    value} or False (no velocity constraints). ``objective``: None or "seed001" (Eq. 3.1), else
+    value} or False (no velocity constraints). ``objective``: None or "l1-acceleration" (Eq. 3.1), else
     a seed 000 objective (:func:`.hybrid.make_criterion`). ``design``: factors every run multiplies
     the design variables by (a calibration variant's, :mod:`.variants`).
     """

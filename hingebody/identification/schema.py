@@ -235,7 +235,7 @@ OPTIONS = Table({"TolFun": POSITIVE, "TolX": POSITIVE, "TolCon": NONNEGATIVE, "M
                  "MaxFunEvals": integer(1)})
 CONSTRAINTS = Table({"velocity": VELOCITY, "displacement": mapping(BOUND, "{ACCELEROMETER = bound, ...}", least=1),
                      "peak_acceleration": LIMITS, "dynamic_crush": LIMITS})
-OBJECTIVE_KINDS = ("seed001", "normalised", "hybrid")
+OBJECTIVE_KINDS = ("l1-acceleration", "normalised", "hybrid")  # Eq. 3.1 of seed 001, Eq. 26 and 28 of seed 000
 OBJECTIVE = either(choice(*OBJECTIVE_KINDS), Table({
     "kind": choice(*OBJECTIVE_KINDS), "beta": number(0, 1),
     "omega": mapping(NONNEGATIVE, "{QUANTITY = weight, ...}", choice("acceleration", "velocity", "displacement")),

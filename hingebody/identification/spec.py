@@ -28,7 +28,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     displacement = {B_pillar_bot = 0.5}  # upper bounds of displacement errors (or "raw")
     peak_acceleration = {B_pillar_bot = [30, 45]}   # [g], [lower, upper]
     dynamic_crush = {B_pillar_bot = [0.5, 0.7]}     # [m]
-    [objective]                          # default seed 001's Eq. 3.1 (kind = "seed001")
+    [objective]                          # default seed 001's Eq. 3.1 (kind = "l1-acceleration")
     kind = "hybrid"                      # or "normalised" (seed 000 Eq. 24/26/27); see identify.hybrid
     beta = 0.5
     peak = "B_pillar_bot"                # Eq. 30: peak CFC60 at this accelerometer
