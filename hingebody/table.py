@@ -624,7 +624,29 @@ def _entries(where: _Where, data: dict, key: str, allowed: set[str], base: Path,
 
 
 def load_vehicle(path: str | Path) -> Vehicle:
-    """Read and validate a vehicle from a TOML file or a folder holding ``vehicle.toml``."""
+    """Read and validate a vehicle.
+
+    Parameters
+    ----------
+    path : str or Path
+        A vehicle TOML file, or a folder holding ``vehicle.toml`` and its CSV tables (the format:
+        docs/vehicles.md).
+
+    Returns
+    -------
+    Vehicle
+        Bodies, joints with their hinge laws, wall contacts, accelerometers and scenarios.
+
+    Raises
+    ------
+    InputError
+        One line naming the file, row and key, what is wrong and what is allowed.
+
+    Examples
+    --------
+    >>> car = load_vehicle("vehicles/gcm")  # doctest: +SKIP
+    >>> car.mass, [s.name for s in car.scenarios]  # doctest: +SKIP
+    """
     path = Path(path)
     if path.is_dir():
         path = path / "vehicle.toml"

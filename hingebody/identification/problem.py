@@ -277,15 +277,51 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
                  velocity: object = "raw", constraints: list[Constraint] | None = None,
                  fd_step=None, source: dict | None = None, objective=None,
                  design: dict[str, float] | None = None) -> Problem:
-    """A :class:`Problem` from a vehicle and reference traces (see the README for every key).
+    """The identification problem of a vehicle against reference traces (seed 001 Eq. 3.1).
 
-    ``groups``: default the vehicle's ``meta.design_groups``, else every hinge group.
-    ``accelerometers``: default the mapped ones, else every accelerometer the reference
-    covers by name (for the GCM, seed 001's five). ``velocity``: the upper bound f*ᵢ of
-    each velocity error — "raw" (the raw model's own value), a number, a {accelerometer:
-    value} or False (no velocity constraints). ``objective``: None or "l1-acceleration" (Eq. 3.1), else
-    a seed 000 objective (:func:`.hybrid.make_criterion`). ``design``: factors every run multiplies
-    the design variables by (a calibration variant's, :mod:`.variants`).
+    Parameters
+    ----------
+    vehicle : Vehicle
+        What :func:`hingebody.load_vehicle` returns.
+    reference : dict of str to Trace
+        What :func:`hingebody.read_reference` returns (a run folder, CSV, EV5 or ISO-MME test).
+    scenario : str or Scenario, optional
+        The crash to simulate; default the vehicle's first.
+    groups : list of str, optional
+        Design groups, one scale factor each; default the vehicle's ``meta.design_groups``.
+    splits : dict, optional
+        New groups of named hinges or contacts taken out of theirs.
+    mapping : dict, optional
+        Model accelerometer → reference channel (EV5 number, ISO-MME code or name).
+    accelerometers : list of str, optional
+        Default the mapped ones, else every one the reference covers by name.
+    weights : dict, optional
+        Per accelerometer, its wᵢ in Eq. 3.1 (default 1).
+    bounds : (lower, upper) or dict, optional
+        Of every factor, or per group; default 0.1–2.
+    velocity : "raw", float, dict or False
+        The upper bound f*ᵢ of each velocity error: the raw model's own value, a number, per
+        accelerometer, or no velocity constraints.
+    constraints : list of Constraint, optional
+        Further bounds: displacement errors, CFC60 peaks [g], dynamic crush [m].
+    fd_step : float or path, optional
+        Relative finite-difference step, or a noise-study JSON; default the vehicle's
+        ``noise_study.json``, else 1e-2.
+    objective : str or dict, optional
+        "l1-acceleration" (Eq. 3.1, the default) or a seed 000 objective
+        (:func:`.hybrid.make_criterion`).
+    source : dict, optional
+        Where the vehicle and reference came from, for the report.
+    design : dict, optional
+        Factors every run multiplies the design variables by (a calibration variant's).
+
+    Returns
+    -------
+    Problem
+
+    Examples
+    --------
+    >>> problem = make_problem(load_vehicle("vehicles/gcm"), read_run("out/ref"), scenario="ece_r33")  # doctest: +SKIP
     """
     expect(vehicle, Vehicle, "vehicle")
     expect(reference, dict, "reference")
