@@ -230,11 +230,21 @@ def test_global_finds_the_far_car_that_the_local_sqp_misses_and_says_so(far):
     assert glob.fun0 == pytest.approx(local.fun0)  # F at x0 = 1, where both start
     saved = json.loads((out / "result.json").read_text())
     assert saved["x"] == glob.x and saved["method"] == "global"
-    assert saved["global"]["strategy"] == "screen" and len(saved["global"]["candidates"]) == 2
+    assert saved["global"]["strategy"] == "screen" and len(saved["global"]["candidates"]) == 3  # x0 and 2
     assert saved["basins"][0]["x"] == glob.x
     with open(out / "history.csv") as fh:
         assert sum(1 for _ in fh) - 1 == glob.simulations["simulated"]  # one row per finished simulation
     assert (out / "candidates.png").is_file() and "Basins" in (out / "tables.md").read_text()
+
+
+def test_global_from_a_near_start_is_the_local_identification(recovery):
+    """The global method polishes x₀ first, as the local method does: from a near start it ends
+    where plain identify does, bit for bit, and polishes nothing else (that car fits)."""
+    problem, local, _ = recovery
+    glob = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2), workers=2,
+                    report=False)
+    assert glob.x == local.x and glob.success
+    assert [s["start"] for s in glob.starts] == ["x0"]
 
 
 @pytest.mark.parametrize("rows", [5, 25])  # killed in the screen (13 points) and in the first polish

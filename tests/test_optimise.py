@@ -118,7 +118,7 @@ def test_local_sqp_ends_in_a_well_that_the_global_method_leaves():
             phase, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
                                       Options(tol_fun=1e-8))
             best = min(results, key=lambda r: r.fun)
-            assert len(phase.candidates) == 3 and len(calls) < 2000
+            assert len(phase.candidates) == 4 and len(calls) < 2000  # x₀, then 3 distinct candidates
             if np.max(np.abs(best.x - RASTRIGIN_MIN)) < 1e-3:
                 assert best.fun == pytest.approx(0.0, abs=1e-5)
                 found[strategy] += 1

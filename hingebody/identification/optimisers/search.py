@@ -8,9 +8,10 @@
 
 Every point of the phase is a simulation like any other: cached, appended to ``history.csv``
 and replayed on ``--resume``. The phase's points, in order of merit (feasible first, then F),
-are the candidates; the best ``polish`` of them that lie at least ``distance`` apart (∞-norm,
-as a fraction of each group's bound range) start one SQP each (:func:`.sqp.solve`,
-``polish_fev`` simulations at most). The polished minima that end apart and fit almost as well
+are the candidates. The SQP (:func:`.sqp.solve`, ``polish_fev`` simulations at most each)
+starts first from x₀, as the local method would, then from the best ``polish`` candidates that
+lie at least ``distance`` apart from x₀ and from each other (∞-norm, as a fraction of each
+group's bound range), until one fits (``enough``). The polished minima that end apart and fit almost as well
 as the best (F within ``BASIN_BAND``) are the other basins, reported beside the answer.
 """
 
@@ -99,14 +100,17 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
                     on_iteration and (lambda row: on_iteration(search.strategy, row)))
     done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
                                                 key(p.x)))
-    chosen = [done[i] for i in distinct([p.x for p in done], lower, upper, search.polish, search.distance)]
+    start = seen[key(np.clip(x0, lower, upper))]  # the local method's start is polished first
+    order = [start] + done
+    chosen = [order[i] for i in distinct([p.x for p in order], lower, upper, search.polish + 1, search.distance)]
     phase["candidates"] = [(p.x, p.f) for p in chosen]
     results: list[StartResult] = []
     options = replace(options, max_fev=search.budget(len(lower)))  # each polish's MaxFunEvals
     for j, p in enumerate(chosen):
         if before_polish:
             before_polish()
-        results.append(solve(fun, p.x, lower, upper, fd_step, bounds, options, f"basin {j + 1}", on_iteration))
+        label = "x0" if j == 0 else f"basin {j}"
+        results.append(solve(fun, p.x, lower, upper, fd_step, bounds, options, label, on_iteration))
         if enough and enough(results[-1]):
             break
     return phase, results
