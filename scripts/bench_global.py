@@ -34,7 +34,7 @@ import numpy as np
 
 import hingebody as hb
 from hingebody.identification import make_problem
-from hingebody.identification.optimisers import DEOptions, SearchOptions
+from hingebody.identification.optimisers import SearchOptions
 from hingebody.identification.run import identify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,7 +43,7 @@ GROUPS = ("body", "frame", "bumper", "subframe", "bumper_subframe")
 METHODS = {
     "local": ("local", None),
     "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3)),
-    "de": ("global", SearchOptions(strategy="de", polish=2, de=DEOptions(generations=12))),
+    "de": ("global", SearchOptions(strategy="de", polish=2)),  # the default: NP 48, 12 generations
 }
 
 

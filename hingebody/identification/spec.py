@@ -60,7 +60,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
-from .optimisers import DEOptions, Options, SearchOptions
+from .optimisers import Options, SearchOptions
 from .problem import Constraint, Problem, make_problem
 from .run import default_options
 from .schema import IDENTIFY, validate
@@ -149,5 +149,6 @@ def _search(data: dict) -> dict:
     """``identify``'s method and search keyword arguments from the (validated) [search] table."""
     glob = data.pop("global", False)
     de = {k: data.pop(k) for k in ("population", "generations") if k in data}
-    search = SearchOptions(**{SEARCH_KEYS[k]: v for k, v in data.items()}, de=DEOptions(**{"generations": 12, **de}))
+    search = SearchOptions(**{SEARCH_KEYS[k]: v for k, v in data.items()})
+    search.de = replace(search.de, **de)  # the global phase's DE defaults, with the spec's population and generations
     return {"method": "global" if glob else "local", "search": search}

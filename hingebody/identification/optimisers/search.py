@@ -72,7 +72,7 @@ def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: Se
     u = qmc.LatinHypercube(d=len(lower), seed=options.seed).random(options.points)
     points = [np.asarray(x0, dtype=float)] + list(lower + u * (upper - lower))
     values = batch(points)
-    i = min(range(len(points)), key=lambda k: (values[k][1] > 0, values[k][0]))
+    i = min(range(len(points)), key=lambda k: rank(values[k][0], values[k][1], 0.0))
     if on_generation:
         on_generation({"iteration": 1, "x": points[i], "f": values[i][0], "max violation": values[i][1],
                        "elapsed [s]": 0.0})
