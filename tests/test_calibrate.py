@@ -116,7 +116,9 @@ def test_objective_spec_mistakes_are_one_line_errors():
         with pytest.raises(InputError, match=match) as e:
             make_criterion(spec, targets, t, {})
         assert "\n" not in str(e.value)
-    assert make_criterion("l1-acceleration", targets, t, {}) is None
+    eq31 = make_criterion("l1-acceleration", targets, t, {"A": 2.0, "B": 1.0})  # seed 001 Eq. 3.1, the default
+    assert eq31.value({"acceleration error: A": 3e4, "acceleration error: B": 1e4}) == pytest.approx(1e-4 * 7e4)
+    assert eq31.describe() == {} and make_criterion(None, targets, t, {}).kind == "l1-acceleration"
 
 
 # ---------------------------------------------------------------- differential evolution

@@ -47,15 +47,15 @@ def r_squared(reference, predicted) -> float:
 
 def r2_table(rows: list[dict], which: str = "validation") -> dict:
     """R² (and the squared correlation r², the 'relative prediction') per target and calibration."""
-    out = {}
+    out: dict[str, dict] = {}
     for target in dict.fromkeys(r["target"] for r in rows):
         out[target] = {}
         for label in LABELS:
             sel = [r for r in rows if r["target"] == target and r["calibration"] == label and r["set"] == which]
-            y = [r["reference"] for r in sel]
-            f = [r["predicted"] for r in sel]
-            ok = np.isfinite(y) & np.isfinite(f) if sel else np.array([], dtype=bool)
-            y, f = np.asarray(y)[ok], np.asarray(f)[ok]
+            ref = np.array([r["reference"] for r in sel], dtype=float)
+            pred = np.array([r["predicted"] for r in sel], dtype=float)
+            ok = np.isfinite(ref) & np.isfinite(pred)
+            y, f = ref[ok], pred[ok]
             corr = float(np.corrcoef(y, f)[0, 1] ** 2) if y.size > 2 and np.std(f) > 0 else float("nan")
             out[target][label] = {"R2": r_squared(y, f) if y.size > 1 else float("nan"), "r2 (correlation)": corr,
                                   "n": int(y.size),
@@ -65,7 +65,7 @@ def r2_table(rows: list[dict], which: str = "validation") -> dict:
 
 def variant_errors(cal: Calibration, problems: dict, measures: dict[str, dict]) -> dict:
     """Per variant and calibration: the objective v (Eq. 28 for one model), Φ (Eq. 26), Ψ (Eq. 29), ψₖ."""
-    out = {}
+    out: dict[str, dict] = {}
     for v in cal.variants:
         p, out[v.name] = problems[v.name], {"set": v.set}
         for label in LABELS:
@@ -129,7 +129,7 @@ def tables(res, cal: Calibration) -> str:
     lines += ["", "## Predicted against reference target values", "",
               table_row(["variant", "set", "target", "reference", *(f"{lab} (error)" for lab in LABELS)]),
               table_row(["---"] * 7)]
-    by = {}
+    by: dict[tuple, dict] = {}
     for r in res["predictions"]:
         by.setdefault((r["variant"], r["set"], r["target"], r["reference"]), {})[r["calibration"]] = r
     for (v, s, t, ref), d in by.items():

@@ -47,6 +47,7 @@
 from __future__ import annotations
 
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
@@ -90,7 +91,7 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
     groups = data.get("groups") or list(substitute.meta.get("design_groups") or substitute.groups)
     _check_names(substitute, reference, data, groups, where)
     de = DEOptions(**{DE_KEYS[k]: v for k, v in data.get("de", {}).items()})
-    options = Options(**({"tol_fun": FINE_TOL_FUN} | {OPTION_KEYS[k]: v for k, v in data.get("options", {}).items()}))
+    options = replace(Options(tol_fun=FINE_TOL_FUN), **{OPTION_KEYS[k]: v for k, v in data.get("options", {}).items()})
     try:
         cal = Calibration(substitute, reference, data.get("scenario"), variants, list(groups), data.get("bounds"),
                           data.get("accelerometers"), data.get("objective", "hybrid"), data.get("velocity", False),

@@ -124,16 +124,28 @@ class ArrayCriterion:
 
     problems: dict[str, Problem]
     squared: bool = False
+    kind = "array"
+    traced = False
+    fine = True
 
     def parts(self, m: dict[str, float]) -> dict[str, float]:
         return {n: objective(p, split(m, n)) for n, p in self.problems.items()}
 
-    def value(self, m: dict[str, float]) -> float:
+    def value(self, m: dict[str, float], smooth: bool = False) -> float:
         v = list(self.parts(m).values())
-        if next(iter(self.problems.values())).criterion is None:
+        if next(iter(self.problems.values())).criterion.kind == "l1-acceleration":
             return float(sum(v))
         s = float(sum(x * x for x in v))
         return s if self.squared else float(np.sqrt(s))
+
+    def measures(self, result) -> dict[str, float]:
+        return {}  # an array's runs are its variants' (ArrayEvaluator merges their measures)
+
+    def penalty(self) -> dict[str, float]:
+        return {}
+
+    def explained(self) -> None:
+        return None
 
     def describe(self) -> dict:
         return {"models": list(self.problems), "squared": self.squared}
@@ -251,7 +263,8 @@ def references(cal: Calibration, folder: Path, executor, progress=None) -> dict[
     from ..runfolder import write_run
     spec = cal.objective if isinstance(cal.objective, dict) else {}
     hinges = dict(spec.get("intrusion") or {})
-    out, todo = {}, []
+    out: dict[str, tuple[dict, dict[str, float]]] = {}
+    todo = []
     stamp = {"vehicle": fingerprint(cal.reference_vehicle), "scenario": cal.scenario} if cal.reference_vehicle else {}
     for v in cal.variants:
         if v.reference is not None:
@@ -262,7 +275,11 @@ def references(cal: Calibration, folder: Path, executor, progress=None) -> dict[
             out[v.name] = (read_run(folder / v.name), json.loads(meta.read_text())["intrusion"])
         else:
             todo.append(v)
-    futures = {executor.submit(_run_reference, with_mass(cal.reference_vehicle, v.mass), v.scenario or cal.scenario,
+    vehicle = cal.reference_vehicle
+    if not todo:
+        return out
+    assert vehicle is not None, "Calibration refuses a simulated variant without a reference vehicle"
+    futures = {executor.submit(_run_reference, with_mass(vehicle, v.mass), v.scenario or cal.scenario,
                                v.factors): v for v in todo}
     for f in as_completed(futures):
         v = futures[f]
@@ -277,7 +294,7 @@ def references(cal: Calibration, folder: Path, executor, progress=None) -> dict[
                 raise InputError(f"intrusion point {name!r}: the reference vehicle has no hinge {hinge!r}",
                                  key="objective.intrusion")
             intrusion[f"{INTRUSION}: {name}"] = float(np.asarray(h["deformation [m]"])[-1])
-        write_run(result, cal.reference_vehicle, folder / v.name, pictures=False)
+        write_run(result, vehicle, folder / v.name, pictures=False)
         meta = folder / v.name / "variant.json"
         meta.write_text(json.dumps({"variant": {**v.describe(), **stamp}, "intrusion": intrusion,
                                     "CPU time [s]": result.summary["CPU time [s]"]}, indent=2) + "\n")

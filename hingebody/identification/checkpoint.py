@@ -102,11 +102,11 @@ class History:
         missing = [a for a in self.problem.targets if a not in out]
         return None if missing else out
 
-    def _write_traces(self, ev: Evaluation) -> None:
+    def _write_traces(self, ev: Evaluation, residuals: dict) -> None:
         tmp = self.traces_dir / f".{ev.id}.tmp"
         with gzip.open(tmp, "wt", newline="", compresslevel=3) as fh:
             w = csv.writer(fh, lineterminator="\n")
-            for a, qs in ev.residuals.items():
+            for a, qs in residuals.items():
                 for q, v in qs.items():
                     w.writerow([a, q, *(format(u, ".9g") for u in v.tolist())])
         os.replace(tmp, self._trace_path(ev.id))
@@ -117,7 +117,7 @@ class History:
 
     def append(self, ev: Evaluation) -> None:
         if ev.residuals is not None:
-            self._write_traces(ev)
+            self._write_traces(ev, ev.residuals)
         _write_line(self.fh, [ev.id, *(_num(v) for v in ev.x), _num(objective(self.problem, ev.measures)),
                               *(_num(ev.measures[k]) for k in self.names), f"{ev.wall:.3f}", ev.status])
 

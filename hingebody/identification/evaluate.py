@@ -64,19 +64,13 @@ def run_point(problem: Problem, x: tuple[float, ...], detail: str = "measures") 
 
 
 def all_measures(problem: Problem, result) -> dict[str, float]:
-    """Eq. 2.1's measures, and those of the problem's seed 000 criterion if it has one."""
-    m = measures(result, problem.targets)
-    if problem.criterion is not None:
-        m.update(problem.criterion.measures(result))
-    return m
+    """Eq. 2.1's measures and the criterion's own (a seed 000 objective's)."""
+    return measures(result, problem.targets) | problem.criterion.measures(result)
 
 
 def all_penalties(problem: Problem) -> dict[str, float]:
     """What a failed run is charged, for every measure of :func:`all_measures`."""
-    m = penalty_measures(problem.targets)
-    if problem.criterion is not None:
-        m.update(problem.criterion.penalty())
-    return m
+    return penalty_measures(problem.targets) | problem.criterion.penalty()
 
 
 class SerialExecutor(Executor):
@@ -163,7 +157,7 @@ class Evaluator:
             raise BudgetExhausted
         self.used.update(new)
         todo = [k for k in dict.fromkeys(keys) if k not in self.cache]
-        detail = "both" if self.keep_traces and self.problem.criterion is None else "measures"
+        detail = "both" if self.keep_traces and self.problem.criterion.traced else "measures"
         return keys, {self.executor.submit(run_point, self.problem, k, detail): k for k in todo}
 
     def finish(self, pending: tuple[list, dict]) -> list[Evaluation]:
@@ -218,7 +212,7 @@ class ProblemFunction:
 
     def __init__(self, problem: Problem, constraints: list, evaluator) -> None:
         self.problem, self.constraints, self.evaluator = problem, constraints, evaluator
-        self.traced = problem.criterion is None and hasattr(evaluator, "residual_traces")
+        self.traced = problem.criterion.traced and hasattr(evaluator, "residual_traces")
         if self.traced:
             w = problem.weights
             self.eps = np.concatenate([np.full(t.index.size, w[a] * t.smoothing) for a, t in problem.targets.items()])

@@ -26,8 +26,8 @@ import numpy as np
 from ..errors import InputError
 from ..metrics import f_norm_eq27, normalised_l2
 from ..units import G0
-from .objective import PENALTY, residuals
-from .problem import Target
+from .objective import PENALTY, L1Acceleration, residuals
+from .targets import Target
 from .schema import OBJECTIVE, Table, validate
 
 QUANTITIES = ("acceleration", "velocity", "displacement")
@@ -84,8 +84,9 @@ def target_values(result, targets: dict[str, Target], t_model: np.ndarray, peak:
 
 
 @dataclass(frozen=True, eq=False)
-class Criterion:
-    """A seed 000 objective bound to one problem's targets and reference target values."""
+class NormalisedCriterion:
+    """A seed 000 objective (normalised or hybrid) bound to one problem's targets and reference
+    target values (an :class:`.objective.Criterion`)."""
 
     kind: str
     targets: dict[str, Target]
@@ -98,6 +99,8 @@ class Criterion:
     gamma: dict[str, float] = field(default_factory=dict)  # "peak" and intrusion names (Eq. 29)
     reference: dict[str, float] = field(default_factory=dict)  # target values of the reference
     f_norm: dict[str, float] = field(default_factory=dict)
+    traced = False
+    fine = True
 
     def channels(self) -> list[tuple[str, str, float]]:
         return [(q, a, self.omega[q] * self.weights.get(a, 1.0)) for a in self.targets for q in QUANTITIES
@@ -146,12 +149,15 @@ class Criterion:
         """Eq. 29."""
         return float(np.sqrt(sum(self.gamma.get(k, 1.0) * v ** 2 for k, v in self.psi_terms(m).items())))
 
-    def value(self, m: dict[str, float]) -> float:
-        """Φ (normalised) or √(β Φ² + (1 − β) Ψ²) (hybrid, Eq. 28 for one model)."""
+    def value(self, m: dict[str, float], smooth: bool = False) -> float:
+        """Φ (normalised) or √(β Φ² + (1 − β) Ψ²) (hybrid, Eq. 28 for one model); smooth already."""
         phi = self.phi(m)
         if self.kind == "normalised":
             return phi
         return float(np.sqrt(self.beta * phi ** 2 + (1.0 - self.beta) * self.psi(m) ** 2))
+
+    def explained(self) -> None:
+        return None
 
     def describe(self) -> dict:
         return {"kind": self.kind, "beta": self.beta, "omega": dict(self.omega), "peak": self.peak,
@@ -159,8 +165,8 @@ class Criterion:
 
 
 def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model: np.ndarray,
-                   weights: dict[str, float]) -> Criterion | None:
-    """The criterion of an objective spec (None for seed 001's Eq. 3.1).
+                   weights: dict[str, float]) -> L1Acceleration | NormalisedCriterion:
+    """The criterion of an objective spec: seed 001's Eq. 3.1 by default, or one of seed 000's.
 
     ``spec``: a kind, or ``{kind, beta, omega = {quantity = ω}, peak = accelerometer,
     intrusion = {name = hinge}, gamma = {peak = γ₀, name = γₖ}, reference = {"peak CFC60 [g]:
@@ -169,12 +175,12 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
     simulated reference's hinge deformation, :mod:`.variants`).
     """
     if spec is None:
-        return None
+        return L1Acceleration(targets, dict(weights))
     spec = validate({"objective": spec}, Table({"objective": OBJECTIVE}))["objective"]
     spec = {"kind": spec} if isinstance(spec, str) else spec
     kind = spec.get("kind", "l1-acceleration")
     if kind == "l1-acceleration":
-        return None
+        return L1Acceleration(targets, dict(weights))
     beta = spec.get("beta", 0.5)
     omega = {q: 1.0 for q in QUANTITIES} | dict(spec.get("omega") or {})
     if not any(omega.values()):
@@ -203,5 +209,5 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
         for k, v in reference.items():
             if k.startswith((PEAK, INTRUSION)) and not abs(v) > 0:
                 raise InputError(f"reference {k} is {v:g}; Eq. 30/31 divide by it", key="objective.reference")
-    return Criterion(kind, targets, np.asarray(t_model, dtype=float), dict(weights), omega, beta, peak, intrusion,
-                     gamma, reference, normalisers(targets))
+    return NormalisedCriterion(kind, targets, np.asarray(t_model, dtype=float), dict(weights), omega, beta, peak,
+                               intrusion, gamma, reference, normalisers(targets))

@@ -26,11 +26,12 @@ def identifiability(problem: Problem, evaluator: Evaluator, x: np.ndarray) -> di
     d = fd_steps(problem.fd_step, problem.lower, problem.upper, x)
     evs, res = evaluator.residual_traces(fd_points(x, d))
     failed = [ev.status for ev, r in zip(evs, res) if ev.failed or r is None]
+    traces = [r for r in res if r is not None]
     if failed:
         return {"error": f"{len(failed)} of the {len(evs)} Jacobian runs failed: {failed[0]}"}
     out: dict = {"fd step (relative)": problem.fd_step, "noise (relative)": problem.noise}
     for q in QUANTITIES:
-        r = [np.concatenate([o[a][q] for a in problem.targets]) for o in res]
+        r = [np.concatenate([o[a][q] for a in problem.targets]) for o in traces]
         J = np.column_stack([(r[i + 1] - r[0]) / d[i] for i in range(problem.n)])
         _, sv, vt = np.linalg.svd(J, full_matrices=False)
         m = J.shape[0]

@@ -15,13 +15,17 @@ finite-difference gradients across them, stalls short of it. Residuals larger th
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from ..units import G0
 from .optimisers.base import rounded
-from .problem import Constraint, Problem, Target
+from .targets import Constraint, Target
+
+if TYPE_CHECKING:
+    from .problem import Problem
 
 OBJECTIVE_FACTOR = 1e-4  # Eq. 3.1
 PENALTY = 10.0  # a failed run counts as this many times the error of a model standing still
@@ -70,14 +74,82 @@ def smoothed(r: np.ndarray, eps: float) -> float:
     return rounded(r, eps)[0]
 
 
+class Criterion(Protocol):
+    """F of a problem from a run's measures: Eq. 3.1 (:class:`L1Acceleration`), a seed 000
+    objective (:mod:`.hybrid`) or an array's (:mod:`hingebody.calibration.variants`)."""
+
+    @property
+    def kind(self) -> str:
+        """``"l1-acceleration"`` (Eq. 3.1), ``"normalised"``, ``"hybrid"`` or ``"array"``."""
+        ...
+
+    def value(self, m: dict[str, float], smooth: bool = False) -> float:
+        """F; ``smooth``: the optimiser's version with rounded kinks, where the criterion has one."""
+        ...
+
+    def measures(self, result) -> dict[str, float]:
+        """The criterion's own measures of a run, beside Eq. 2.1's (:func:`measures`)."""
+        ...
+
+    def penalty(self) -> dict[str, float]:
+        """What a failed run is charged for each of :meth:`measures`."""
+        ...
+
+    def explained(self) -> float | None:
+        """The F that the reference's noise explains, where it is known."""
+        ...
+
+    def describe(self) -> dict:
+        """The criterion for ``problem.json`` (empty for the default, Eq. 3.1)."""
+        ...
+
+    @property
+    def traced(self) -> bool:
+        """F is a weighted sum of |acceleration residuals| (the SQP's Gauss–Newton model applies)."""
+        ...
+
+    @property
+    def fine(self) -> bool:
+        """F is of order one or below, so TolFun must be finer than Table 2's (FINE_TOL_FUN)."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class L1Acceleration:
+    """Seed 001 Eq. 3.1: F = Σ wᵢ f_i,acc · 1e-4, f in m/s² summed over the common window."""
+
+    targets: dict[str, Target]
+    weights: dict[str, float]
+    kind: str = "l1-acceleration"
+    traced: bool = True
+    fine: bool = False
+
+    def value(self, m: dict[str, float], smooth: bool = False) -> float:
+        key = "smoothed acceleration error" if smooth else "acceleration error"
+        return OBJECTIVE_FACTOR * sum(w * m[f"{key}: {a}"] for a, w in self.weights.items())
+
+    def measures(self, result) -> dict[str, float]:
+        return {}
+
+    def penalty(self) -> dict[str, float]:
+        return {}
+
+    def explained(self) -> float:
+        """Eq. 3.1 of residuals as large as the reference's noise (E|N(0, σ²)| = σ·√(2/π)) plus
+        ``FIT_TOLERANCE`` of its RMS acceleration in every sample."""
+        return OBJECTIVE_FACTOR * sum(
+            self.weights[a] * t.acc.size
+            * (np.sqrt(2.0 / np.pi) * noise_level(t.acc) + FIT_TOLERANCE * np.sqrt(np.mean(t.acc ** 2)))
+            for a, t in self.targets.items())
+
+    def describe(self) -> dict:
+        return {}
+
+
 def objective(problem: Problem, m: dict[str, float], smooth: bool = False) -> float:
-    """Eq. 3.1: F = Σ wᵢ f_i,acc · 1e-4 (f in m/s² summed over the samples); ``smooth``: the
-    optimiser's version with rounded kinks. A problem with a seed 000 criterion (:mod:`.hybrid`)
-    gets that instead."""
-    if getattr(problem, "criterion", None) is not None:
-        return problem.criterion.value(m)
-    key = "smoothed acceleration error" if smooth else "acceleration error"
-    return OBJECTIVE_FACTOR * sum(w * m[f"{key}: {a}"] for a, w in problem.weights.items())
+    """F of the problem's criterion (Eq. 3.1 unless it has another); ``smooth``: the optimiser's
+    version with rounded kinks."""
+    return problem.criterion.value(m, smooth)
 
 
 def noise_level(acc: np.ndarray) -> float:
@@ -88,15 +160,9 @@ def noise_level(acc: np.ndarray) -> float:
 
 
 def explained(problem: Problem) -> float | None:
-    """The F that the reference's noise explains: Eq. 3.1 of residuals as large as its noise
-    (E|N(0, σ²)| = σ·√(2/π)) plus ``FIT_TOLERANCE`` of its RMS acceleration in every sample.
-    None for a seed 000 criterion."""
-    if getattr(problem, "criterion", None) is not None:
-        return None
-    return OBJECTIVE_FACTOR * sum(
-        problem.weights[a] * t.acc.size
-        * (np.sqrt(2.0 / np.pi) * noise_level(t.acc) + FIT_TOLERANCE * np.sqrt(np.mean(t.acc ** 2)))
-        for a, t in problem.targets.items())
+    """The F that the reference's noise explains (:meth:`L1Acceleration.explained`); None where
+    the criterion cannot say."""
+    return problem.criterion.explained()
 
 
 def resolve(constraints: list[Constraint], raw: dict[str, float]) -> list[Constraint]:

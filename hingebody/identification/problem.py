@@ -1,11 +1,5 @@
-"""What to identify: design groups, bounds, the reference on the model's grid, weights, constraints.
-
-The reference of each accelerometer is reduced once to three arrays on the model's
-output grid over the common window (seed 001 §2.1): acceleration CFC60 [m/s²],
-velocity and displacement CFC180 [m/s, m], filtered exactly as the model's own
-channels are. A reference that has only an acceleration channel (a crash test)
-gets its velocity and displacement by integration from the impact speed.
-"""
+"""What to identify: design groups, bounds, the reference on the model's grid (:mod:`.targets`),
+weights, constraints and the criterion F (:mod:`.objective`, :mod:`.hybrid`)."""
 
 from __future__ import annotations
 
@@ -16,52 +10,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import signals
 from ..errors import InputError, expect
-from ..metrics import pick_channel
 from ..trace import Trace
 from ..vehicle import Scenario, Vehicle
+from .hybrid import make_criterion
+from .objective import Criterion
 from .schema import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
+from .targets import CONSTRAINT_KINDS, Constraint, Target, make_target, model_time
 
-SMOOTHING = 0.02  # ε of the optimiser's rounded |r|: this fraction of the reference's RMS acceleration
+__all__ = ["Constraint", "Problem", "Target", "make_problem", "model_time", "split_groups"]
+
 DEFAULT_BOUNDS = (0.1, 2.0)
 DEFAULT_FD_STEP = 1e-2  # relative forward-difference step when no noise study is given
 NOISE_STUDY_FILE = "noise_study.json"  # looked up in the vehicle's folder (scripts/noise_study.py)
-CONSTRAINT_KINDS = ("velocity error", "displacement error", "peak acceleration [g]", "dynamic crush [m]")
-
-
-@dataclass(frozen=True)
-class Target:
-    """One accelerometer's reference on the model grid: ``index`` selects the model samples of
-    the common window; ``acc`` [m/s²] CFC60, ``vel`` [m/s] and ``disp`` [m] CFC180."""
-
-    accelerometer: str
-    reference: str  # the reference channel (or channel prefix) it came from
-    index: np.ndarray
-    acc: np.ndarray
-    vel: np.ndarray
-    disp: np.ndarray
-    derived: bool  # velocity and displacement integrated from the reference acceleration
-
-    @property
-    def smoothing(self) -> float:
-        """ε [m/s²] of the optimiser's rounded |r| (:func:`.objective.smoothed`)."""
-        return SMOOTHING * float(np.sqrt(np.mean(np.square(self.acc))))
-
-
-@dataclass(frozen=True)
-class Constraint:
-    """``lower <= value <= upper`` of one accelerometer's measure (``kind`` in CONSTRAINT_KINDS);
-    a bound of "raw" is replaced by the raw model's own value when the problem is solved."""
-
-    kind: str
-    accelerometer: str
-    lower: float | str | None = None
-    upper: float | str | None = None
-
-    @property
-    def name(self) -> str:
-        return f"{self.kind}: {self.accelerometer}"
 
 
 @dataclass
@@ -79,13 +40,13 @@ class Problem:
     targets: dict[str, Target]
     weights: dict[str, float]
     constraints: list[Constraint]
+    criterion: Criterion  # F: Eq. 3.1 (objective.L1Acceleration), a seed 000 objective or an array's
     fd_step: float = DEFAULT_FD_STEP
     noise: float | None = None
     fd_source: str = "default"
     splits: dict[str, list[str]] = field(default_factory=dict)
     source: dict = field(default_factory=dict)  # vehicle, reference, scenario as the user named them
     key: str = field(default_factory=lambda: uuid.uuid4().hex)
-    criterion: object | None = None  # seed 000 objective (identify.hybrid.Criterion); None: Eq. 3.1
     design: dict[str, float] = field(default_factory=dict)  # factors the run multiplies x by (a variant's)
 
     @property
@@ -130,7 +91,7 @@ class Problem:
                 "constraints": [{"kind": c.kind, "accelerometer": c.accelerometer, "lower": c.lower,
                                  "upper": c.upper} for c in self.constraints],
                 "fd step (relative)": self.fd_step, "noise (relative)": self.noise, "fd step from": self.fd_source,
-                **({"objective": self.criterion.describe()} if self.criterion is not None else {}),
+                **({"objective": d} if (d := self.criterion.describe()) else {}),
                 **({"design factors": dict(self.design)} if self.design else {}),
                 **{k: str(v) for k, v in self.source.items()}}
 
@@ -153,84 +114,6 @@ def split_groups(vehicle: Vehicle, splits: dict[str, list[str]]) -> Vehicle:
     joints = tuple(replace(j, group=owner[j.name]) if j.name in owner else j for j in vehicle.joints)
     contacts = tuple(replace(c, group=owner[c.name]) if c.name in owner else c for c in vehicle.contacts)
     return replace(vehicle, joints=joints, contacts=contacts)
-
-
-def model_time(scenario: Scenario) -> np.ndarray:
-    """The output grid a :class:`~hingebody.engine.CrashModel` run records (``CrashResult.time``)."""
-    n_steps = round(scenario.duration / scenario.step)
-    every = max(round(1.0 / (scenario.sample_rate * scenario.step)), 1)
-    return scenario.step * np.arange(0, n_steps + 1, every)
-
-
-def _is_hingebody_run(tr: Trace) -> bool:
-    """Channels of a ``hingebody simulate --out`` folder: velocities/displacements are CFC180 already."""
-    return tr.source.get("vehicle") is not None or tr.source.get("format") == "CrashResult"
-
-
-def _find(traces: dict[str, Trace], names: list[str]) -> Trace | None:
-    for n in names:
-        if n in traces:
-            return traces[n]
-    return None
-
-
-def _filtered(tr: Trace, cfc: int) -> Trace:
-    """SI, valid part, filtered with CFC ``cfc`` unless it carries a filter class already."""
-    tr = tr.valid().to_si()
-    if tr.filter_class is None and not (cfc == 180 and _is_hingebody_run(tr) and tr.quantity != "acceleration"):
-        tr = tr.filtered(cfc)
-    return tr
-
-
-def _derive(acc: Trace, v0: float) -> tuple[Trace, Trace]:
-    """Velocity and displacement [m/s, m] CFC180 from an acceleration trace and the impact speed."""
-    a = acc.valid().to_si()
-    t = a.time
-    v = signals.integrate(a.values, a.dt, v0)
-    d = signals.integrate(v, a.dt)
-    if t[0] < 0:
-        d = d - np.interp(0.0, t, d)
-    mk = {"sample_rate": a.sample_rate, "source": dict(a.source), "valid_until": None}
-    vel = Trace(f"{a.name} (integrated)", "velocity", "m/s", t, v, **mk).filtered(180)
-    disp = Trace(f"{a.name} (integrated twice)", "displacement", "m", t, d, **mk).filtered(180)
-    return vel, disp
-
-
-def make_target(accelerometer: str, reference: dict[str, Trace], channel: str | None, t_model: np.ndarray,
-                v0: float) -> Target:
-    """The reference of one model accelerometer: by name (a simulate folder's ``NAME: acceleration x
-    CFC60``, ``NAME: velocity x``, ``NAME: displacement x``) or, with ``channel``, one mapped
-    acceleration channel (EV5 number, ISO-MME code or name) whose velocity and displacement are
-    integrated from ``v0`` (the reference's own impact speed when it records one)."""
-    vel = disp = None
-    if channel is None:
-        acc = _find(reference, [f"{accelerometer}: acceleration x CFC60", f"{accelerometer}: acceleration x"])
-        if acc is None:
-            raise InputError(f"the reference has no channel '{accelerometer}: acceleration x'; map one with "
-                             f"--map {accelerometer}=CHANNEL", key=accelerometer)
-        vel = _find(reference, [f"{accelerometer}: velocity x"])
-        disp = _find(reference, [f"{accelerometer}: displacement x"])
-        label = accelerometer
-    else:
-        acc = pick_channel(reference, channel, "reference")
-        label = acc.name
-    if acc.quantity != "acceleration":
-        raise InputError(f"reference channel {acc.name!r} is a {acc.quantity}; map an acceleration channel",
-                         key=accelerometer)
-    derived = vel is None or disp is None
-    if derived:
-        vel, disp = _derive(acc, float(acc.source.get("impact speed [m/s]") or v0))
-    acc, vel, disp = _filtered(acc, 60), _filtered(vel, 180), _filtered(disp, 180)
-    start = max(t_model[0], acc.time[0], vel.time[0], disp.time[0])
-    end = min(t_model[-1], acc.time[-1], vel.time[-1], disp.time[-1])
-    eps = 1e-9
-    index = np.flatnonzero((t_model >= start - eps) & (t_model <= end + eps))
-    if index.size < 10:
-        raise InputError(f"model (0 to {t_model[-1]:g} s) and reference ({acc.time[0]:g} to {acc.time[-1]:g} s) "
-                         "share fewer than 10 samples", key=accelerometer)
-    t = t_model[index]
-    return Target(accelerometer, label, index, np.interp(t, acc.time, acc.values),
-                  np.interp(t, vel.time, vel.values), np.interp(t, disp.time, disp.values), derived)
 
 
 def fd_settings(fd_step, vehicle: Vehicle) -> tuple[float, float | None, str]:
@@ -331,9 +214,9 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         expect(c, Constraint, f"constraints[{i}]")
         checked(c.lower, LIMIT, f"constraints[{i}].lower")
         checked(c.upper, LIMIT, f"constraints[{i}].upper")
-    args = {"groups": groups, "splits": splits, "mapping": mapping, "accelerometers": accelerometers,
-            "weights": weights, "bounds": bounds, "velocity": velocity, "design": design}
-    args = validate({k: v for k, v in args.items() if v is not None}, PROBLEM)
+    given = {"groups": groups, "splits": splits, "mapping": mapping, "accelerometers": accelerometers,
+             "weights": weights, "bounds": bounds, "velocity": velocity, "design": design}
+    args = validate({k: v for k, v in given.items() if v is not None}, PROBLEM)
     groups, splits, mapping, accelerometers, weights, bounds, velocity, design = (
         args.get(k) for k in ("groups", "splits", "mapping", "accelerometers", "weights", "bounds", "velocity",
                               "design"))
@@ -390,10 +273,9 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
             raise InputError(f"constraint on {c.accelerometer!r}, which is not an accelerometer of the problem "
                              f"({', '.join(targets)})", key="constraints")
     step, noise, origin = fd_settings(fd_step, vehicle)
-    from .hybrid import make_criterion
     criterion = make_criterion(objective, targets, t_model, weights)
-    return Problem(vehicle, sc, groups, lower, upper, targets, weights, cons, step, noise, origin, splits,
-                   dict(source or {}), criterion=criterion, design=dict(design or {}))
+    return Problem(vehicle, sc, groups, lower, upper, targets, weights, cons, criterion, step, noise, origin, splits,
+                   dict(source or {}), design=dict(design or {}))
 
 
 def _bounds(groups: list[str], bounds) -> tuple[np.ndarray, np.ndarray]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 from concurrent.futures import Executor
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
@@ -27,7 +28,7 @@ HISTORY = "history.csv"  # every identification folder holds it from its first s
 
 def default_options(problem) -> Options:
     """Table 2's settings; TolFun is in F's units, so a seed 000 objective gets a finer one."""
-    return Options(tol_fun=FINE_TOL_FUN) if problem.criterion is not None else Options()
+    return Options(tol_fun=FINE_TOL_FUN) if problem.criterion.fine else Options()
 
 
 def enough_for_a_gradient(budget: int, n: int, key: str) -> None:
@@ -55,7 +56,7 @@ class Progress:
         if enabled:
             from tqdm import tqdm
             self.bar = tqdm(bar_format="identify {postfix} [{elapsed}]", postfix="starting")
-        self.state = {"start": "", "it": 0, "f": float("nan"), "maxcv": 0.0, "best": float("inf")}
+        self.state: dict[str, Any] = {"start": "", "it": 0, "f": float("nan"), "maxcv": 0.0, "best": float("inf")}
         self.sims = 0
 
     def iteration(self, label: str, row: dict) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping
+from typing import Any
 from pathlib import Path
 
 from ..errors import InputError
@@ -20,7 +21,7 @@ from .optimisers.de import STRATEGIES as DE_STRATEGIES
 from .optimisers.search import STRATEGIES as SEARCH_STRATEGIES
 from .optimisers.sqp import METHODS
 
-Check = Callable[[object], object]
+Check = Callable[[object], Any]  # returns the value checked (and converted)
 
 
 class Bad(ValueError):
@@ -170,7 +171,7 @@ def limits(item: Check) -> Check:
     return check
 
 
-def _at(check: Check, v: object, key: str) -> object:
+def _at(check: Check, v: object, key: str) -> Any:
     try:
         return check(v)
     except Bad as e:
@@ -195,13 +196,13 @@ class Table:
         return {k: _at(self.keys[k], x, k) for k, x in v.items()}
 
 
-def checked(value: object, check: Check, key: str) -> object:
+def checked(value: object, check: Check, key: str) -> Any:
     """One value checked (None passes); InputError naming ``key``."""
     return None if value is None else validate({key: value}, Table({key: check}))[key]
 
 
 def validate(data: dict, table: Table, *, file: str | None = None, section: str | None = None,
-             flags: Mapping[str, str] | None = None) -> dict:
+             flags: Mapping[str, str] | None = None) -> dict[str, Any]:
     """``data`` checked against ``table``; InputError naming ``file`` and the key (``section.key``;
     or the flag ``flags`` maps the key to) on the first mistake. Keys starting with '_' pass."""
     inner = {k: v for k, v in data.items() if not str(k).startswith("_")}

@@ -392,9 +392,10 @@ def _trust_region(box: _Box, centre: Point, model: Model | QuasiNewton | None, o
         rho = actual / pred if pred > 0 else -np.inf
         trial_violation = max_violation(box.bounds, trial.values)
         floor = r_min / CENTRAL_BELOW if central else r_min
-        accepted = trial_model is not None and actual > 1e-6 * abs(merit(centre))
-        if accepted:
-            centre, model, corrections = trial, trial_model, 0
+        better = trial_model if actual > 1e-6 * abs(merit(centre)) else None
+        accepted = better is not None
+        if better is not None:
+            centre, model, corrections = trial, better, 0
             if rho > 0.75 and step > 0.9 * radius:
                 radius = min(2.0 * radius, width)
             elif rho < 0.25:
