@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib import rc_context
@@ -81,7 +82,7 @@ def energies(result: CrashResult, path: Path) -> Path:
     return _save(fig, path)
 
 
-_SHEET_STYLE = {"xtick.labelsize": 7, "ytick.labelsize": 7, "axes.titlesize": 8, "axes.labelsize": 7,
+_SHEET_STYLE: dict[Any, Any] = {"xtick.labelsize": 7, "ytick.labelsize": 7, "axes.titlesize": 8, "axes.labelsize": 7,
                 "axes.grid": True, "grid.alpha": 0.3}  # set once, not per axes: each call rebuilds the ticks
 
 

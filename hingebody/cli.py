@@ -9,8 +9,13 @@ import sys
 import warnings
 from contextlib import nullcontext
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import InputError, SimulationError
+
+if TYPE_CHECKING:  # the CLI imports the heavy modules when a command needs them
+    from .result import CrashResult
+    from .trace import Trace
 
 MAX_FRAMES = 24  # columns of a deformation-sequence sheet
 EXIT_INVALID = 4  # the run finished but its result is not to be trusted (energy balance)
@@ -184,6 +189,7 @@ def _compare(args) -> int:
     out = check_out(args.out if args.out is not None else "compare", marker=COMPARISON)
     reference = read_reference(args.reference)  # before a simulation, not after it
     run = args.run_or_model
+    model: dict[str, Trace] | CrashResult
     if run.is_dir() and (run / "traces.csv").is_file():
         model, label = read_run(run), str(run)
         try:

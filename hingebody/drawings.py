@@ -38,9 +38,11 @@ def _hull(points: np.ndarray) -> np.ndarray:
 def _parts(vehicle: Vehicle) -> list[tuple[int, np.ndarray]]:
     """(body index, global convex-hull vertices at t = 0) of every connected piece of every body mesh."""
     cube = 0.025 * np.array(list(itertools.product((-1, 1), repeat=3)))  # a body without a mesh
-    return [(i, np.asarray(piece.convex_hull.vertices)) if b.mesh is not None else (i, b.cog + cube)
-            for i, b in enumerate(vehicle.bodies)
-            for piece in (b.mesh.split(only_watertight=False) if b.mesh is not None else [None])]
+    out: list[tuple[int, np.ndarray]] = []
+    for i, b in enumerate(vehicle.bodies):
+        pieces = b.mesh.split(only_watertight=False) if b.mesh is not None else []
+        out += [(i, np.asarray(p.convex_hull.vertices)) for p in pieces] if b.mesh is not None else [(i, b.cog + cube)]
+    return out
 
 
 def _limits(points: np.ndarray, wall_x: float | None) -> tuple[np.ndarray, np.ndarray]:
@@ -103,10 +105,10 @@ class _View:
     def __init__(self, ax, motion: _Motion, axis: int, norm: Normalize):
         self.motion, self.axis = motion, axis
         first = motion.bodies(0)
-        self.patches = [None] * len(first)
-        for z, i in enumerate(_depth_order(first, axis)):
-            self.patches[i] = ax.add_patch(Polygon(np.zeros((3, 2)), closed=True, fc=BODY_FACE, ec=BODY_EDGE,
-                                                   lw=0.7, zorder=2 + z / len(first)))
+        patches = {i: ax.add_patch(Polygon(np.zeros((3, 2)), closed=True, fc=BODY_FACE, ec=BODY_EDGE, lw=0.7,
+                                           zorder=2 + z / len(first)))
+                   for z, i in enumerate(_depth_order(first, axis))}
+        self.patches = [patches[i] for i in range(len(first))]
         n = len(motion.hinges)
         self.markers = ax.scatter(np.zeros(n), np.zeros(n), c=np.zeros(n), s=18, cmap=ENERGY_CMAP, norm=norm,
                                   edgecolors="k", linewidths=0.4, zorder=4)

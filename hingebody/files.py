@@ -55,7 +55,7 @@ def _alive(pid: int) -> bool:
 def clean_leftovers(out: str | Path, keep: Path | None = None) -> list[Path]:
     """Remove the hidden folders that killed writers of ``out`` left beside it (but ``keep``); returns them."""
     out = Path(out)
-    removed = []
+    removed: list[Path] = []
     if not out.parent.is_dir():
         return removed
     prefix = f".{out.name}{_TAG}"
@@ -64,8 +64,8 @@ def clean_leftovers(out: str | Path, keep: Path | None = None) -> list[Path]:
         if not p.name.startswith(prefix) or p == keep:
             continue
         try:
-            kind, pid = p.name[len(prefix):].split("-")[:2]
-            pid = int(pid)
+            kind, number = p.name[len(prefix):].split("-")[:2]
+            pid = int(number)
         except ValueError:
             continue
         if pid == os.getpid() or not _alive(pid):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -132,7 +133,7 @@ def compare_traces(model: Trace, reference: Trace, *, v0: float | None = None, c
     """All measures of one model channel against one reference channel (see :func:`compare`)."""
     m, r = prepare(model, reference, cfc)
     t, ym, yr = on_common_grid(m, r)
-    out = {
+    out: dict[str, Any] = {
         "model": model.name, "reference": reference.name, "quantity": m.quantity, "unit": m.unit,
         "filter": m.filter_class if m.filter_class == r.filter_class else f"{m.filter_class} / {r.filter_class}",
         "window [s]": (float(t[0]), float(t[-1])), "samples": int(t.size),
@@ -144,8 +145,8 @@ def compare_traces(model: Trace, reference: Trace, *, v0: float | None = None, c
         "peak": {"model": _peak(ym), "reference": _peak(yr), "difference": _peak(ym) - _peak(yr)},
     }
     speed_m = _first(v0, _speed(model), _speed(reference))
-    speed_r = _first(v0, _speed(reference), speed_m)
     if m.quantity == "acceleration" and speed_m:
+        speed_r = _first(v0, _speed(reference), speed_m) or 0.0  # never None: speed_m is not
         out["impact speed [m/s]"] = {"model": float(speed_m), "reference": float(speed_r)}
         out["pulse"] = pulse_side_by_side(m, r, float(speed_m), float(speed_r))
     if r.time[-1] < m.time[-1] - 1e-9:

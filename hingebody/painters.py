@@ -88,7 +88,7 @@ def _fork_all(vehicle: Vehicle, frames_ms, gif: bool) -> list:
     if multiprocessing.current_process().daemon:  # a pool worker: it may not have children
         return []
     ctx = multiprocessing.get_context("fork")
-    jobs = []
+    jobs: list[tuple] = []
     for part in PARTS:
         ours, theirs = ctx.Pipe()
         parent_ends = [ours] + [c for _, c in jobs]  # closed in the child: else its recv() never sees EOF

@@ -55,9 +55,14 @@ class Shapes:
         solids = [_closed_form(s) if s["type"] in CLOSED_FORM else _measured(self.part(i))
                   for i, s in enumerate(self.specs)]
         volume = sum(v for v, _, _ in solids)
-        rho = density if density is not None else mass / volume
+        if density is not None:
+            rho = density
+        elif mass is not None:
+            rho = mass / volume
+        else:
+            raise ValueError("a body's mass properties need its mass or its density")
         total = rho * volume
-        cog = sum(rho * v * c for v, c, _ in solids) / total
+        cog = np.sum([rho * v * c for v, c, _ in solids], axis=0) / total
         inertia = np.zeros((3, 3))
         for v, c, j in solids:
             d = c - cog

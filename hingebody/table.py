@@ -318,10 +318,10 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
          default_negative: str, memo: dict | None = None) -> HingeLaw:
     """The hinge law of a row; rows that spell the same law share one (``memo``: a big table repeats a few)."""
     if memo is not None:
-        key = (row.get(curve_key), rotational, default_negative, *((row.get(k), units.get(k)) for k in _LAW_KEYS))
-        law = memo.get(key)
+        spelt = (row.get(curve_key), rotational, default_negative, *((row.get(k), units.get(k)) for k in _LAW_KEYS))
+        law = memo.get(spelt)
         if law is None:
-            law = memo[key] = _law(where, row, units, curves, rotational, curve_key=curve_key,
+            law = memo[spelt] = _law(where, row, units, curves, rotational, curve_key=curve_key,
                                    default_negative=default_negative)
         return law
     nature = "rotational" if rotational else "translational"
@@ -469,12 +469,14 @@ def _body(where: _Where, data: dict, base: Path) -> Body:
     solids = shapes.Shapes(tuple(_shape(w, f"{key}.shape[{i}]", spec, base) for i, spec in enumerate(specs)),
                            base) if specs else None
     for i, spec in enumerate(solids.specs if solids else ()):
-        if spec["type"] not in shapes.CLOSED_FORM:
+        if solids is not None and spec["type"] not in shapes.CLOSED_FORM:
             _check_solid(w, f"{key}.shape[{i}]", solids, i)
     mass = _num(w, f"{key}.mass", data["mass"], "mass", positive=True) if "mass" in data else None
     density = _num(w, f"{key}.density", data["density"], "density", positive=True) if "density" in data else None
-    if mass is None and (density is None or solids is None):
-        raise w.error(f"{key}.mass", "give a mass, or a shape with a density")
+    if mass is None:
+        if density is None or solids is None:
+            raise w.error(f"{key}.mass", "give a mass, or a shape with a density")
+        mass = solids.mass_properties(mass=None, density=density)[0]
     if "cog" in data and "inertia" in data or solids is None:
         if "cog" not in data:
             raise w.error(f"{key}.cog", "required when no shape gives it")
@@ -680,7 +682,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
     if not isinstance(curves_raw, dict):
         raise where.error("curve", "expected [curve.NAME] tables with 'points' or 'file'")
     curves = _curves(where, curves_raw, base)
-    joints, hinge_names, memo = [], _Names("hinge or contact"), {}
+    joints, hinge_names, memo = [], _Names("hinge or contact"), dict[tuple, HingeLaw]()
     for w, row, units in _entries(where, data, "hinge", HINGE_FIELDS, base, "hinges"):
         hinge_names.add(w, _name(w, "name", row.get("name")))
         joints.append(_joint(w, row, units, curves, names, memo))
@@ -738,7 +740,7 @@ class _Names:
     first (as rows are read, so a big table's duplicate is reported at once)."""
 
     def __init__(self, what: str) -> None:
-        self.what, self.seen = what, {}
+        self.what, self.seen = what, dict[str, _Where]()
 
     def add(self, w: _Where, n: str) -> None:
         first = self.seen.setdefault(n, w)

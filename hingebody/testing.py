@@ -130,7 +130,8 @@ def assert_matches(result, reference, channels: dict[str, str] | list[str] | Non
     mapping = {c: metrics.pick_channel(reference, c, "reference").name for c in channels} \
         if isinstance(channels, list) else dict(channels)
     comparison = metrics.compare(model, reference, mapping, v0=v0, cfc=cfc)
-    rows, failing = [], []
+    rows: list[tuple] = []
+    failing = []
     for name, c in comparison.items():
         before = len(rows)
         r = c["ISO 18571"]["overall R"]

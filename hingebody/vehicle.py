@@ -204,7 +204,7 @@ class Vehicle:
 
     @property
     def cog(self) -> np.ndarray:
-        return sum(b.mass * b.cog for b in self.bodies) / self.mass
+        return np.sum([b.mass * b.cog for b in self.bodies], axis=0) / self.mass
 
     @property
     def groups(self) -> list[str]:

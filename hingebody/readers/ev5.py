@@ -13,6 +13,7 @@ import io
 import re
 import zipfile
 from pathlib import Path, PurePosixPath
+from typing import Any
 
 import numpy as np
 
@@ -93,7 +94,7 @@ def _records(files: Files, name: str) -> dict[str, dict]:
         if len(cells) < len(EV5_FIELDS):
             raise InputError(f"INSTRUMENTATION record has {len(cells)} fields, expected {len(EV5_FIELDS)} "
                              "(truncated file?)", file=header, row=row)
-        rec = dict(zip(EV5_FIELDS, (c.strip() for c in cells[: len(EV5_FIELDS) - 1])))
+        rec: dict[str, Any] = dict(zip(EV5_FIELDS, (c.strip() for c in cells[: len(EV5_FIELDS) - 1])))
         rec["description"] = "|".join(cells[len(EV5_FIELDS) - 1:]).strip()
         rec["row"] = row
         try:
