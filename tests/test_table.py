@@ -510,3 +510,12 @@ def test_malformed_input_raises_only_input_error(case):
                 assert np.all(np.isfinite(j.frame)) and np.all(np.isfinite(j.location))
                 for w in j.laws:
                     assert math.isfinite(w.unloading_stiffness) and w.unloading_stiffness > 0
+
+
+def test_a_body_of_shape_and_density_with_its_own_cog_and_inertia_gets_its_mass_from_the_volume(tmp_path):
+    """0.4 × 0.5 × 1.0 m of 500 kg/m³ is 100 kg; the given cog and inertia are kept."""
+    toml = TOML.replace('mass = "100 kg"', 'density = "500 kg/m^3"\nshape = {type = "box", size = [0.4, 0.5, 1.0]}', 1)
+    front = load_vehicle(write(tmp_path, toml=toml)).bodies[0]
+    assert front.mass == pytest.approx(100.0, rel=1e-12)
+    np.testing.assert_allclose(front.cog, [0.5, 0.0, 0.5])
+    np.testing.assert_allclose(np.diag(front.inertia), [10.0, 10.0, 10.0])
