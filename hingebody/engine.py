@@ -599,7 +599,29 @@ def _release(sc, mbs) -> None:
 
 def simulate(vehicle: Vehicle, scenario: str | Scenario | None = None, *,
              scales: dict[str, float] | None = None, progress: bool = False) -> CrashResult:
-    """Build and crash ``vehicle`` once (see :class:`CrashModel` to re-run without rebuilding)."""
+    """Build and crash a vehicle once (:class:`CrashModel` re-runs without rebuilding).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        What :func:`hingebody.load_vehicle` returns.
+    scenario : str or Scenario, optional
+        One of the vehicle's scenarios; default its first.
+    scales : dict of str to float, optional
+        Scale factor per hinge group (seed 001's design variables); default 1.
+    progress : bool
+        A progress bar on stderr.
+
+    Returns
+    -------
+    CrashResult
+
+    Examples
+    --------
+    >>> result = simulate(load_vehicle("vehicles/one_element"))
+    >>> abs(result.summary["energy balance error [% of initial kinetic energy]"]) < 0.1
+    True
+    """
     return CrashModel(vehicle, scenario).run(scales, progress=progress)
 
 

@@ -237,7 +237,28 @@ class History:
 
 
 def run_history(law: HingeLaw, x: np.ndarray, *, scale: float = 1.0) -> History:
-    """Drive one law (no damping) through deformations ``x``, committing after each sample."""
+    """Drive one law (no damping) through a prescribed deformation history.
+
+    Parameters
+    ----------
+    law : HingeLaw
+    x : array
+        Deformations [m or rad], one per step; the state is committed after each.
+    scale : float
+        The group's scale factor (forces and energies scale with it, the state does not).
+
+    Returns
+    -------
+    History
+        Force, plastic offset, broken flag, cumulative work ∫F dx and elastic energy per sample.
+
+    Examples
+    --------
+    >>> law = HingeLaw(Curve("flat", [0.0, 1.0], [100.0, 100.0]), unloading_stiffness=1e4)
+    >>> h = run_history(law, [0.0, 0.05, 0.1, 0.095])
+    >>> h.force.round(3).tolist(), round(float(h.plastic_offset[-1]), 4)
+    ([0.0, 100.0, 100.0, 50.0], 0.09)
+    """
     bank = LawBank([law])
     x = np.asarray(x, dtype=float)
     xp, broken = np.zeros(1), np.zeros(1, dtype=bool)

@@ -191,14 +191,36 @@ def pick_channel(traces: dict[str, Trace], key: str, what: str = "") -> Trace:
 
 def compare(model_traces, reference: dict[str, Trace], mapping: dict[str, str], *, v0: float | None = None,
             cfc: int | None = 60) -> dict[str, dict]:
-    """Per mapped channel ``model name -> reference name``: ISO 18571 sub-scores and R, the seed 001
-    and seed 000 errors (SI units), and for accelerations the pulse figures of both.
+    """Model channels against reference channels, each pair on its common window.
 
-    ``model_traces`` is a dict of Traces or a :class:`~hingebody.result.CrashResult`. The pulse
-    figures integrate each trace from its own recorded impact speed (``source["impact speed
-    [m/s]"]``, else the other's): an NHTSA channel of a standing struck vehicle carries 0 and gets
-    the figures of a standing vehicle (:func:`hingebody.signals.pulse_figures`); ``v0`` [m/s] overrides both. Force and
-    displacement channels get the Eq. 27 normaliser over all mapped channels of their quantity.
+    Parameters
+    ----------
+    model_traces : dict of str to Trace, or CrashResult
+    reference : dict of str to Trace
+        What the readers return (:func:`hingebody.read_reference`).
+    mapping : dict of str to str
+        Model channel → reference channel (names, EV5 numbers or ISO-MME codes).
+    v0 : float, optional
+        Impact speed [m/s] for the pulse figures of both. Default: each trace's own recorded
+        ``source["impact speed [m/s]"]``, else the other's; an NHTSA channel of a standing struck
+        vehicle carries 0 and gets the figures of a standing vehicle (:func:`.signals.pulse_figures`).
+    cfc : int or None
+        SAE J211 class both sides are filtered to unless a trace carries one already; None: as recorded.
+
+    Returns
+    -------
+    dict of str to dict
+        Per model channel: ``"ISO 18571"`` (corridor, phase, magnitude, slope, overall R), the
+        seed 001 error (Eq. 2.1) and seed 000 error (Eq. 24, SI units; force and displacement
+        channels get the Eq. 27 normaliser over all mapped channels of their quantity), the peaks,
+        and for accelerations ``"pulse"``: Δv, dynamic crush, time to zero velocity of both.
+
+    Examples
+    --------
+    >>> golden = read_csv("tests/golden/gcm_ece_r33.csv")
+    >>> a = "B_pillar_bot: acceleration x CFC60"
+    >>> compare(golden, golden, {a: a})[a]["ISO 18571"]["overall R"]
+    1.0
     """
     expect(model_traces, (dict, CrashResult), "model_traces")
     expect(reference, dict, "reference")

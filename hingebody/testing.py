@@ -101,13 +101,44 @@ def assert_matches(result, reference, channels: dict[str, str] | list[str] | Non
                    regen: bool | None = None) -> dict[str, dict]:
     """Assert that model channels match the reference; returns the comparison when they do.
 
-    ``result``: a CrashResult or dict of Traces. ``reference``: dict of Traces or a path
-    (CSV, EV5, ISO-MME; a golden CSV is regenerated from ``result`` on request).
-    ``channels``: mapping model -> reference name, or names present in both (default:
-    all reference channels). Checks, each skipped when None: ISO 18571 overall R >=
-    ``rating_min``; relative ``peak_tol`` on the largest magnitude (and the pulse peak),
-    relative ``delta_v_tol`` and ``crush_tol``, absolute ``time_tol`` [s] on the time to
-    zero velocity; ``error_max`` on the seed 000 error (Eq. 24, SI units).
+    Parameters
+    ----------
+    result : CrashResult or dict of str to Trace
+    reference : dict of str to Trace, or path
+        CSV, EV5 or ISO-MME; a golden CSV is regenerated from ``result`` on request (``regen``).
+    channels : dict or list of str, optional
+        Model → reference name, or names present in both; default every reference channel.
+    rating_min : float or None
+        ISO/TS 18571 overall R at least this.
+    peak_tol, delta_v_tol, crush_tol : float or None
+        Relative tolerances on the largest magnitude (and the pulse peak), Δv and dynamic crush.
+    time_tol : float or None
+        Absolute tolerance [s] on the time to zero velocity.
+    error_max : float or None
+        Largest seed 000 error (Eq. 24, SI units).
+    v0, cfc
+        As :func:`hingebody.compare`.
+    plot_dir : path, optional
+        Where a failing channel's overlay PNG goes; default beside the calling test file.
+    regen : bool, optional
+        Rewrite a golden CSV from ``result`` and skip the test; default ``HINGEBODY_REGEN=1``.
+
+    Each check is skipped when its tolerance is None.
+
+    Returns
+    -------
+    dict of str to dict
+        :func:`hingebody.compare`'s comparison.
+
+    Raises
+    ------
+    AssertionError
+        With a table of every failing figure: channel, figure, model, reference, difference, allowed.
+
+    Examples
+    --------
+    >>> golden = read_reference("tests/golden/gcm_ece_r33.csv")
+    >>> _ = assert_matches(golden, "tests/golden/gcm_ece_r33.csv", ["FW_center: displacement x"])
     """
     model = result if isinstance(result, dict) else traces_from_result(result)
     if isinstance(reference, (str, Path)):

@@ -66,13 +66,35 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
               executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
               out: str | Path | None = None, resume: bool = False, progress: bool = False,
               report: bool = True) -> OptimizeResult:
-    """Calibrate ``cal.substitute`` on the calibration variants (multi-model) and on ``cal.single``
-    alone (single-model), predict every variant with both, and report (seed 000 §4.6–4.7, Fig. 15).
+    """Calibrate a substitute on many variants and on one, and predict every variant with both.
 
-    Executors, ``out``, ``resume`` and ``progress`` as :func:`~.run.identify`. Returns an
-    OptimizeResult: ``x`` the multi-model factors, ``fun`` its Φ* over the calibration set,
-    ``fun0`` that of the uncalibrated substitute, ``single`` the single-model calibration, the
-    per-variant ``errors``, ``predictions`` (target values per variant), ``r2`` on the validation set.
+    Seed 000 §4.6–4.7 and Fig. 15: differential evolution then the SQP polish, on the calibration
+    variants at once (multi-model) and on ``cal.single`` alone (single-model).
+
+    Parameters
+    ----------
+    cal : Calibration
+        The first of what :func:`hingebody.calibration.load_calibration` reads from a spec.
+    de : DEOptions, optional
+        Population, CR, F, generations, seed (seed 000's by default).
+    options : Options, optional
+        The polish's SQP settings; default Table 2's with TolFun 1e-8.
+    executor, workers, scheduler, out, resume, progress, report
+        As :func:`hingebody.identify`.
+
+    Returns
+    -------
+    OptimizeResult
+        ``x`` the multi-model factors, ``fun`` its Φ* over the calibration set, ``fun0`` that of
+        the uncalibrated substitute, ``single`` the single-model calibration (x, fun), ``errors``
+        per variant, ``predictions`` (target values per variant and calibration), ``r2`` on the
+        validation set.
+
+    Examples
+    --------
+    >>> cal, de, options, _ = load_calibration("vehicles/gcm_lumped/calibrate.toml")  # doctest: +SKIP
+    >>> res = calibrate(cal, de=de, options=options, out="out/cal")  # doctest: +SKIP
+    >>> {target: r2["multi"]["R2"] for target, r2 in res.r2.items()}  # doctest: +SKIP
     """
     from .report import predictions, r2_table, variant_errors, write_calibration
     expect(cal, Calibration, "cal")

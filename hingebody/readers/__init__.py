@@ -28,9 +28,33 @@ __all__ = ["ev5_channels", "from_result", "read_binout", "read_csv", "read_ev5",
 
 
 def read_reference(path: str | Path, *, strict: bool = False) -> dict[str, Trace]:
-    """Traces from a CSV file, an EV5 folder, ``.EV5`` file or zip, an ISO-MME folder, ``.mme``/``.chn``
-    file or zip, one channel file of either (``v10146.093``, ``Channel/test.002``), or a folder written
-    by ``hingebody simulate --out``; ``strict`` as in :func:`read_ev5`."""
+    """Traces of a reference, whatever its format: the reader is picked from what is on disk.
+
+    Parameters
+    ----------
+    path : str or Path
+        A CSV file (:func:`read_csv`); an EV5 folder, ``.EV5`` file or zip (:func:`read_ev5`); an
+        ISO-MME folder, ``.mme``/``.chn`` file or zip (:func:`read_isomme`); one channel file of
+        either (``v10146.093``, ``Channel/test.002``); or a folder written by ``hingebody simulate
+        --out`` (:func:`read_run`).
+    strict : bool
+        Fail on a channel that cannot be read instead of skipping it with a warning (tests only).
+
+    Returns
+    -------
+    dict of str to Trace
+        Keyed as the format's reader keys them.
+
+    Raises
+    ------
+    InputError
+        No such path, or nothing hingebody can read, naming the file.
+
+    Examples
+    --------
+    >>> sorted(read_reference("tests/golden/gcm_ece_r33.csv"))
+    ['B_pillar_bot: acceleration x CFC60', 'FW_center: displacement x']
+    """
     p = Path(path)
     if p.is_file():
         suffix = p.suffix.lower()

@@ -19,10 +19,28 @@ from ..units import unit_factor
 def read_csv(path: str | Path) -> dict[str, Trace]:
     """Traces of a CSV file, keyed by name (the header without its unit).
 
-    Wide format: a time column ``time [s]`` (or ``[ms]``) and one column per channel,
-    ``name [unit]`` (the layout of ``traces.csv`` written by ``hingebody simulate --out``).
-    Long format: columns ``name, time, value, unit`` (time in s unless ``time [ms]``).
-    Lines starting with ``#`` before the header are provenance ``key: value`` pairs.
+    Parameters
+    ----------
+    path : str or Path
+        Wide format: a time column ``time [s]`` (or ``[ms]``) and one column per channel,
+        ``name [unit]`` (the layout of ``traces.csv`` written by ``hingebody simulate --out``).
+        Long format: columns ``name, time, value, unit`` (time in s unless ``time [ms]``).
+        Lines starting with ``#`` before the header are provenance ``key: value`` pairs.
+
+    Returns
+    -------
+    dict of str to Trace
+
+    Raises
+    ------
+    InputError
+        Naming file, row and column: unknown unit, non-monotonic time, a cut-off row, NaNs.
+
+    Examples
+    --------
+    >>> golden = read_csv("tests/golden/gcm_ece_r33.csv")
+    >>> golden["B_pillar_bot: acceleration x CFC60"].unit
+    'g'
     """
     path = Path(path)
     file = str(path)

@@ -116,17 +116,37 @@ def _records(files: Files, name: str) -> dict[str, dict]:
 
 def read_ev5(folder_or_ev5_file: str | Path, channels: list[str] | None = None, *,
              strict: bool = False) -> TraceSet:
-    """Channels of an NHTSA EV5 ASCII test (its folder, ``.EV5`` file or zip), keyed by 3-digit
-    channel number (``"093"``).
+    """Channels of an NHTSA EV5 ASCII test, keyed by 3-digit channel number (``"093"``).
 
-    Without ``channels`` every listed channel is read; one whose file is missing, whose unit code
-    is unknown or whose file is damaged is skipped with a :class:`~hingebody.errors.ReaderWarning`
-    (the reasons in ``result.skipped``), and ``strict=True`` fails on it instead. Channels asked for
-    by name must all read. A description "no valid data after 67 ms" sets ``valid_until``.
+    Parameters
+    ----------
+    folder_or_ev5_file : str or Path
+        The test's folder, its ``.EV5`` header file, or a zip holding the test.
+    channels : list of str, optional
+        Channel numbers to read; each must read. Default: every listed channel, and one whose file
+        is missing, whose unit code is unknown or whose file is damaged is skipped with a
+        :class:`~hingebody.errors.ReaderWarning`.
+    strict : bool
+        Fail on such a channel instead of skipping it.
 
-    ``source["impact speed [m/s]"]`` is the speed of the channel's own vehicle (its VEHICLE record),
-    so a channel of a struck, standing vehicle 2 carries 0; the test's closing speed is used only
-    when the header has no VEHICLE speed and at most one vehicle.
+    Returns
+    -------
+    TraceSet
+        A dict of Traces with ``skipped`` (channel → reason). A description "no valid data after
+        67 ms" sets the trace's ``valid_until``. ``source["impact speed [m/s]"]`` is the speed of
+        the channel's own vehicle (its VEHICLE record), so a channel of a struck, standing vehicle 2
+        carries 0; the test's closing speed is used only when the header has no VEHICLE speed and
+        at most one vehicle.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(action="ignore"):
+    ...     test = read_ev5("tests/data/ev5_v99001")
+    >>> sorted(test), sorted(test.skipped)
+    (['001', '002', '003', '004', '005', '006'], ['007', '008'])
+    >>> test["001"].quantity, test["001"].unit, test["001"].sample_rate
+    ('acceleration', 'g', 10000.0)
     """
     files, name = _ev5_files(Path(folder_or_ev5_file))
     records = _records(files, name)

@@ -68,12 +68,29 @@ def _value(info: dict[str, str], key: str) -> str | None:
 def read_isomme(path: str | Path, *, strict: bool = False) -> TraceSet:
     """Channels of an ISO-MME test, keyed by channel code.
 
-    ``path`` is the test folder, its ``.mme`` or ``.chn`` file, or a zip holding the test. A channel
-    that cannot be read (missing or damaged file, unknown unit, a ``Channel code`` that differs from
-    the ``.chn`` list, a missing time reference) is skipped with a
-    :class:`~hingebody.errors.ReaderWarning` (reasons in ``result.skipped``); ``strict=True`` fails
-    on it instead. The impact speed is not taken from the .mme file (it carries no unit there): give
-    ``v0`` to :func:`hingebody.metrics.compare`, or the model's speed is used.
+    Parameters
+    ----------
+    path : str or Path
+        The test folder, its ``.mme`` or ``.chn`` file, or a zip holding the test.
+    strict : bool
+        Fail on a channel that cannot be read (missing or damaged file, unknown unit, a ``Channel
+        code`` that differs from the ``.chn`` list, a missing time reference) instead of skipping it
+        with a :class:`~hingebody.errors.ReaderWarning`.
+
+    Returns
+    -------
+    TraceSet
+        A dict of Traces with ``skipped`` (channel → reason). The impact speed is not taken from
+        the .mme file (it carries no unit there): give ``v0`` to :func:`hingebody.metrics.compare`,
+        or the model's speed is used.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(action="ignore"):
+    ...     test = read_isomme("tests/data/isomme_utf-8")
+    >>> test["10SILLLE0000ACXP"].description, sorted(test.skipped)
+    ('Left sill X', ['10BPILLE0000ACXP', '11PELV0000H3ACXP'])
     """
     p = Path(path)
     if not p.exists():

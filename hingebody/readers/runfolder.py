@@ -14,8 +14,25 @@ from .csv import read_csv
 
 
 def read_run(folder: str | Path) -> dict[str, Trace]:
-    """The traces of a folder written by ``hingebody simulate --out`` (``traces.csv``), with the
-    impact speed of its ``summary.json`` in each trace's ``source["impact speed [m/s]"]``."""
+    """The traces of a folder written by ``hingebody simulate --out``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Holds ``traces.csv`` and, usually, ``summary.json``.
+
+    Returns
+    -------
+    dict of str to Trace
+        :func:`read_csv` of ``traces.csv``, with the impact speed of ``summary.json`` in each
+        trace's ``source["impact speed [m/s]"]``.
+
+    Examples
+    --------
+    >>> ref = read_run("out/gcm")  # doctest: +SKIP
+    >>> ref["B_pillar_bot: acceleration x CFC60"].filter_class  # doctest: +SKIP
+    'CFC60'
+    """
     folder = Path(folder)
     traces = read_csv(folder / "traces.csv")
     summary = folder / "summary.json"
@@ -33,8 +50,22 @@ def read_run(folder: str | Path) -> dict[str, Trace]:
 
 
 def from_result(result, channel: str) -> Trace:
-    """A :class:`~hingebody.result.CrashResult` channel (``"B_pillar_bot: acceleration x CFC60 [g]"``,
-    the unit may be left off if unique) as a Trace with the run's provenance."""
+    """One channel of a crash result as a Trace with the run's provenance.
+
+    Parameters
+    ----------
+    result : CrashResult
+    channel : str
+        ``"B_pillar_bot: acceleration x CFC60 [g]"``; the unit may be left off where it is unique.
+
+    Returns
+    -------
+    Trace
+
+    Examples
+    --------
+    >>> tr = from_result(simulate(load_vehicle("vehicles/gcm")), "B_pillar_bot: acceleration x CFC60")  # doctest: +SKIP
+    """
     key = channel if channel in result.channels else None
     if key is None:
         matches = [k for k in result.channels if split_name(k)[0] == channel]
