@@ -302,12 +302,24 @@ def _x0(text: str) -> list[float]:
     return values
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line: one sub-command per job."""
     parser = _Parser(prog="hingebody", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+    for add in (_add_check, _add_simulate, _add_compare, _add_identify, _add_calibrate):
+        add(sub)
+    return parser
+
+
+def _add_check(sub) -> None:
+    """``hingebody check VEHICLE``"""
     p = sub.add_parser("check", help="validate a vehicle and print its summary")
     p.add_argument("vehicle", type=Path, help="vehicle TOML file or folder with vehicle.toml")
     p.set_defaults(func=_check)
+
+
+def _add_simulate(sub) -> None:
+    """``hingebody simulate VEHICLE``"""
     p = sub.add_parser("simulate", help="crash a vehicle into the rigid wall")
     p.add_argument("vehicle", type=Path, help="vehicle TOML file or folder with vehicle.toml")
     p.add_argument("--scenario", help="scenario name (default: the first in the file)")
@@ -321,6 +333,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gif", action="store_true", help="with --out: an animated GIF of the crash")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_simulate)
+
+
+def _add_compare(sub) -> None:
+    """``hingebody compare RUN_OR_MODEL REFERENCE``"""
     p = sub.add_parser("compare", help="compare a run or a simulated vehicle with reference traces")
     p.add_argument("run_or_model", type=Path, metavar="RUN_OR_MODEL",
                    help="folder written by 'simulate --out' (traces.csv), or a vehicle TOML file or folder")
@@ -331,6 +347,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="folder for overlay plots and comparison.json (default: ./compare); replaced as "
                                  "a whole")
     p.set_defaults(func=_compare)
+
+
+def _add_identify(sub) -> None:
+    """``hingebody identify SPEC_OR_VEHICLE``"""
     p = sub.add_parser("identify", help="identify hinge-group scale factors against a reference (seed 001 SQP)")
     p.add_argument("spec_or_vehicle", type=Path, metavar="SPEC_OR_VEHICLE",
                    help="identification spec TOML, or a vehicle TOML file or folder (then give --reference)")
@@ -355,13 +375,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="output folder (default ./identify)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its history.csv without re-running")
     p.set_defaults(func=_identify)
+
+
+def _add_calibrate(sub) -> None:
+    """``hingebody calibrate SPEC``"""
     p = sub.add_parser("calibrate", help="calibrate a substitute on an array of variant references (seed 000)")
     p.add_argument("spec", type=Path, metavar="SPEC", help="calibration spec TOML (see hingebody.calibration.spec)")
     p.add_argument("--out", help="output folder (default: the spec's out, else ./calibrate)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its histories without re-running")
     p.set_defaults(func=_calibrate)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; exit status 0 done, 2 bad input (or disk), 3 a failed simulation, 4 an invalid
+    result, 130 interrupted."""
     try:
-        args = parser.parse_args(argv)
+        args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or a usage error already printed as one line
         return int(e.code or 0)
     try:

@@ -649,35 +649,15 @@ def load_vehicle(path: str | Path) -> Vehicle:
     >>> car = load_vehicle("vehicles/gcm")  # doctest: +SKIP
     >>> car.mass, [s.name for s in car.scenarios]  # doctest: +SKIP
     """
-    path = Path(path)
-    if path.is_dir():
-        path = path / "vehicle.toml"
-    where = _Where(str(path))
-    if not path.is_file():
-        raise where.error(None, "no such vehicle file (give a .toml file or a folder with vehicle.toml)")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise where.error(None, f"not valid TOML: {e}") from None
-    base = path.parent
+    path, data = _toml(Path(path))
+    where, base = _Where(str(path)), path.parent
     _known(where, data, TOP_KEYS, "the vehicle file")
     head = data.get("vehicle", {})
     if not isinstance(head, dict):
         raise where.error("vehicle", "expected a [vehicle] table")
     _known(where, head, VEHICLE_KEYS, "[vehicle]")
-
-    bodies_raw = data.get("body", [])
-    if not isinstance(bodies_raw, list) or not bodies_raw:
-        raise where.error("body", "a vehicle needs at least one [[body]]")
-    bodies, body_names = [], _Names("body")
-    for i, b in enumerate(bodies_raw, start=1):
-        if not isinstance(b, dict):
-            raise where.error("body", f"entry {i} is not a table")
-        w = _Where(f"{path} [[body]] entry {i}")
-        bodies.append(_body(w, b, base))
-        body_names.add(w, bodies[-1].name)
+    bodies = _bodies(path, data, base)
     names = {b.name for b in bodies}
-
     curves_raw = data.get("curve", {})
     if not isinstance(curves_raw, dict):
         raise where.error("curve", "expected [curve.NAME] tables with 'points' or 'file'")
@@ -686,27 +666,73 @@ def load_vehicle(path: str | Path) -> Vehicle:
     for w, row, units in _entries(where, data, "hinge", HINGE_FIELDS, base, "hinges"):
         hinge_names.add(w, _name(w, "name", row.get("name")))
         joints.append(_joint(w, row, units, curves, names, memo))
+    contacts = _contacts(where, data, base, curves, names, hinge_names, memo)
+    accels = _accelerometers(where, data, base, names)
+    scenarios = _scenarios(where, data, contacts)
+    meta = head.get("meta", {})
+    if not isinstance(meta, dict):
+        raise where.error("vehicle.meta", "expected a table of free-form entries")
+    return Vehicle(name=str(head.get("name", path.parent.name)), bodies=tuple(bodies), joints=tuple(joints),
+                   contacts=tuple(contacts), accelerometers=tuple(accels), scenarios=scenarios,
+                   source=str(path), description=str(head.get("description", "")),
+                   meta=dict(meta))
 
+
+def _toml(path: Path) -> tuple[Path, dict]:
+    """The vehicle file (``vehicle.toml`` of a folder) and its parsed TOML."""
+    if path.is_dir():
+        path = path / "vehicle.toml"
+    where = _Where(str(path))
+    if not path.is_file():
+        raise where.error(None, "no such vehicle file (give a .toml file or a folder with vehicle.toml)")
+    try:
+        return path, tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise where.error(None, f"not valid TOML: {e}") from None
+
+
+def _bodies(path: Path, data: dict, base: Path) -> list[Body]:
+    bodies_raw = data.get("body", [])
+    if not isinstance(bodies_raw, list) or not bodies_raw:
+        raise _Where(str(path)).error("body", "a vehicle needs at least one [[body]]")
+    bodies, body_names = [], _Names("body")
+    for i, b in enumerate(bodies_raw, start=1):
+        if not isinstance(b, dict):
+            raise _Where(str(path)).error("body", f"entry {i} is not a table")
+        w = _Where(f"{path} [[body]] entry {i}")
+        bodies.append(_body(w, b, base))
+        body_names.add(w, bodies[-1].name)
+    return bodies
+
+
+def _contacts(where: _Where, data: dict, base: Path, curves: dict, bodies: set[str], hinge_names: _Names,
+              memo: dict) -> list[Contact]:
     contacts = []
     for w, row, units in _entries(where, data, "contact", CONTACT_FIELDS, base, "contacts"):
         name = _name(w, "name", row.get("name"))
         hinge_names.add(w, name)
-        if row.get("body") not in names:
-            raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(names))}")
+        if row.get("body") not in bodies:
+            raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(bodies))}")
         radius = _cell(w, row, units, "radius", "length", nonneg=True) if "radius" in row else 0.0
         _coordinates(w, "radius", [radius])
         law = _law(w, row, units, curves, False, default_negative="free", memo=memo)
         contacts.append(Contact(name=name, body=row["body"], point=_point(w, row, units), law=law,
                                 radius=radius, group=row.get("group", "contact")))
+    return contacts
 
+
+def _accelerometers(where: _Where, data: dict, base: Path, bodies: set[str]) -> list[Accelerometer]:
     accels, accel_names = [], _Names("accelerometer")
     for w, row, units in _entries(where, data, "accelerometer", ACCEL_FIELDS, base, None):
         name = _name(w, "name", row.get("name"))
         accel_names.add(w, name)
-        if row.get("body") not in names:
-            raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(names))}")
+        if row.get("body") not in bodies:
+            raise w.error("body", f"unknown body {row.get('body')!r}; bodies: {', '.join(sorted(bodies))}")
         accels.append(Accelerometer(name=name, body=row["body"], point=_point(w, row, units)))
+    return accels
 
+
+def _scenarios(where: _Where, data: dict, contacts: list[Contact]) -> dict[str, Scenario]:
     scen_raw = data.get("scenario", {})
     if not isinstance(scen_raw, dict) or not scen_raw:
         raise where.error("scenario", "a vehicle needs at least one [scenario.NAME] table")
@@ -716,13 +742,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
     for n, sc in scenarios.items():  # a grid the user placed should see the vehicle
         if isinstance(scen_raw[n], dict) and {"cells", "cell_size", "cell_origin"} & set(scen_raw[n]):
             _warn_if_no_cell_is_hit(where, sc, contacts)
-    meta = head.get("meta", {})
-    if not isinstance(meta, dict):
-        raise where.error("vehicle.meta", "expected a table of free-form entries")
-    return Vehicle(name=str(head.get("name", path.parent.name)), bodies=tuple(bodies), joints=tuple(joints),
-                   contacts=tuple(contacts), accelerometers=tuple(accels), scenarios=scenarios,
-                   source=str(path), description=str(head.get("description", "")),
-                   meta=dict(meta))
+    return scenarios
 
 
 def _warn_if_no_cell_is_hit(where: _Where, sc: Scenario, contacts: list[Contact]) -> None:

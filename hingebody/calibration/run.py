@@ -12,12 +12,12 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import expect
 from ..files import work_folder
-from ..identification.checkpoint import History, Iterations, NoHistory, check_problem
+from ..identification.checkpoint import History, NoHistory
 from ..identification.evaluate import Evaluator, executor_for
 from ..identification.evaluate import ProblemFunction
 from ..identification.optimisers import DEOptions, Options, better, evolve, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
-from ..identification.run import Progress, enough_for_a_gradient
+from ..identification.run import Progress, enough_for_a_gradient, session
 from .variants import (ArrayEvaluator, Calibration, array_constraints, array_problem, batch_for, raw_constraints,
                        references)
 
@@ -105,71 +105,80 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
     if de.polish:
         enough_for_a_gradient(options.budget(len(cal.groups)), len(cal.groups), "options.MaxFunEvals")
     t_start = time.perf_counter()
+    description = {**cal.describe(), "de": vars(de), "sqp": vars(options)}
     with work_folder(out, marker=MARKER, resume=resume) if out is not None else nullcontext() as folder:
         if folder is not None:
             (folder / MARKER).mkdir(exist_ok=True)  # first: it marks the folder as a calibration's
-            check_problem(folder / "problem.json", {**cal.describe(), "de": vars(de), "sqp": vars(options)}, resume)
-        bar = Progress(progress)
-        iterations = Iterations(folder / "iterations.csv", cal.groups) if folder else None
         log: dict[str, list] = {}
-
-        def record(label, row):
-            log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation",
-                                                                  "simulations")})
-            bar.iteration(label, row)
-            if iterations:
-                iterations.append(label, row)
         histories: dict = {}
         try:
-            with executor_for(workers, scheduler, executor) as ex:
-                refs = references(cal, folder / "references", ex) if folder else _references_in_memory(cal, ex)
-                problems = {v.name: cal.variant_problem(v, *refs[v.name]) for v in cal.variants}
-                for n, p in problems.items():
-                    if folder:
-                        (folder / MARKER / n).mkdir(parents=True, exist_ok=True)
-                    histories[n] = History(folder / MARKER / n / "history.csv", p, resume) if folder else NoHistory()
-                evaluators = {n: Evaluator(p, ex, histories[n], 10 ** 9, on_simulation=bar.simulation)
-                              for n, p in problems.items()}
-                constraints = raw_constraints(problems, evaluators)
-                calib = [v.name for v in cal.of("calibration")]
-                runs = {"multi": _calibrate_set("multi", {n: problems[n] for n in calib},
-                                                {n: evaluators[n] for n in calib}, {n: constraints[n] for n in calib},
-                                                de, options, record),
-                        "single": _calibrate_set("single", {cal.single: problems[cal.single]},
-                                                 {cal.single: evaluators[cal.single]},
-                                                 {cal.single: constraints[cal.single]}, de, options, record)}
-                everything = ArrayEvaluator(evaluators)
-                ones = np.ones(len(cal.groups))
-                at = dict(zip(LABELS, everything([ones, runs["single"]["x"], runs["multi"]["x"]])))
-                details = (evaluators[cal.single].detail([ones, runs["multi"]["x"]], "result") if report and folder
-                           else None)
-                simulated = sum(ev.simulations for ev in evaluators.values())
-                replayed = sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values())
+            with session(folder, cal.groups, description, resume, progress) as (on_iteration, bar):
+                def record(label: str, row: dict) -> None:
+                    log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation",
+                                                                          "simulations")})
+                    on_iteration(label, row)
+                with executor_for(workers, scheduler, executor) as ex:
+                    problems, evaluators = _variants(cal, folder, ex, histories, resume, bar)
+                    runs = _both_sets(cal, problems, evaluators, de, options, record)
+                    ones = np.ones(len(cal.groups))
+                    at = dict(zip(LABELS, ArrayEvaluator(evaluators)([ones, runs["single"]["x"], runs["multi"]["x"]])))
+                    details = (evaluators[cal.single].detail([ones, runs["multi"]["x"]], "result")
+                               if report and folder else None)
         finally:
-            bar.close()
             for h in histories.values():
                 h.close()
-            if iterations:
-                iterations.close()
-        pred = predictions(cal, problems, {k: e.measures for k, e in at.items()})
-        multi, single = runs["multi"], runs["single"]
-        nominal = problems[cal.single]
-        res = OptimizeResult(
-            x=nominal.scales(multi["x"]), fun=multi["fun"], fun0=multi["fun0"], success=multi["success"],
-            message=multi["message"], nit=multi["de"]["generations"], nfev=multi["de"]["points"], maxcv=multi["maxcv"],
-            x0=nominal.scales(ones), de=multi["de"], polish=multi.get("polish"),
-            single={"x": nominal.scales(single["x"]), "fun": single["fun"], "fun0": single["fun0"],
-                    "maxcv": single["maxcv"], "message": single["message"], "de": single["de"],
-                    "polish": single.get("polish"), "variant": cal.single},
-            errors=variant_errors(cal, problems, {k: e.measures for k, e in at.items()}), predictions=pred,
-            r2=r2_table(pred), iterations={k: [{**r, "x": nominal.scales(r["x"])} for r in v] for k, v in log.items()},
-            de_options=vars(de), options=vars(options),
-            simulations={"simulated": simulated, "replayed": replayed,
-                         "multi": multi["simulations"], "single": single["simulations"]},
-            wall_time=time.perf_counter() - t_start, problem=cal.describe())
+        measures = {k: e.measures for k, e in at.items()}
+        pred = predictions(cal, problems, measures)
+        simulations = {"simulated": sum(ev.simulations for ev in evaluators.values()),
+                       "replayed": sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values()),
+                       "multi": runs["multi"]["simulations"], "single": runs["single"]["simulations"]}
+        res = _result(cal, problems[cal.single], runs, de, options, log, errors=variant_errors(cal, problems, measures),
+                      predictions=pred, r2=r2_table(pred), simulations=simulations,
+                      wall_time=time.perf_counter() - t_start)
         if folder is not None:
             write_calibration(res, cal, problems, folder, details, figures=report)
         return res
+
+
+def _variants(cal: Calibration, folder: Path | None, ex, histories: dict, resume: bool,
+              bar: Progress) -> tuple[dict, dict]:
+    """Each variant's problem (on its simulated or read reference) and evaluator, its history in
+    ``folder/variants/NAME`` (added to ``histories``, which the caller closes)."""
+    refs = references(cal, folder / "references", ex) if folder else _references_in_memory(cal, ex)
+    problems = {v.name: cal.variant_problem(v, *refs[v.name]) for v in cal.variants}
+    for n, p in problems.items():
+        if folder:
+            (folder / MARKER / n).mkdir(parents=True, exist_ok=True)
+        histories[n] = History(folder / MARKER / n / "history.csv", p, resume) if folder else NoHistory()
+    evaluators = {n: Evaluator(p, ex, histories[n], 10 ** 9, on_simulation=bar.simulation) for n, p in problems.items()}
+    return problems, evaluators
+
+
+def _both_sets(cal: Calibration, problems: dict, evaluators: dict, de: DEOptions, options: Options,
+               record) -> dict[str, dict]:
+    """The multi-model calibration on the calibration variants, the single-model one on ``cal.single``."""
+    constraints = raw_constraints(problems, evaluators)
+    sets = {"multi": [v.name for v in cal.of("calibration")], "single": [cal.single]}
+    return {label: _calibrate_set(label, {n: problems[n] for n in names}, {n: evaluators[n] for n in names},
+                                  {n: constraints[n] for n in names}, de, options, record)
+            for label, names in sets.items()}
+
+
+def _result(cal: Calibration, nominal, runs: dict, de: DEOptions, options: Options, log: dict, *, errors: dict,
+            predictions: list, r2: dict, simulations: dict, wall_time: float) -> OptimizeResult:
+    multi, single = runs["multi"], runs["single"]
+    ones = np.ones(len(cal.groups))
+    return OptimizeResult(
+        x=nominal.scales(multi["x"]), fun=multi["fun"], fun0=multi["fun0"], success=multi["success"],
+        message=multi["message"], nit=multi["de"]["generations"], nfev=multi["de"]["points"], maxcv=multi["maxcv"],
+        x0=nominal.scales(ones), de=multi["de"], polish=multi.get("polish"),
+        single={"x": nominal.scales(single["x"]), "fun": single["fun"], "fun0": single["fun0"],
+                "maxcv": single["maxcv"], "message": single["message"], "de": single["de"],
+                "polish": single.get("polish"), "variant": cal.single},
+        errors=errors, predictions=predictions, r2=r2,
+        iterations={k: [{**r, "x": nominal.scales(r["x"])} for r in v] for k, v in log.items()},
+        de_options=vars(de), options=vars(options), simulations=simulations, wall_time=wall_time,
+        problem=cal.describe())
 
 
 def _references_in_memory(cal: Calibration, ex) -> dict:

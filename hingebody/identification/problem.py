@@ -217,15 +217,28 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     given = {"groups": groups, "splits": splits, "mapping": mapping, "accelerometers": accelerometers,
              "weights": weights, "bounds": bounds, "velocity": velocity, "design": design}
     args = validate({k: v for k, v in given.items() if v is not None}, PROBLEM)
-    groups, splits, mapping, accelerometers, weights, bounds, velocity, design = (
-        args.get(k) for k in ("groups", "splits", "mapping", "accelerometers", "weights", "bounds", "velocity",
-                              "design"))
-    splits = splits or {}
+    splits = args.get("splits") or {}
     vehicle = split_groups(vehicle, splits) if splits else vehicle
     try:
         sc = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
     except KeyError as e:
         raise InputError(e.args[0], key="scenario") from None
+    chosen = _groups(vehicle, args.get("groups"), splits)
+    lower, upper = _bounds(chosen, args.get("bounds"))
+    t_model = model_time(sc)
+    mapping = dict(args.get("mapping") or {})
+    names = _accelerometers(vehicle, reference, mapping, args.get("accelerometers"))
+    targets = {a: make_target(a, reference, mapping.get(a), t_model, sc.speed) for a in names}
+    w = _weights(names, args.get("weights") or {})
+    cons = _constraints(_velocity_constraints(args.get("velocity"), names) + list(constraints or []), targets)
+    step, noise, origin = fd_settings(fd_step, vehicle)
+    criterion = make_criterion(objective, targets, t_model, w)
+    return Problem(vehicle, sc, chosen, lower, upper, targets, w, cons, criterion, step, noise, origin, splits,
+                   dict(source or {}), design=dict(args.get("design") or {}))
+
+
+def _groups(vehicle: Vehicle, groups: list[str] | None, splits: dict[str, list[str]]) -> list[str]:
+    """The design groups: as given, else the vehicle's ``meta.design_groups`` (else all) and the splits."""
     known = vehicle.groups
     if groups is None:
         base = list(vehicle.meta.get("design_groups") or known)
@@ -235,36 +248,45 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     if unknown or not groups:
         raise InputError(f"unknown group(s) {', '.join(unknown) or '(none given)'}; the vehicle has: "
                          f"{', '.join(known)}", key="groups")
-    lower, upper = _bounds(groups, bounds)
-    t_model = model_time(sc)
+    return groups
+
+
+def _accelerometers(vehicle: Vehicle, reference: dict[str, Trace], mapping: dict[str, str],
+                    accelerometers: list[str] | None) -> list[str]:
+    """As given, else the mapped ones, else those the reference covers by name (the vehicle's
+    ``meta.identify_accelerometers`` first)."""
     names = [a.name for a in vehicle.accelerometers]
-    mapping = dict(mapping or {})
     for a in mapping:
         if a not in names:
             raise InputError(f"no accelerometer {a!r} in the model; it has: {', '.join(names)}", key="map")
     if accelerometers is None:
         if mapping:
-            accelerometers = list(mapping)
-        else:
-            covered = [a for a in names
-                       if f"{a}: acceleration x CFC60" in reference or f"{a}: acceleration x" in reference]
-            preferred = vehicle.meta.get("identify_accelerometers") or []
-            accelerometers = [a for a in preferred if a in covered] or covered
-            if not accelerometers:
-                raise InputError("the reference covers none of the model's accelerometers by name "
-                                 f"({', '.join(names)}); map them with --map ACCELEROMETER=CHANNEL", key="map")
+            return list(mapping)
+        covered = [a for a in names if f"{a}: acceleration x CFC60" in reference or f"{a}: acceleration x" in reference]
+        preferred = vehicle.meta.get("identify_accelerometers") or []
+        chosen = [a for a in preferred if a in covered] or covered
+        if not chosen:
+            raise InputError("the reference covers none of the model's accelerometers by name "
+                             f"({', '.join(names)}); map them with --map ACCELEROMETER=CHANNEL", key="map")
+        return chosen
     for a in accelerometers:
         if a not in names:
             raise InputError(f"no accelerometer {a!r} in the model; it has: {', '.join(names)}", key="accelerometers")
-    targets = {a: make_target(a, reference, mapping.get(a), t_model, sc.speed) for a in accelerometers}
-    extra = set(weights or {}) - set(accelerometers)
+    return list(accelerometers)
+
+
+def _weights(accelerometers: list[str], weights: dict[str, float]) -> dict[str, float]:
+    extra = set(weights) - set(accelerometers)
     if extra:
         raise InputError(f"weights for accelerometer(s) not in the problem: {', '.join(sorted(extra))}", key="weights")
-    weights = {a: float((weights or {}).get(a, 1.0)) for a in accelerometers}
-    if not any(weights.values()):
+    out = {a: float(weights.get(a, 1.0)) for a in accelerometers}
+    if not any(out.values()):
         raise InputError("every accelerometer's weight is 0, so F is 0 everywhere; allowed: at least one weight > 0",
                          key="weights")
-    cons = _velocity_constraints(velocity, accelerometers) + list(constraints or [])
+    return out
+
+
+def _constraints(cons: list[Constraint], targets: dict[str, Target]) -> list[Constraint]:
     for c in cons:
         if c.kind not in CONSTRAINT_KINDS:
             raise InputError(f"unknown constraint {c.kind!r}; allowed: {', '.join(CONSTRAINT_KINDS)}",
@@ -272,10 +294,7 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         if c.accelerometer not in targets:
             raise InputError(f"constraint on {c.accelerometer!r}, which is not an accelerometer of the problem "
                              f"({', '.join(targets)})", key="constraints")
-    step, noise, origin = fd_settings(fd_step, vehicle)
-    criterion = make_criterion(objective, targets, t_model, weights)
-    return Problem(vehicle, sc, groups, lower, upper, targets, weights, cons, criterion, step, noise, origin, splits,
-                   dict(source or {}), design=dict(design or {}))
+    return cons
 
 
 def _bounds(groups: list[str], bounds) -> tuple[np.ndarray, np.ndarray]:

@@ -81,13 +81,12 @@ class Progress:
 
 
 @contextmanager
-def checkpointed(problem: Problem, folder: Path | None, description: dict, resume: bool, progress: bool):
-    """``(history, record(label, row), progress bar)`` of a run: with ``folder``, its problem.json
-    (refused on resume when it differs), history.csv and iterations.csv; all closed at the end."""
+def session(folder: Path | None, groups: list[str], description: dict, resume: bool, progress: bool):
+    """``(record(label, row), progress bar)`` of a run: with ``folder``, its problem.json (refused
+    on resume when it differs) and iterations.csv; closed at the end."""
     if folder is not None:
         check_problem(folder / "problem.json", description, resume)
-    history = History(folder / HISTORY, problem, resume) if folder else NoHistory()
-    iterations = Iterations(folder / "iterations.csv", problem.groups) if folder else None
+    iterations = Iterations(folder / "iterations.csv", groups) if folder else None
     bar = Progress(progress)
 
     def record(label: str, row: dict) -> None:
@@ -95,12 +94,22 @@ def checkpointed(problem: Problem, folder: Path | None, description: dict, resum
         if iterations:
             iterations.append(label, row)
     try:
-        yield history, record, bar
+        yield record, bar
     finally:
         bar.close()
-        history.close()
         if iterations:
             iterations.close()
+
+
+@contextmanager
+def checkpointed(problem: Problem, folder: Path | None, description: dict, resume: bool, progress: bool):
+    """``(history, record(label, row), progress bar)``: a :func:`session` and its history.csv."""
+    with session(folder, problem.groups, description, resume, progress) as (record, bar):
+        history = History(folder / HISTORY, problem, resume) if folder else NoHistory()
+        try:
+            yield history, record, bar
+        finally:
+            history.close()
 
 
 METHODS = ("local", "global")
@@ -199,11 +208,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                 if method == "global":
                     phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded, level)
                 else:
-                    results, candidates = [], len(points)
-                    for label, p in points:
-                        ev.max_fev = len(ev.used) + options.budget(problem.n)
-                        results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints,
-                                             options, label, recorded))
+                    results, candidates = _local(problem, fun, ev, points, constraints, options, recorded), len(points)
                 found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
                 best = found[0]
                 initial = best.x0 if method == "local" else first  # the global phase started from the user's x0
@@ -213,30 +218,48 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                 details = ev.detail([initial, best.x], "result") if report and folder else None
                 replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
                 simulated = ev.simulations
-        x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
-        success, message = _verdict(method, best, found[1:], level, len(results), candidates)
-        res = OptimizeResult(
-            x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=success,
-            message=message, nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial),
-            start=best.label, method=method, fun_explained=level,
-            basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
-            errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},
-            raw={"fun": objective(problem, raw.measures), "errors": error_table(problem, raw.measures)},
-            constraints=[{"name": c.name, "lower": c.lower, "upper": c.upper,
-                          "value": x_ev.measures[c.name]} for c in constraints],
-            starts=[_start_summary(problem, r, ev) for r in results],
-            iterations=[{**row, "x": problem.scales(row["x"])} for row in best.iterations],
-            identifiability=ident, fd_step=problem.fd_step, noise=problem.noise, fd_source=problem.fd_source,
-            subproblem=options.method, options=vars(options) | {"max_fev": options.budget(problem.n)},
-            simulations={"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used),
-                         "simulated": simulated, "replayed": replayed},
-            wall_time=time.perf_counter() - t_start, problem=problem.describe())
+        res = _result(problem, ev, method, best, found, results, initial, raw, constraints, options, level, ident,
+                      verdict=_verdict(method, best, found[1:], level, len(results), candidates), nfev=nfev,
+                      simulations={"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used),
+                                   "simulated": simulated, "replayed": replayed}, t_start=t_start)
         if phase is not None:
             res["global"] = phase
         if folder is not None:
             from .report import write_report
             write_report(res, problem, folder, details, figures=report)  # then the folder takes its place
         return res
+
+
+def _local(problem: Problem, fun: ProblemFunction, ev: Evaluator, points: list[tuple[str, np.ndarray]],
+           constraints: list, options: Options, recorded) -> list[StartResult]:
+    """The SQP from each start, each with its own budget of MaxFunEvals."""
+    results = []
+    for label, p in points:
+        ev.max_fev = len(ev.used) + options.budget(problem.n)
+        results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints, options, label,
+                             recorded))
+    return results
+
+
+def _result(problem: Problem, ev: Evaluator, method: str, best: StartResult, found: list[StartResult],
+            results: list[StartResult], initial: np.ndarray, raw, constraints: list, options: Options,
+            level: float | None, ident: dict, *, verdict: tuple[bool, str], nfev: int, simulations: dict,
+            t_start: float) -> OptimizeResult:
+    x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
+    return OptimizeResult(
+        x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=verdict[0],
+        message=verdict[1], nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial),
+        start=best.label, method=method, fun_explained=level,
+        basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
+        errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},
+        raw={"fun": objective(problem, raw.measures), "errors": error_table(problem, raw.measures)},
+        constraints=[{"name": c.name, "lower": c.lower, "upper": c.upper,
+                      "value": x_ev.measures[c.name]} for c in constraints],
+        starts=[_start_summary(problem, r, ev) for r in results],
+        iterations=[{**row, "x": problem.scales(row["x"])} for row in best.iterations],
+        identifiability=ident, fd_step=problem.fd_step, noise=problem.noise, fd_source=problem.fd_source,
+        subproblem=options.method, options=vars(options) | {"max_fev": options.budget(problem.n)},
+        simulations=simulations, wall_time=time.perf_counter() - t_start, problem=problem.describe())
 
 
 def _search_summary(search: SearchOptions) -> dict:
