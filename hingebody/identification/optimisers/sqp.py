@@ -351,6 +351,15 @@ class _Box:
         return pts[0], QuasiNewton(self.bounds, pts, steps, central, previous)
 
 
+def _new_radius(rho: float, step: float, radius: float, width: float, floor: float) -> float:
+    """The trust radius after an accepted step: doubled after a good long one, halved after a poor one."""
+    if rho > 0.75 and step > 0.9 * radius:
+        return min(2.0 * radius, width)
+    if rho < 0.25:
+        return max(0.5 * step, floor)
+    return radius
+
+
 def _violation(g: np.ndarray) -> float:
     """Σ of the scaled constraints' violations (the exact penalty's measure)."""
     return float(np.sum(np.maximum(-g, 0.0)))
@@ -396,10 +405,7 @@ def _trust_region(box: _Box, centre: Point, model: Model | QuasiNewton | None, o
         accepted = better is not None
         if better is not None:
             centre, model, corrections = trial, better, 0
-            if rho > 0.75 and step > 0.9 * radius:
-                radius = min(2.0 * radius, width)
-            elif rho < 0.25:
-                radius = max(0.5 * step, floor)
+            radius = _new_radius(rho, step, radius, width, floor)
             poor = poor + 1 if rho < 0.25 and radius <= floor else 0
             status = centre.status
         elif (feasible and trial_violation > options.tol_con and trial_model is not None
@@ -411,8 +417,9 @@ def _trust_region(box: _Box, centre: Point, model: Model | QuasiNewton | None, o
             continue
         else:
             radius = 0.5 * step
-            status = "step refused (" + ("failed" if trial.failed else "a neighbour failed" if trial_model is None
-                                         else f"rho {rho:.2g}, violation {trial_violation:.2g}") + ")"
+            why = "failed" if trial.failed else "a neighbour failed" if trial_model is None else \
+                f"rho {rho:.2g}, violation {trial_violation:.2g}"
+            status = f"step refused ({why})"
         if rho < 0.25 and not central and radius < CENTRAL_BELOW * r_min:
             # the end game: the forward differences' O(h) error is what the model gets wrong
             central = True
