@@ -19,6 +19,7 @@ from hingebody.readers import read_csv
 from hingebody.vehicle import MAX_STEPS, Scenario
 
 from .conftest import VEHICLES
+from .test_table import TOML
 
 KRASH = (VEHICLES / "krash" / "model1.toml").read_text()
 SCENARIO = '[scenario.frontal]\nspeed = "15.65 m/s"\nduration = "150 ms"\nsample_rate = "10 kHz"\n'
@@ -437,39 +438,9 @@ def test_a_stray_quote_in_a_table_gives_a_one_line_error(tmp_path):
 
 
 # ---------------------------------------------------------------- identify and calibrate (issue 20)
-TINY = """\
-[vehicle]
-name = "tiny"
-hinges = "hinges.csv"
-contacts = "contacts.csv"
-
-[scenario.frontal]
-speed = "56 km/h"
-duration = "100 ms"
-
-[curve.crush]
-points = [[0, 50], [100, 50]]
-units = ["mm", "kN"]
-
-[[body]]
-name = "front"
-mass = "100 kg"
-cog = [0.5, 0.0, 0.5]
-inertia = [10.0, 10.0, 10.0]
-
-[[body]]
-name = "rear"
-mass = "0.9 t"
-cog = [-1.5, 0.0, 0.5]
-inertia = [300.0, 1200.0, 1300.0]
-
-[[accelerometer]]
-name = "cg"
-body = "rear"
-x = -1.5
-y = 0.0
-z = 0.5
-"""
+# test_table's two-body car with its contact in a table instead of inline
+TINY = TOML.replace('hinges = "hinges.csv"\n', 'hinges = "hinges.csv"\ncontacts = "contacts.csv"\n').replace(
+    TOML[TOML.index("[[contact]]"):TOML.index("[[accelerometer]]")], "")
 TINY_HINGES = ("name,group,kind,parent,child,x [mm],y [mm],z [mm],ax,ay,az,curve,unloading_stiffness\n"
                "rail,front,prismatic,rear,front,0,0,500,1,0,0,crush,50 kN/mm\n")
 TINY_CONTACTS = ("name,body,x [mm],y,z,curve,unloading_stiffness,group\n"
