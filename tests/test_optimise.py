@@ -4,6 +4,8 @@ analytic F, and the global phase on a multi-modal and a constrained function."""
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pytest
 
@@ -149,3 +151,28 @@ def test_candidates_are_distinct_and_basins_within_the_band():
     assert distinct(xs, np.zeros(2), np.full(2, 2.0), 3, 0.1) == [0, 2]  # 0.05/2 and 0.02/2 are within 0.1
     assert better((1.0, 0.0), (0.5, 0.1), 1e-6)  # feasible first, then F
     assert not better((1.0, 0.0), (0.5, 0.0), 1e-6)
+
+
+def test_a_further_round_retraces_the_first_and_finds_the_well_that_the_first_missed():
+    """A DE of 12 members over 3 generations misses the global well for seeds 2 and 3 (the polish
+    ends 0.476 up, in a neighbouring well); rounds of 6 and 12 generations find it. The rounds
+    retrace the first DE (every point of it is asked again: an evaluator's cache answers them), and a
+    search that fits in its first round (seeds 0 and 1) does exactly what one round does."""
+    lo, hi = np.full(3, 0.1), np.full(3, 2.0)
+
+    def run(seed: int, rounds: int):
+        calls: list = []
+        search = SearchOptions(points=16, polish=1, seed=seed, rounds=rounds, de=DEOptions(population=12,
+                                                                                            generations=3))
+        _, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
+                              Options(tol_fun=1e-8), enough=lambda r: r.fun < 1e-6)
+        return min(results, key=lambda r: r.fun), calls
+    for seed in (2, 3):
+        one, first = run(seed, 1)
+        three, calls = run(seed, 3)
+        assert one.fun > 0.4
+        assert np.max(np.abs(three.x - RASTRIGIN_MIN)) < 1e-3 and three.fun == pytest.approx(0.0, abs=1e-6)
+        asked = Counter(calls)  # the first DE's 12 × (1 + 3) points, asked again in rounds 2 and 3
+        assert sum(asked[p] >= 3 for p in set(first)) >= 12 * (1 + 3)
+    for seed in (0, 1):
+        assert run(seed, 1)[1] == run(seed, 3)[1]

@@ -11,8 +11,12 @@ and replayed on ``--resume``. The phase's points, in order of merit (feasible fi
 are the candidates. The SQP (:func:`.sqp.solve`, ``polish_fev`` simulations at most each)
 starts first from x₀, as the local method would, then from the best ``polish`` candidates that
 lie at least ``distance`` apart from x₀ and from each other (∞-norm, as a fraction of each
-group's bound range), until one fits (``enough``). The polished minima that end apart and fit almost as well
-as the best (F within ``BASIN_BAND``) are the other basins, reported beside the answer.
+group's bound range), until one fits (``enough``). When none does, a further round
+(``rounds``) runs the phase again with twice its budget — DE twice the generations, retracing
+the first ones from the cache; the screen twice the points — and polishes its best candidates
+that lie apart from every start and end already polished. The polished minima that end apart
+and fit almost as well as the best (F within ``BASIN_BAND``) are the other basins, reported
+beside the answer.
 """
 
 from __future__ import annotations
@@ -40,14 +44,15 @@ class SearchOptions:
     polish: int = 2  # distinct candidates the SQP polishes
     distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
     polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
+    rounds: int = 1  # phases, each with twice the budget of the one before, while no polish fits
     seed: int = 0
     de: DEOptions = field(default_factory=lambda: DEOptions(generations=12))
 
     def check(self) -> None:
         if self.strategy not in STRATEGIES:
             raise ValueError(f"strategy {self.strategy!r}; allowed: {', '.join(STRATEGIES)}")
-        if self.points < 1 or self.polish < 1:
-            raise ValueError(f"points {self.points} and polish {self.polish}: at least 1 each")
+        if self.points < 1 or self.polish < 1 or self.rounds < 1:
+            raise ValueError(f"points {self.points}, polish {self.polish} and rounds {self.rounds}: at least 1 each")
         if not 0 < self.distance < 1:
             raise ValueError(f"distance {self.distance}: a fraction of the bound range in (0, 1)")
         if self.strategy == "de":
@@ -58,18 +63,21 @@ class SearchOptions:
 
 
 def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: SearchOptions, x0: np.ndarray,
-            on_generation=None) -> OptimizeResult:
-    """The global phase on the batch callable ``fun`` (:mod:`.base`) under ``bounds``. Returns x,
-    fun, maxcv of the best point, nit (generations; 0 for a screen) and message."""
+            on_generation=None, round: int = 0) -> OptimizeResult:
+    """The global phase on the batch callable ``fun`` (:mod:`.base`) under ``bounds``, its ``round``
+    (0 first): DE to ``2**round`` times the generations, the screen over ``round + 1`` Latin
+    hypercubes. Returns x, fun, maxcv of the best point, nit (generations; 0 for a screen) and message."""
     options.check()
 
     def batch(points):
         return [(p.f, max_violation(bounds, p.values)) for p in fun(points)]
     if options.strategy == "de":
-        de = DEOptions(**{**vars(options.de), "seed": options.seed, "polish": False})
+        de = DEOptions(**{**vars(options.de), "seed": options.seed, "polish": False,
+                          "generations": options.de.generations * 2 ** round})
         res = evolve(batch, lower, upper, de, x0=x0, on_generation=on_generation)
         return OptimizeResult(x=res.x, fun=res.fun, maxcv=res.maxcv, nit=res.nit, message=f"DE: {res.message}")
-    u = qmc.LatinHypercube(d=len(lower), seed=options.seed).random(options.points)
+    u = np.vstack([qmc.LatinHypercube(d=len(lower), seed=options.seed + r).random(options.points)
+                   for r in range(round + 1)])  # the rounds before: cached
     points = [np.asarray(x0, dtype=float)] + list(lower + u * (upper - lower))
     values = batch(points)
     i = min(range(len(points)), key=lambda k: rank(values[k][0], values[k][1], 0.0))
@@ -84,7 +92,8 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
              search: SearchOptions, options: Options, on_iteration=None, before_polish=None,
              enough=None) -> tuple[OptimizeResult, list[StartResult]]:
     """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP
-    (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``.
+    (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``;
+    then, for ``search.rounds`` rounds in all, a longer phase and its new candidates.
     ``before_polish()`` is called before each polish (to set its budget); ``on_iteration(label,
     row)`` gets the phase's rows and the polishes' iterations. Returns the phase (x, fun, maxcv,
     nit, message, ``candidates``: the polish starts as (x, F)) and the polishes' StartResults."""
@@ -96,23 +105,32 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
         for p in out:
             seen.setdefault(key(p.x), p)
         return out
-    phase = explore(recording, lower, upper, bounds, search, x0,
-                    on_iteration and (lambda row: on_iteration(search.strategy, row)))
-    done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
-                                                key(p.x)))
-    start = seen[key(np.clip(x0, lower, upper))]  # the local method's start is polished first
-    order = [start] + done
-    chosen = [order[i] for i in distinct([p.x for p in order], lower, upper, search.polish + 1, search.distance)]
-    phase["candidates"] = [(p.x, p.f) for p in chosen]
     results: list[StartResult] = []
+    candidates: list = []  # chosen for a polish, round by round
     options = replace(options, max_fev=search.budget(len(lower)))  # each polish's MaxFunEvals
-    for j, p in enumerate(chosen):
-        if before_polish:
-            before_polish()
-        label = "x0" if j == 0 else f"basin {j}"
-        results.append(solve(fun, p.x, lower, upper, fd_step, bounds, options, label, on_iteration))
-        if enough and enough(results[-1]):
-            break
+    for r in range(search.rounds):
+        phase = explore(recording, lower, upper, bounds, search, x0,
+                        on_iteration and (lambda row: on_iteration(search.strategy, row)), r)
+        done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
+                                                    key(p.x)))
+        start = seen[key(np.clip(x0, lower, upper))]  # the local method's start is polished first
+        tried = [p.x for p in candidates] + [res.x for res in results]  # starts and ends of the rounds before
+        span = upper - lower
+        chosen: list = []
+        for p in ([start] if r == 0 else []) + done:
+            if all(np.max(np.abs(p.x - t) / span) >= search.distance for t in tried + [c.x for c in chosen]):
+                chosen.append(p)
+                if len(chosen) == search.polish + (r == 0):
+                    break
+        candidates += chosen
+        phase["candidates"] = [(q.x, q.f) for q in candidates]
+        for p in chosen:
+            if before_polish:
+                before_polish()
+            label = "x0" if not results else f"basin {len(results)}"
+            results.append(solve(fun, p.x, lower, upper, fd_step, bounds, options, label, on_iteration))
+            if enough and enough(results[-1]):
+                return phase, results
     return phase, results
 
 
