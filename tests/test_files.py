@@ -80,6 +80,7 @@ WRITER = textwrap.dedent("""
                         fh.write(f"{run},{k}\\n" * 50)
                         fh.flush()
             (tmp / "summary.json").write_text(str(run))
+        print("wrote", run, flush=True)
 """)
 
 
@@ -102,10 +103,13 @@ def test_writer_killed_at_random_points(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     seen = []
     for i in range(20):
-        p = subprocess.Popen([sys.executable, "-c", WRITER, str(out), str(1000 * i)], env=env)
-        time.sleep(rng.uniform(0.1, 0.8))
+        p = subprocess.Popen([sys.executable, "-c", WRITER, str(out), str(1000 * i)], env=env,
+                             stdout=subprocess.PIPE, text=True)
+        p.stdout.readline()  # one whole run written (however loaded the machine), then a kill at random
+        time.sleep(rng.uniform(0.0, 0.3))
         p.send_signal(signal.SIGKILL)
         p.wait()
+        p.stdout.close()
         seen.append(check_complete(out))
     assert len({s for s in seen if s is not None}) >= 3  # the kills did land between different runs
     p = subprocess.run([sys.executable, "-c", WRITER.replace("10**6", "1"), str(out), "99999"], env=env, check=False)
