@@ -1,6 +1,6 @@
 """Benchmark of the global identification (issue 17): far starts on the GCM at ECE R33.
 
-    python scripts/bench_global.py [--methods local,screen,de] [--truths 8] [--seed 0]
+    python scripts/bench_global.py [--methods local,screen,de,de2] [--truths 8] [--seed 0]
                                    [--out out/bench_global] [--workers 2] [--only 1,4] [--near] [--table]
 
 Hidden truths are drawn (seeded) from [0.55, 1.45]^5 over the five design groups, each with
@@ -15,7 +15,8 @@ finished work is lost; wall times are reported only for runs that were not resum
 
 Methods: ``local`` (plain identify, the SQP from x0), ``screen`` (64 Latin-hypercube points,
 then the SQP from the best 3 distinct), ``de`` (differential evolution, NP 48, CR 0.9, F 0.8,
-12 generations, then the SQP from the best 2 distinct). Prints a row per run and a table per
+12 generations, then the SQP from the best 2 distinct), ``de2`` (the same with a second round
+of 24 generations and 2 more polishes while no polish fits). Prints a row per run and a table per
 method: truths recovered with every factor within 5 %, median and worst of the largest factor
 error, runs reported as a success with a factor more than 10 % off, simulations, wall time.
 """
@@ -44,6 +45,7 @@ METHODS = {
     "local": ("local", None),
     "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3)),
     "de": ("global", SearchOptions(strategy="de", polish=2)),  # the default: NP 48, 12 generations
+    "de2": ("global", SearchOptions(strategy="de", polish=2, rounds=2)),  # then 24 generations while none fits
 }
 
 
