@@ -237,6 +237,16 @@ def test_global_finds_the_far_car_that_the_local_sqp_misses_and_says_so(far):
     assert (out / "candidates.png").is_file() and "Basins" in (out / "tables.md").read_text()
 
 
+def test_a_second_round_runs_its_whole_phase_after_the_first_rounds_polishes(far):
+    """A 2-point screen and one polish that do not fit leave the second round a whole phase: it is
+    not cut short by the first round's polish budget, and it polishes a start of its own."""
+    _, problem, local, _, _ = far
+    search = SearchOptions(strategy="screen", points=2, polish=1, rounds=2)
+    res = identify(problem, method="global", search=search, workers=2, report=False)
+    assert [s["start"] for s in res.starts] == ["x0", "basin 1", "basin 2"]  # basin 2: the second round's
+    assert "3 of 3 candidates polished" in res.message and not res.success
+
+
 def test_global_from_a_near_start_is_the_local_identification(recovery):
     """The global method polishes x₀ first, as the local method does: from a near start it ends
     where plain identify does, bit for bit, and polishes nothing else (that car fits)."""

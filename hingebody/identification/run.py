@@ -274,15 +274,19 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarra
     t0, s0 = time.perf_counter(), len(ev.used)
     cost: dict = {}
 
+    def before_phase() -> None:
+        ev.keep_traces = False  # the phase needs F only; a polish start's traces are run again
+        ev.max_fev = 10 ** 9  # a phase is bounded by its own size, not by the polish before it
+
     def before_polish() -> None:
         cost.setdefault("simulations", len(ev.used) - s0)
         cost.setdefault("wall [s]", time.perf_counter() - t0)
         ev.keep_traces = True
         ev.max_fev = len(ev.used) + search.budget(problem.n)
-    ev.keep_traces = False  # the phase needs F only; a polish start's traces are run again
     try:
         phase, results = minimize(fun, x0, problem.lower, problem.upper, problem.fd_step, fun.constraints, search,
-                                  options, on_iteration, before_polish, lambda r: _fits(r, level, options.tol_con))
+                                  options, on_iteration, before_polish, lambda r: _fits(r, level, options.tol_con),
+                                  before_phase)
     finally:
         ev.keep_traces = True
     summary = {"strategy": search.strategy, "x": problem.scales(phase.x), "fun": phase.fun, "maxcv": phase.maxcv,

@@ -90,11 +90,12 @@ def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: Se
 
 def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float, bounds: list,
              search: SearchOptions, options: Options, on_iteration=None, before_polish=None,
-             enough=None) -> tuple[OptimizeResult, list[StartResult]]:
+             enough=None, before_phase=None) -> tuple[OptimizeResult, list[StartResult]]:
     """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP
     (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``;
     then, for ``search.rounds`` rounds in all, a longer phase and its new candidates.
-    ``before_polish()`` is called before each polish (to set its budget); ``on_iteration(label,
+    ``before_phase()`` and ``before_polish()`` are called before each phase and each polish (to
+    set their budgets); ``on_iteration(label,
     row)`` gets the phase's rows and the polishes' iterations. Returns the phase (x, fun, maxcv,
     nit, message, ``candidates``: the polish starts as (x, F)) and the polishes' StartResults."""
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -109,6 +110,8 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     candidates: list = []  # chosen for a polish, round by round
     options = replace(options, max_fev=search.budget(len(lower)))  # each polish's MaxFunEvals
     for r in range(search.rounds):
+        if before_phase:
+            before_phase()
         phase = explore(recording, lower, upper, bounds, search, x0,
                         on_iteration and (lambda row: on_iteration(search.strategy, row)), r)
         done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
