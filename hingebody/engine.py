@@ -441,7 +441,8 @@ class _Stepper:
         self.br_hist = np.zeros((self.n_steps + 1, n), dtype=bool)
         self.coef_hist = np.zeros((self.n_steps + 1, 3, n))  # piece (b, a, c) each step ended with
         self.x_prev, self.rate = np.zeros(n), np.zeros(n)
-        self.count, self.t, self.failure, self.seconds = 0, 0.0, None, 0.0
+        self.count, self.t, self.seconds = 0, 0.0, 0.0
+        self.failure: str | None = None
         self.last_read: tuple[np.ndarray, np.ndarray] | None = None
         self.interrupted = False
         self.coef = np.full((3, n), np.nan)
@@ -451,6 +452,7 @@ class _Stepper:
         self.kernel = (*self.bank.params, np.arange(n))
         self.repeats = 0  # Newton solves repeated because a hinge changed its linear piece
         self.tries = 0
+        self.x_it = self.v_it = self.f_it = np.zeros(n)  # the last Newton iterate (the secant's other end)
         self._apply(*self.bank.linearize(np.zeros(n), np.zeros(n), self.xp, self.broken, scale, damping, 1.0,
                                          self.structural))
 
