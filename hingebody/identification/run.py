@@ -271,16 +271,18 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarra
             options: Options, on_iteration, level: float | None) -> tuple[dict, list[StartResult], int]:
     """The global method on the problem: its phase summary, the polishes and how many
     candidates there were. The polishes stop at the first car that fits the reference to its noise."""
-    t0, s0 = time.perf_counter(), len(ev.used)
-    cost: dict = {}
+    cost = {"simulations": 0, "wall [s]": 0.0}  # of the phases (every round's)
+    started: dict = {}
 
     def before_phase() -> None:
+        started.update(simulations=len(ev.used), wall=time.perf_counter())
         ev.keep_traces = False  # the phase needs F only; a polish start's traces are run again
         ev.max_fev = 10 ** 9  # a phase is bounded by its own size, not by the polish before it
 
     def before_polish() -> None:
-        cost.setdefault("simulations", len(ev.used) - s0)
-        cost.setdefault("wall [s]", time.perf_counter() - t0)
+        if started:  # the first polish after a phase
+            cost["simulations"] += len(ev.used) - started.pop("simulations")
+            cost["wall [s]"] += time.perf_counter() - started.pop("wall")
         ev.keep_traces = True
         ev.max_fev = len(ev.used) + search.budget(problem.n)
     try:
