@@ -1,6 +1,6 @@
 """Benchmark of the global identification (issue 17): far starts on the GCM at ECE R33.
 
-    python scripts/bench_global.py [--methods local,screen,de,de2] [--truths 8] [--seed 0]
+    python scripts/bench_global.py [--methods local,screen,de,de1] [--truths 8] [--seed 0]
                                    [--out out/bench_global] [--workers 2] [--only 1,4] [--near] [--table]
 
 Hidden truths are drawn (seeded) from [0.55, 1.45]^5 over the five design groups, each with
@@ -14,9 +14,9 @@ finished work is lost; wall times are reported only for runs that were not resum
 0.9, bumper_subframe 1.1): ``--global`` from a near start against plain ``identify``.
 
 Methods: ``local`` (plain identify, the SQP from x0), ``screen`` (64 Latin-hypercube points,
-then the SQP from the best 3 distinct), ``de`` (differential evolution, NP 48, CR 0.9, F 0.8,
-12 generations, then the SQP from the best 2 distinct), ``de2`` (the same with a second round
-of 24 generations and 2 more polishes while no polish fits). Prints a row per run and a table per
+then the SQP from the best 3 distinct; one round), ``de`` (differential evolution, NP 48, CR 0.9, F 0.8,
+12 generations, then the SQP from the best 2 distinct; while no polish fits, a second round of 24
+generations and 2 more polishes: the default), ``de1`` (its first round only). Prints a row per run and a table per
 method: truths recovered with every factor within 5 %, median and worst of the largest factor
 error, runs reported as a success with a factor more than 10 % off, simulations, wall time.
 """
@@ -43,9 +43,9 @@ NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_sub
 GROUPS = ("body", "frame", "bumper", "subframe", "bumper_subframe")
 METHODS = {
     "local": ("local", None),
-    "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3)),
-    "de": ("global", SearchOptions(strategy="de", polish=2)),  # the default: NP 48, 12 generations
-    "de2": ("global", SearchOptions(strategy="de", polish=2, rounds=2)),  # then 24 generations while none fits
+    "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3, rounds=1)),
+    "de": ("global", SearchOptions(strategy="de", polish=2)),  # the default: NP 48, 12 then 24 generations
+    "de1": ("global", SearchOptions(strategy="de", polish=2, rounds=1)),  # one round only
 }
 
 

@@ -44,7 +44,7 @@ class SearchOptions:
     polish: int = 2  # distinct candidates the SQP polishes
     distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
     polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
-    rounds: int = 1  # phases, each with twice the budget of the one before, while no polish fits
+    rounds: int = 2  # phases, each with twice the budget of the one before, while no polish fits
     seed: int = 0
     de: DEOptions = field(default_factory=lambda: DEOptions(generations=12))
 
@@ -93,7 +93,8 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
              enough=None, before_phase=None) -> tuple[OptimizeResult, list[StartResult]]:
     """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP
     (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``;
-    then, for ``search.rounds`` rounds in all, a longer phase and its new candidates.
+    then, while none is enough, for ``search.rounds`` rounds in all, a longer phase and its new
+    candidates.
     ``before_phase()`` and ``before_polish()`` are called before each phase and each polish (to
     set their budgets); ``on_iteration(label,
     row)`` gets the phase's rows and the polishes' iterations. Returns the phase (x, fun, maxcv,
@@ -109,7 +110,7 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     results: list[StartResult] = []
     candidates: list = []  # chosen for a polish, round by round
     options = replace(options, max_fev=search.budget(len(lower)))  # each polish's MaxFunEvals
-    for r in range(search.rounds):
+    for r in range(search.rounds if enough else 1):  # without a test of fit, nothing calls for another
         if before_phase:
             before_phase()
         phase = explore(recording, lower, upper, bounds, search, x0,
