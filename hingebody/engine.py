@@ -102,57 +102,17 @@ class CrashModel:
         weakref.finalize(self, _release, self._sc, mbs)
         ground = mbs.CreateGround(referencePosition=[0.0, 0.0, 0.0])
         g = [0.0, 0.0, -9.81] if sc.gravity else [0.0, 0.0, 0.0]
-        self._bodies, cogs = {}, {}
-        for b in v.bodies:
-            self._bodies[b.name] = mbs.CreateRigidBody(
-                referencePosition=b.cog.tolist(), initialVelocity=[sc.speed, 0.0, 0.0], gravity=g,
-                inertia=RigidBodyInertia(mass=b.mass, inertiaTensor=b.inertia, com=[0.0, 0.0, 0.0]))
-            cogs[b.name] = b.cog
-            if b.guide == "x":
-                mbs.CreatePrismaticJoint(itemNumbers=[ground, self._bodies[b.name]], position=b.cog.tolist(),
-                                         axis=[1.0, 0.0, 0.0], show=False)
-        n_ground = mbs.AddNode(NodePointGround())
-        m_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=n_ground, coordinate=0))
-        mass = {b.name: b.mass for b in v.bodies}
+        self._add_bodies(ground, g)
+        m_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
         self.dofs: list[Dof] = []
         markers: list[tuple] = []  # (marker0, marker1) per DOF, ordered so that crush is positive
         kin: list[tuple] = []  # per DOF: marker kind, bodies, local positions, axis, connector sign
         self._crosses: list[tuple[object, float]] = []  # Cardan crosses of universal joints
         for j in v.joints:
-            bp, bc = self._bodies[j.parent], self._bodies[j.child]
-            pairs = [(bp, bc)]
-            if j.kind == "universal":
-                cross = self._cardan(j, bp, bc, min(mass[j.parent], mass[j.child]), g)
-                pairs = [(bp, cross), (cross, bc)]
-            elif j.kind != "spring":
-                self._joint(j.kind, bp, bc, j.location, j.frame[:, 0])
-            p0, p1 = (j.location - cogs[j.parent]).tolist(), (j.location - cogs[j.child]).tolist()
-            mred = mass[j.parent] * mass[j.child] / (mass[j.parent] + mass[j.child])
-            axes = [j.frame[:, 1], j.frame[:, 2]] if j.kind == "universal" else [j.frame[:, 0]]
-            for law, axis, dof, (b0, b1) in zip(j.laws, axes, j.dofs, pairs):
-                rot = dof.startswith("r")
-                if rot:
-                    mk = mbs.AddMarker(MarkerBodiesRelativeRotationCoordinate(
-                        bodyNumbers=[b0, b1], axis0=axis.tolist()))
-                    jred = _rotational_mass(v, j.parent, j.child, axis, j.location)
-                    kin.append((1, b0, b1, [0.0] * 3, [0.0] * 3, axis, 1.0))
-                else:
-                    mk = mbs.AddMarker(MarkerBodiesRelativeTranslationCoordinate(
-                        bodyNumbers=[b0, b1], localPosition0=p0, localPosition1=p1, axis0=axis.tolist()))
-                    kin.append((0, b0, b1, p0, p1, axis, -1.0))
-                name = j.name if len(j.laws) == 1 else f"{j.name}:{dof}"
-                self.dofs.append(Dof(name, j.group, law, rot, False, jred if rot else mred))
-                markers.append((mk, m_ground) if not rot else (m_ground, mk))  # crush positive
-        wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
-        self.wall_x = wall_x
+            self._add_joint(j, m_ground, g, markers, kin)
+        self.wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
         for c in v.contacts:
-            p0, p1 = [wall_x - c.radius, 0.0, 0.0], (c.point - cogs[c.body]).tolist()
-            mk = mbs.AddMarker(MarkerBodiesRelativeTranslationCoordinate(
-                bodyNumbers=[ground, self._bodies[c.body]], localPosition0=p0, localPosition1=p1,
-                axis0=[1.0, 0.0, 0.0]))
-            self.dofs.append(Dof(c.name, c.group, c.law, False, True, mass[c.body]))
-            markers.append((m_ground, mk))
-            kin.append((0, ground, self._bodies[c.body], p0, p1, np.array([1.0, 0.0, 0.0]), 1.0))
+            self._add_contact(c, ground, m_ground, markers, kin)
         self.bank = LawBank([d.law for d in self.dofs])
         self._springs, self._ufs = [], []
         for (m0, m1), d in zip(markers, self.dofs):
@@ -166,6 +126,58 @@ class CrashModel:
         self._kin = _Kinematics(mbs, ground, kin, self._points(), self.n_steps_for(sc))
         self._stepper = _Stepper(mbs, self._springs, self.bank, self.n_steps_for(sc), sc.step, self._kin)
         self._settings = self._solver_settings()
+
+    def _add_bodies(self, ground, g: list[float]) -> None:
+        """Every body a rigid body moving at the impact speed; one guided along x on a slide."""
+        mbs, sc = self.mbs, self.scenario
+        self._bodies = {}
+        for b in self.vehicle.bodies:
+            self._bodies[b.name] = mbs.CreateRigidBody(
+                referencePosition=b.cog.tolist(), initialVelocity=[sc.speed, 0.0, 0.0], gravity=g,
+                inertia=RigidBodyInertia(mass=b.mass, inertiaTensor=b.inertia, com=[0.0, 0.0, 0.0]))
+            if b.guide == "x":
+                mbs.CreatePrismaticJoint(itemNumbers=[ground, self._bodies[b.name]], position=b.cog.tolist(),
+                                         axis=[1.0, 0.0, 0.0], show=False)
+
+    def _add_joint(self, j, m_ground, g: list[float], markers: list[tuple], kin: list[tuple]) -> None:
+        """A joint's constraint (a Cardan cross for a universal one) and a DOF per hinge law: its
+        marker pair (crush positive), its kinematics and its reduced mass."""
+        v, mbs = self.vehicle, self.mbs
+        body = {b.name: b for b in v.bodies}
+        parent, child = body[j.parent], body[j.child]
+        bp, bc = self._bodies[j.parent], self._bodies[j.child]
+        pairs = [(bp, bc)]
+        if j.kind == "universal":
+            cross = self._cardan(j, bp, bc, min(parent.mass, child.mass), g)
+            pairs = [(bp, cross), (cross, bc)]
+        elif j.kind != "spring":
+            self._joint(j.kind, bp, bc, j.location, j.frame[:, 0])
+        p0, p1 = (j.location - parent.cog).tolist(), (j.location - child.cog).tolist()
+        mred = parent.mass * child.mass / (parent.mass + child.mass)
+        axes = [j.frame[:, 1], j.frame[:, 2]] if j.kind == "universal" else [j.frame[:, 0]]
+        for law, axis, dof, (b0, b1) in zip(j.laws, axes, j.dofs, pairs):
+            rot = dof.startswith("r")
+            if rot:
+                mk = mbs.AddMarker(MarkerBodiesRelativeRotationCoordinate(bodyNumbers=[b0, b1], axis0=axis.tolist()))
+                jred = _rotational_mass(v, j.parent, j.child, axis, j.location)
+                kin.append((1, b0, b1, [0.0] * 3, [0.0] * 3, axis, 1.0))
+            else:
+                mk = mbs.AddMarker(MarkerBodiesRelativeTranslationCoordinate(
+                    bodyNumbers=[b0, b1], localPosition0=p0, localPosition1=p1, axis0=axis.tolist()))
+                kin.append((0, b0, b1, p0, p1, axis, -1.0))
+            name = j.name if len(j.laws) == 1 else f"{j.name}:{dof}"
+            self.dofs.append(Dof(name, j.group, law, rot, False, jred if rot else mred))
+            markers.append((mk, m_ground) if not rot else (m_ground, mk))  # crush positive
+
+    def _add_contact(self, c, ground, m_ground, markers: list[tuple], kin: list[tuple]) -> None:
+        """A wall contact: the gap between its point (less its radius) and the wall, along x."""
+        body = next(b for b in self.vehicle.bodies if b.name == c.body)
+        p0, p1 = [self.wall_x - c.radius, 0.0, 0.0], (c.point - body.cog).tolist()
+        mk = self.mbs.AddMarker(MarkerBodiesRelativeTranslationCoordinate(
+            bodyNumbers=[ground, self._bodies[c.body]], localPosition0=p0, localPosition1=p1, axis0=[1.0, 0.0, 0.0]))
+        self.dofs.append(Dof(c.name, c.group, c.law, False, True, body.mass))
+        markers.append((m_ground, mk))
+        kin.append((0, ground, self._bodies[c.body], p0, p1, np.array([1.0, 0.0, 0.0]), 1.0))
 
     def _cardan(self, j, parent, child, mass: float, gravity: list[float]):
         """A universal joint as two revolutes through a light cross (Cardan joint), so that each
