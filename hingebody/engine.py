@@ -9,6 +9,7 @@ on the other side, so a run is a picklable call.
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 import time
@@ -27,8 +28,10 @@ from exudyn.utilities import (
     NodePointGround, RigidBodyInertia, SensorObject,
 )
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
+from exudyn.rigidBodyUtilities import HomogeneousTransformation, TreeLink
+from exudyn.utilities import GenericJoint, MarkerKinematicTreeRigid
 
-from . import _kinematics, _lawkernel
+from . import _kinematics, _lawkernel, _tree
 from .errors import SimulationError, expect
 from .laws import HingeLaw, LawBank
 from .result import CrashResult, RawRun, build_result
@@ -41,6 +44,8 @@ CONSISTENCY_TOL = 1e-9  # relative force mismatch between a hinge's linear piece
 PIECE_ROUNDOFF = 1e-13  # relative change of a piece's coefficient that is not handed to exudyn
 CROSS_MASS_FRACTION = 1e-3  # mass of a universal joint's cross, of the lighter body it joins
 PIECE_NAMES = ("stiffness", "offset", "damping")  # connector parameters of a linear piece b, a, c
+ENGINES = ("redundant", "tree")  # rigid bodies and joint constraints; minimal (joint) coordinates
+ENGINE_VARIABLE = "HINGEBODY_ENGINE"  # the environment's choice of engine where none is given
 
 
 @dataclass(frozen=True)
@@ -70,6 +75,11 @@ class CrashModel:
         What :func:`hingebody.load_vehicle` returns.
     scenario : str or Scenario, optional
         A scenario of the vehicle by name, or a Scenario; default the vehicle's first.
+    engine : {"redundant", "tree"}, optional
+        ``"redundant"`` (the default): rigid bodies on their own coordinates joined by joint
+        constraints. ``"tree"``: minimal coordinates, an exudyn kinematic tree whose joint
+        coordinates are the hinge deformations (opt-in until proven on every shipped vehicle).
+        Without it, the environment variable ``HINGEBODY_ENGINE`` chooses, else "redundant".
 
     Notes
     -----
@@ -84,15 +94,20 @@ class CrashModel:
     >>> soft.pulse["B_pillar_bot"]["dynamic crush [m]"]  # doctest: +SKIP
     """
 
-    def __init__(self, vehicle: Vehicle, scenario: str | Scenario | None = None) -> None:
+    def __init__(self, vehicle: Vehicle, scenario: str | Scenario | None = None, *,
+                 engine: str | None = None) -> None:
         expect(vehicle, Vehicle, "vehicle")
         expect(scenario, (str, Scenario), "scenario", none=True)
         self.vehicle = vehicle
         self.scenario = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
-        self._build()
+        self.engine = _engine(engine)
+        if self.engine == "tree":
+            self._build_tree()
+        else:
+            self._build()
 
     def __reduce__(self):
-        return (CrashModel, (self.vehicle, self.scenario))
+        return (_model, (self.vehicle, self.scenario, self.engine))
 
     # ------------------------------------------------------------ build
     def _build(self) -> None:
@@ -166,6 +181,51 @@ class CrashModel:
         self._kin = _Kinematics(mbs, ground, kin, self._points(), self.n_steps_for(sc))
         self._stepper = _Stepper(mbs, self._springs, self.bank, self.n_steps_for(sc), sc.step, self._kin)
         self._settings = self._solver_settings()
+
+    def _build_tree(self) -> None:
+        """The same model on minimal coordinates: one exudyn ``ObjectKinematicTree`` whose joint
+        coordinates are the hinge DOFs (a root of 6 coordinates, or 1 for a body guided along
+        x, per connected group of bodies), a cut joint per closed loop closing it with one
+        6-equation constraint, and every spring force (hinges, spring joints, wall contacts)
+        as the generalized forces of one compiled user function."""
+        v, sc = self.vehicle, self.scenario
+        self._sc = exu.SystemContainer()
+        mbs = self.mbs = self._sc.AddSystem()
+        weakref.finalize(self, _release, self._sc, mbs)
+        plan = self._plan = _TreePlan(v, sc.speed)
+        g = [0.0, 0.0, -9.81] if sc.gravity else [0.0, 0.0, 0.0]
+        links = [TreeLink(linkInertia=RigidBodyInertia(mass=m, inertiaTensor=j, com=c.tolist(), inertiaTensorAtCOM=True),
+                          jointType=_JOINT_TYPES[t], parent=p,
+                          jointHT=HomogeneousTransformation(rj, pj.tolist()), graphicsDataList=[])
+                 for t, p, rj, pj, m, c, j in zip(plan.jtype, plan.parent, plan.RJ, plan.pJ, *plan.inertia())]
+        self._tree = mbs.CreateKinematicTree(listOfTreeLinks=links, initialCoordinates_t=plan.qt0,
+                                             gravity=g, show=False)
+        for (l0, p0, r0), (l1, p1, r1) in plan.closures:
+            m0, m1 = (mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._tree, linkNumber=lk,
+                                                             localPosition=pos.tolist()))
+                      for lk, pos in ((l0, p0), (l1, p1)))
+            mbs.AddObject(GenericJoint(markerNumbers=[m0, m1], constrainedAxes=[1] * 6, rotationMarker0=r0.tolist(),
+                                       rotationMarker1=r1.tolist()))
+        self.dofs = plan.dofs
+        self.wall_x = plan.wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
+        plan.add_contacts(v, self.wall_x)
+        self.bank = LawBank([d.law for d in self.dofs])
+        self._bodies = {b.name: k for k, b in enumerate(v.bodies)}
+        self._crosses = [(None, m) for m in plan.cross_mass]
+        n_steps = self.n_steps_for(sc)
+        self._kin = _TreeKinematics(mbs, plan, self._tree_points(), n_steps)
+        self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, self._kin)
+        mbs.SetObjectParameter(self._tree, "forceUserFunction", self._stepper.forces)
+        mbs.Assemble()
+        self._settings = self._solver_settings()
+
+    def _tree_points(self) -> dict[str, list]:
+        """The recorded bodies and body points: (body index, position from its CoG) per key; bodies
+        as on the redundant engine (the vehicle's, then the universal joints' crosses)."""
+        v, index = self.vehicle, self._bodies
+        return {"bodies": [(k, [0.0] * 3) for k in range(len(v.bodies) + len(self._crosses))],
+                "accelerometers": [(index[a.body], (a.point - v.body(a.body).cog).tolist()) for a in v.accelerometers],
+                "contacts": [(index[c.body], (c.point - v.body(c.body).cog).tolist()) for c in v.contacts]}
 
     def _cardan(self, j, parent, child, mass: float, gravity: list[float]):
         """A universal joint as two revolutes through a light cross (Cardan joint), so that each
@@ -403,6 +463,287 @@ class _Kinematics:
                 **dict(zip(("p_acc", "v_acc", "v_loc", "a_glob", "a_loc"), acc))}
 
 
+_JOINT_TYPES = (exu.JointType.RevoluteX, exu.JointType.RevoluteY, exu.JointType.RevoluteZ,
+                exu.JointType.PrismaticX, exu.JointType.PrismaticY, exu.JointType.PrismaticZ)
+_REVOLUTE_X, _REVOLUTE_Y, _REVOLUTE_Z, _PRISMATIC_X = 0, 1, 2, 3  # joint type codes of hingebody._tree
+
+
+class _TreePlan:
+    """A vehicle's kinematic tree (no exudyn): links with their joint types, parents, joint
+    transformations and the bodies on them, and where every DOF of the model lives.
+
+    Each group of bodies joined by joints hangs from a root body (one that is no joint's child):
+    6 coordinates (x, y, z, then rotations about x, y, z) or, for a body guided along x, one.
+    The joints are walked from the roots, parent to child. A revolute or torsion joint is one
+    link rotating about the joint frame's e1, a prismatic one sliding along e1, a universal
+    joint a cross (the redundant engine's light Cardan cross, with its mass) rotating about e2
+    and the child rotating about the cross's e3; a rigid joint puts the child on its parent's
+    link. A joint whose child is already in the tree closes a loop: its links (without the child)
+    hang from the parent and a 6-equation constraint locks the last to the child. A hinge DOF is
+    then its link's coordinate (sign -1 for slides: crush positive); a spring joint and a wall
+    contact are springs between link points for the compiled kernel.
+    """
+
+    def __init__(self, v: Vehicle, speed: float) -> None:
+        self.jtype: list[int] = []
+        self.parent: list[int] = []
+        self.RJ: list[np.ndarray] = []
+        self.pJ: list[np.ndarray] = []
+        self.Rref: list[np.ndarray] = []
+        self.oref: list[np.ndarray] = []
+        self.on_link: list[list] = []  # per link: (mass, CoG, inertia about the CoG, body), global at reference
+        self.qt0: list[float] = []
+        self.closures: list[tuple] = []
+        nb = len(v.bodies)
+        self.body_link = [-1] * nb  # then one per cross
+        self.body_rot: list[np.ndarray] = [np.eye(3)] * nb
+        self.body_pos: list[np.ndarray] = [np.zeros(3)] * nb
+        index = {b.name: k for k, b in enumerate(v.bodies)}
+        mass = {b.name: b.mass for b in v.bodies}
+        placed: dict[str, int] = {}
+        children: dict[str, list] = {b.name: [] for b in v.bodies}
+        is_child = set()
+        for j in v.joints:
+            if j.kind != "spring":
+                children[j.parent].append(j)
+                is_child.add(j.child)
+        coords: dict[str, list[int]] = {}  # joint name -> its DOFs' links
+        cross_of: dict[str, int] = {}  # universal joint -> its cross's link
+        cross_mass: dict[str, float] = {}
+
+        def place(b, link: int) -> None:
+            k = index[b.name]
+            placed[b.name] = link
+            self.body_link[k] = link
+            self.body_rot[k] = self.Rref[link].T.copy()
+            self.body_pos[k] = self.Rref[link].T @ (b.cog - self.oref[link])
+            self.on_link[link].append((b.mass, b.cog, np.asarray(b.inertia, dtype=float), b.name))
+
+        def chain(j, link: int) -> int:
+            """The joint's links from ``link``; returns the last (the child's)."""
+            A, at = j.frame, j.location
+            if j.kind in ("revolute", "torsion"):
+                link = self._add(_REVOLUTE_X, link, A, at)
+                coords[j.name] = [link]
+            elif j.kind == "prismatic":
+                link = self._add(_PRISMATIC_X, link, A, at)
+                coords[j.name] = [link]
+            elif j.kind == "universal":
+                cross = self._add(_REVOLUTE_Y, link, A, at)
+                m = CROSS_MASS_FRACTION * min(mass[j.parent], mass[j.child])
+                self.on_link[cross].append((m, at, np.eye(3) * 0.4 * m * 0.02**2, None))
+                cross_of[j.name], cross_mass[j.name] = cross, m
+                link = self._add(_REVOLUTE_Z, cross, A, at)
+                coords[j.name] = [cross, link]
+            elif j.kind == "rigid":
+                coords[j.name] = []
+            else:
+                raise ValueError(f"the tree engine has no joint of kind {j.kind!r}")
+            return link
+
+        for b in v.bodies:
+            if b.name in is_child:
+                if b.guide != "free":
+                    raise ValueError(f"the tree engine cannot guide body '{b.name}' along {b.guide}: it is a joint's "
+                                     f"child; use engine='redundant'")
+                continue
+            if b.guide == "x":
+                link = self._add(_PRISMATIC_X, -1, np.eye(3), b.cog)
+                self.qt0[link] = speed
+            else:
+                link = self._add(_PRISMATIC_X, -1, np.eye(3), b.cog)
+                self.qt0[link] = speed
+                for t in (4, 5, _REVOLUTE_X, _REVOLUTE_Y, _REVOLUTE_Z):
+                    link = self._add(t, link, np.eye(3), b.cog)
+            place(b, link)
+            queue = [b.name]
+            while queue:
+                name = queue.pop(0)
+                for j in children[name]:
+                    end = chain(j, placed[j.parent])
+                    child = v.body(j.child)
+                    if j.child in placed:  # closes a loop
+                        lc = placed[j.child]
+                        if not self.on_link[end]:
+                            # the two links are locked together: the child's mass split between
+                            # them is the same body (a link without mass makes the solve singular)
+                            k = [i for i, it in enumerate(self.on_link[lc]) if it[3] == j.child][0]
+                            m, cog, J, _ = self.on_link[lc][k]
+                            self.on_link[lc][k] = (0.5 * m, cog, 0.5 * J, j.child)
+                            self.on_link[end].append((0.5 * m, cog, 0.5 * J, j.child))
+                        self.closures.append(((end, self.Rref[end].T @ (j.location - self.oref[end]),
+                                               self.Rref[end].T @ j.frame),
+                                              (lc, self.Rref[lc].T @ (j.location - self.oref[lc]),
+                                               self.Rref[lc].T @ j.frame)))
+                    else:
+                        place(child, end)
+                        queue.append(j.child)
+        missing = [b.name for b in v.bodies if b.name not in placed]
+        if missing:
+            raise ValueError(f"the tree engine found no root (a body that is no joint's child) for "
+                             f"{', '.join(missing)}; use engine='redundant'")
+        # the DOFs in the redundant engine's order, and the crosses in its order
+        self.dofs: list[Dof] = []
+        self.coord: list[int] = []
+        self.csign: list[float] = []
+        self.spring_of: list[int] = []
+        self.springs: list[tuple] = []  # (link0, local0, link1, local1, axis in link 0, sign)
+        self.hist: list[tuple] = []  # the redundant engine's spring description, on body indices
+        self.cross_mass: list[float] = []
+        for j in v.joints:
+            cross = -1
+            if j.kind == "universal":
+                cross = nb + len(self.cross_mass)
+                self.cross_mass.append(cross_mass[j.name])
+                link = cross_of[j.name]
+                self.body_link.append(link)
+                self.body_rot.append(self.Rref[link].T.copy())
+                self.body_pos.append(self.Rref[link].T @ (j.location - self.oref[link]))
+            P, C = v.body(j.parent), v.body(j.child)
+            p0, p1 = j.location - P.cog, j.location - C.cog
+            mred = mass[j.parent] * mass[j.child] / (mass[j.parent] + mass[j.child])
+            axes = [j.frame[:, 1], j.frame[:, 2]] if j.kind == "universal" else [j.frame[:, 0]]
+            pairs = [(index[j.parent], cross), (cross, index[j.child])] if cross >= 0 else \
+                [(index[j.parent], index[j.child])]
+            for i, (law, axis, dof, (b0, b1)) in enumerate(zip(j.laws, axes, j.dofs, pairs)):
+                rot = dof.startswith("r")
+                name = j.name if len(j.laws) == 1 else f"{j.name}:{dof}"
+                red = _rotational_mass(v, j.parent, j.child, axis, j.location) if rot else mred
+                self.dofs.append(Dof(name, j.group, law, rot, False, red))
+                if rot:
+                    self.hist.append((1, b0, b1, [0.0] * 3, [0.0] * 3, axis, 1.0))
+                else:
+                    self.hist.append((0, b0, b1, p0.tolist(), p1.tolist(), axis, -1.0))
+                if j.kind == "spring":
+                    l0, l1 = placed[j.parent], placed[j.child]
+                    self._spring(l0, j.location, l1, j.location, self.Rref[l0].T @ axis, -1.0)
+                else:
+                    self.coord.append(coords[j.name][i])
+                    self.csign.append(1.0 if rot else -1.0)
+                    self.spring_of.append(-1)
+        self.body_mass = [b.mass for b in v.bodies] + self.cross_mass
+        self.body_inertia = [np.asarray(b.inertia, dtype=float) for b in v.bodies] + \
+            [np.eye(3) * 0.4 * m * 0.02**2 for m in self.cross_mass]
+
+    def _add(self, jtype: int, parent: int, Rg: np.ndarray, og: np.ndarray) -> int:
+        """A link whose joint frame is ``Rg`` at ``og`` (global, at reference)."""
+        Rp, op = (self.Rref[parent], self.oref[parent]) if parent >= 0 else (np.eye(3), np.zeros(3))
+        self.jtype.append(jtype)
+        self.parent.append(parent)
+        self.RJ.append(Rp.T @ Rg)
+        self.pJ.append(Rp.T @ (np.asarray(og, dtype=float) - op))
+        self.Rref.append(np.array(Rg, dtype=float))
+        self.oref.append(np.array(og, dtype=float))
+        self.on_link.append([])
+        self.qt0.append(0.0)
+        return len(self.jtype) - 1
+
+    def _spring(self, l0: int, at0, l1: int, at1, axis, sign: float) -> None:
+        """A kernel spring between global reference points ``at0`` on link ``l0`` (-1: ground) and
+        ``at1`` on ``l1``, along ``axis`` (local to link 0)."""
+        def local(link, at):
+            return at if link < 0 else self.Rref[link].T @ (at - self.oref[link])
+        self.coord.append(-1)
+        self.csign.append(0.0)
+        self.spring_of.append(len(self.springs))
+        self.springs.append((l0, local(l0, np.asarray(at0, dtype=float)), l1, local(l1, at1),
+                             np.asarray(axis, dtype=float), sign))
+
+    def add_contacts(self, v: Vehicle, wall_x: float) -> None:
+        for c in v.contacts:
+            k = [b.name for b in v.bodies].index(c.body)
+            p0 = [wall_x - c.radius, 0.0, 0.0]
+            self.dofs.append(Dof(c.name, c.group, c.law, False, True, v.body(c.body).mass))
+            self.hist.append((0, -1, k, p0, (c.point - v.body(c.body).cog).tolist(), np.array([1.0, 0.0, 0.0]), 1.0))
+            self._spring(-1, p0, self.body_link[k], c.point, np.array([1.0, 0.0, 0.0]), 1.0)
+
+    def inertia(self) -> tuple[list, list, list]:
+        """Per link: mass, CoG and inertia about the CoG in the link frame (bodies and crosses on it)."""
+        masses, coms, inertias = [], [], []
+        for R, o, items in zip(self.Rref, self.oref, self.on_link):
+            m = sum(it[0] for it in items)
+            if m == 0.0:
+                masses.append(0.0)
+                coms.append(np.zeros(3))
+                inertias.append(np.zeros((3, 3)))
+                continue
+            com = sum(it[0] * it[1] for it in items) / m
+            J = np.zeros((3, 3))
+            for mi, cog, Ji, _ in items:
+                d = cog - com
+                J += Ji + mi * (d @ d * np.eye(3) - np.outer(d, d))
+            masses.append(m)
+            coms.append(R.T @ (com - o))
+            inertias.append(R.T @ J @ R)
+        return masses, coms, inertias
+
+
+class _TreeKinematics:
+    """The tree engine's reads and records: the DOFs from the tree coordinates (compiled, one call
+    per read), the state recorded once per step, and the traces of the redundant engine computed
+    from the recorded states' body poses with the same formulas (:func:`_kinematics.history`)."""
+
+    def __init__(self, mbs, plan: _TreePlan, points: dict[str, list], n_steps: int) -> None:
+        self.data = mbs.systemData
+        n = len(plan.jtype)
+        self.tree = (np.array(plan.jtype, dtype=np.int64), np.array(plan.parent, dtype=np.int64),
+                     np.array(plan.RJ, dtype=float).reshape(-1, 3, 3), np.array(plan.pJ, dtype=float).reshape(-1, 3))
+        sp = plan.springs
+        self.springs = (np.array([[s[0], s[2]] for s in sp], dtype=np.int64).reshape(-1, 2),
+                        np.array([[s[1], s[3]] for s in sp], dtype=float).reshape(-1, 2, 3),
+                        np.array([s[4] for s in sp], dtype=float).reshape(-1, 3),
+                        np.array([s[5] for s in sp], dtype=float))
+        self.dof_map = (np.array(plan.coord, dtype=np.int64), np.array(plan.csign, dtype=float),
+                        np.array(plan.spring_of, dtype=np.int64))
+        self.work = (np.zeros((n, 3, 3)), *(np.zeros((n, 3)) for _ in range(6)))
+        self.out = np.zeros(n)
+        self.body = (np.array(plan.body_link, dtype=np.int64), np.array(plan.body_rot, dtype=float).reshape(-1, 3, 3),
+                     np.array(plan.body_pos, dtype=float).reshape(-1, 3))
+        h = plan.hist
+        self.kind = np.array([s[0] for s in h], dtype=np.int64)
+        self.nodes = np.array([[7 * s[1] if s[1] >= 0 else -1, 7 * s[2] if s[2] >= 0 else -1] for s in h],
+                              dtype=np.int64).reshape(-1, 2)
+        self.local = np.array([[s[3], s[4]] for s in h], dtype=float).reshape(-1, 2, 3)
+        self.axis = np.array([s[5] for s in h], dtype=float).reshape(-1, 3)
+        self.sign = np.array([s[6] for s in h], dtype=float)
+        self.points = {k: (np.array([7 * b for b, _ in p], dtype=np.int64),
+                           np.array([lp for _, lp in p], dtype=float).reshape(-1, 3)) for k, p in points.items()}
+        self.mass = np.array(plan.body_mass, dtype=float)
+        self.inertia = np.array(plan.body_inertia, dtype=float).reshape(-1, 3, 3)
+        self.ref = np.zeros(7 * len(plan.body_link))
+        size = (n_steps + 1, n)
+        self.q, self.qt, self.qtt, self.t = np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(n_steps + 1)
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every DOF's deformation and rate in the current configuration."""
+        d = self.data
+        return _tree.read(d.GetODE2Coordinates(copy=False), d.GetODE2Coordinates_t(copy=False), self.tree,
+                          self.springs, *self.dof_map, self.work)
+
+    def forces(self, q, qt, coef: np.ndarray) -> np.ndarray:
+        return _tree.forces(q, qt, coef[0], coef[1], coef[2], self.tree, self.springs, *self.dof_map, self.work,
+                            self.out)
+
+    def record(self, k: int, t: float) -> None:
+        d = self.data
+        self.q[k] = d.GetODE2Coordinates(copy=False)
+        self.qt[k] = d.GetODE2Coordinates_t(copy=False)
+        self.qtt[k] = d.GetODE2Coordinates_tt(copy=False)
+        self.t[k] = t
+
+    def traces(self, coef: np.ndarray) -> dict[str, np.ndarray]:
+        """As :meth:`_Kinematics.traces`, from the recorded tree states."""
+        X, Xt, Xtt = _tree.body_coordinates(self.q, self.qt, self.qtt, self.tree, *self.body, self.work)
+        p = self.points
+        disp, vel, ke, rot, body_vel, pos, acc, cpos = _kinematics.history(
+            self.ref, X, Xt, Xtt, self.nodes, self.kind, self.local, self.axis, self.sign,
+            p["bodies"][0], self.mass, self.inertia, *p["accelerometers"], *p["contacts"])
+        b, a, c = coef[:, 0], coef[:, 1], coef[:, 2]
+        return {"disp": disp, "vel": vel, "force": b * disp + a + c * vel,
+                "ke": ke, "rot": rot, "body_vel": body_vel, "pos": pos, "cpos": cpos,
+                **dict(zip(("p_acc", "v_acc", "v_loc", "a_glob", "a_loc"), acc))}
+
+
 def _inertia_tensor(j6) -> np.ndarray:
     """exudyn's inertia 6-vector (xx, yy, zz, yz, xz, xy) as a 3x3 tensor."""
     xx, yy, zz, yz, xz, xy = (float(x) for x in j6)
@@ -561,6 +902,23 @@ class _Stepper:
         return [1.0, -1.0]
 
 
+class _TreeStepper(_Stepper):
+    """The stepper of the tree engine: the linear pieces live in one array that the tree's force
+    user function reads (no connector parameters to set), and the deformations are read from
+    the tree coordinates."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.coef = np.zeros((3, len(self.springs)))  # no forces before the first reset()
+
+    def _apply(self, b: np.ndarray, a: np.ndarray, c: np.ndarray) -> None:
+        self.coef = np.array((b, a, c))
+
+    def forces(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
+        """The tree's ``forceUserFunction``: every DOF's linear piece as generalized forces."""
+        return self.kin.forces(np.asarray(q), np.asarray(q_t), self.coef)
+
+
 @contextmanager
 def _ctrl_c_stops(stepper: _Stepper):
     """While exudyn solves, Ctrl-C only flags the stepper, which stops the solve at its next
@@ -598,9 +956,25 @@ def _release(sc, mbs) -> None:
 
 
 def simulate(vehicle: Vehicle, scenario: str | Scenario | None = None, *,
-             scales: dict[str, float] | None = None, progress: bool = False) -> CrashResult:
+             scales: dict[str, float] | None = None, progress: bool = False,
+             engine: str | None = None) -> CrashResult:
     """Build and crash ``vehicle`` once (see :class:`CrashModel` to re-run without rebuilding)."""
-    return CrashModel(vehicle, scenario).run(scales, progress=progress)
+    return CrashModel(vehicle, scenario, engine=engine).run(scales, progress=progress)
+
+
+def _engine(engine: str | None) -> str:
+    """The engine asked for, else the environment's (``HINGEBODY_ENGINE``), else "redundant"."""
+    where = "engine"
+    if engine is None:
+        engine, where = os.environ.get(ENGINE_VARIABLE, "redundant") or "redundant", ENGINE_VARIABLE
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ValueError(f"{where} must be one of {', '.join(ENGINES)}, got {engine!r}")
+    return engine
+
+
+def _model(vehicle: Vehicle, scenario: Scenario, engine: str) -> CrashModel:
+    """A CrashModel rebuilt from its pickle."""
+    return CrashModel(vehicle, scenario, engine=engine)
 
 
 def law_response(law: HingeLaw, x: np.ndarray, dt: float, *, scale: float = 1.0,
