@@ -263,3 +263,62 @@ def body_coordinates(q, qt, qtt, tree, body_link, body_rot, body_pos, work):
             for x in range(4):
                 X[t, i + 3 + x], Xt[t, i + 3 + x], Xtt[t, i + 3 + x] = e[x], et[x], ett[x]
     return X, Xt, Xtt
+
+
+@njit(cache=True)
+def _frame_of(R, link, rot, out):
+    """``R[link]·rot`` into ``out``."""
+    for x in range(3):
+        for y in range(3):
+            out[x, y] = R[link, x, 0] * rot[0, y] + R[link, x, 1] * rot[1, y] + R[link, x, 2] * rot[2, y]
+
+
+_PAIRS = ((1, 2), (2, 0), (0, 1))  # the orientation equations: column i of frame 0 · column k of frame 1
+
+
+@njit(cache=True)
+def closure(q, tree, link, pos, rot, work, jacobian):
+    """A loop closure locking the frame ``rot[0]`` at ``pos[0]`` of link ``link[0]`` to the frame
+    ``rot[1]`` at ``pos[1]`` of ``link[1]``: the 6 equations (position difference, then
+    ``f0[:, 1]·f1[:, 2]``, ``f0[:, 2]·f1[:, 0]``, ``f0[:, 0]·f1[:, 1]``) or, with ``jacobian``,
+    their exact derivative (6, coordinates)."""
+    jtype, parent, RJ, pJ = tree
+    R, o, w, v, al, a, u = work
+    n = q.size
+    frames(q, np.zeros(n), np.empty(0), jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    F0, F1 = np.empty((3, 3)), np.empty((3, 3))
+    _frame_of(R, link[0], rot[0], F0)
+    _frame_of(R, link[1], rot[1], F1)
+    p0, _ = _point(R, o, w, v, link[0], pos[0])
+    p1, _ = _point(R, o, w, v, link[1], pos[1])
+    if not jacobian:
+        c = np.empty((6, 1))
+        for x in range(3):
+            c[x, 0] = p0[x] - p1[x]
+        for e in range(3):
+            i, k = _PAIRS[e]
+            c[3 + e, 0] = F0[0, i] * F1[0, k] + F0[1, i] * F1[1, k] + F0[2, i] * F1[2, k]
+        return c
+    J = np.zeros((6, n))
+    ab = np.empty((3, 3))
+    for e in range(3):
+        i, k = _PAIRS[e]
+        m = _cross((F0[0, i], F0[1, i], F0[2, i]), (F1[0, k], F1[1, k], F1[2, k]))
+        ab[e, 0], ab[e, 1], ab[e, 2] = m[0], m[1], m[2]
+    for side in range(2):
+        s = 1.0 if side == 0 else -1.0
+        p = p0 if side == 0 else p1
+        k = link[side]
+        while k >= 0:
+            uk = (u[k, 0], u[k, 1], u[k, 2])
+            if jtype[k] >= PRISMATIC:
+                for x in range(3):
+                    J[x, k] += s * uk[x]
+            else:
+                m = _cross(uk, (p[0] - o[k, 0], p[1] - o[k, 1], p[2] - o[k, 2]))
+                for x in range(3):
+                    J[x, k] += s * m[x]
+                for e in range(3):
+                    J[3 + e, k] += s * (ab[e, 0] * uk[0] + ab[e, 1] * uk[1] + ab[e, 2] * uk[2])
+            k = parent[k]
+    return J

@@ -29,7 +29,7 @@ from exudyn.utilities import (
 )
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 from exudyn.rigidBodyUtilities import HomogeneousTransformation, TreeLink
-from exudyn.utilities import GenericJoint, MarkerKinematicTreeRigid
+from exudyn.utilities import CoordinateVectorConstraint, MarkerNodeCoordinates
 
 from . import _kinematics, _lawkernel, _tree
 from .errors import SimulationError, expect
@@ -200,12 +200,16 @@ class CrashModel:
                  for t, p, rj, pj, m, c, j in zip(plan.jtype, plan.parent, plan.RJ, plan.pJ, *plan.inertia())]
         self._tree = mbs.CreateKinematicTree(listOfTreeLinks=links, initialCoordinates_t=plan.qt0,
                                              gravity=g, show=False)
-        for (l0, p0, r0), (l1, p1, r1) in plan.closures:
-            m0, m1 = (mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._tree, linkNumber=lk,
-                                                             localPosition=pos.tolist()))
-                      for lk, pos in ((l0, p0), (l1, p1)))
-            mbs.AddObject(GenericJoint(markerNumbers=[m0, m1], constrainedAxes=[1] * 6, rotationMarker0=r0.tolist(),
-                                       rotationMarker1=r1.tolist()))
+        self._closures = []
+        node = mbs.GetObject(self._tree)["nodeNumber"]
+        m_tree = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=node))
+        m_none = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=mbs.AddNode(NodePointGround())))
+        for closure in plan.closures:
+            c = _Closure(closure, plan)
+            self._closures.append(c)  # the user functions must outlive the constraint
+            mbs.AddObject(CoordinateVectorConstraint(
+                markerNumbers=[m_tree, m_none], scalingMarker0=np.zeros((6, 1)), constraintUserFunction=c.equations,
+                jacobianUserFunction=c.jacobian))
         self.dofs = plan.dofs
         self.wall_x = plan.wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
         plan.add_contacts(v, self.wall_x)
@@ -676,6 +680,26 @@ class _TreePlan:
             coms.append(R.T @ (com - o))
             inertias.append(R.T @ J @ R)
         return masses, coms, inertias
+
+
+class _Closure:
+    """A loop closure's constraint equations and their Jacobian, compiled (:func:`_tree.closure`)."""
+
+    def __init__(self, closure: tuple, plan: _TreePlan) -> None:
+        (l0, p0, r0), (l1, p1, r1) = closure
+        n = len(plan.jtype)
+        self.tree = (np.array(plan.jtype, dtype=np.int64), np.array(plan.parent, dtype=np.int64),
+                     np.array(plan.RJ, dtype=float).reshape(-1, 3, 3), np.array(plan.pJ, dtype=float).reshape(-1, 3))
+        self.args = (np.array([l0, l1], dtype=np.int64), np.array([p0, p1], dtype=float),
+                     np.array([r0, r1], dtype=float))
+        self.work = (np.zeros((n, 3, 3)), *(np.zeros((n, 3)) for _ in range(6)))
+        self.n = n
+
+    def equations(self, mbs, t, itemNumber, q, q_t, velocityLevel):
+        return _tree.closure(np.asarray(q)[:self.n], self.tree, *self.args, self.work, False)[:, 0]
+
+    def jacobian(self, mbs, t, itemNumber, q, q_t, velocityLevel):
+        return _tree.closure(np.asarray(q)[:self.n], self.tree, *self.args, self.work, True)
 
 
 class _TreeKinematics:
