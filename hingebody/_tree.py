@@ -35,57 +35,67 @@ def frames(q, qt, qtt, jtype, parent, RJ, pJ, R, o, w, v, al, a, u):
     3), ``o``, ``w``, ``v``, ``al``, ``a`` (links, 3) and the global joint axes into ``u``."""
     n = q.size
     acc = qtt.size > 0
-    B = np.empty((3, 3))
-    Rp = np.empty((3, 3))
-    op, wp, vp, alp, ap = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    r = np.empty(3)
     for i in range(n):
         p = parent[i]
-        if p >= 0:
-            Rp[:, :] = R[p]
-            op[:], wp[:], vp[:] = o[p], w[p], v[p]
-            if acc:
-                alp[:], ap[:] = al[p], a[p]
-        else:
-            Rp[:, :] = 0.0
-            Rp[0, 0] = Rp[1, 1] = Rp[2, 2] = 1.0
-            op[:], wp[:], vp[:], alp[:], ap[:] = 0.0, 0.0, 0.0, 0.0, 0.0
-        for x in range(3):
-            for y in range(3):
-                B[x, y] = Rp[x, 0] * RJ[i, 0, y] + Rp[x, 1] * RJ[i, 1, y] + Rp[x, 2] * RJ[i, 2, y]
         k = jtype[i] % 3
         prism = jtype[i] >= PRISMATIC
-        for x in range(3):
-            u[i, x] = B[x, k]
-            o[i, x] = op[x] + Rp[x, 0] * pJ[i, 0] + Rp[x, 1] * pJ[i, 1] + Rp[x, 2] * pJ[i, 2]
-        if prism:
+        if p >= 0:
             for x in range(3):
-                o[i, x] += u[i, x] * q[i]
-            R[i] = B
+                r0, r1, r2 = R[p, x, 0], R[p, x, 1], R[p, x, 2]
+                for y in range(3):
+                    R[i, x, y] = r0 * RJ[i, 0, y] + r1 * RJ[i, 1, y] + r2 * RJ[i, 2, y]
+                o[i, x] = o[p, x] + r0 * pJ[i, 0] + r1 * pJ[i, 1] + r2 * pJ[i, 2]
+        else:
+            for x in range(3):
+                for y in range(3):
+                    R[i, x, y] = RJ[i, x, y]
+                o[i, x] = pJ[i, x]
+        u0, u1, u2 = R[i, 0, k], R[i, 1, k], R[i, 2, k]
+        u[i, 0], u[i, 1], u[i, 2] = u0, u1, u2
+        # r = o_i - o_p before the joint's own slide (a rotation's axis passes through o_i)
+        if prism:
+            o[i, 0] += u0 * q[i]
+            o[i, 1] += u1 * q[i]
+            o[i, 2] += u2 * q[i]
         else:
             c, s = np.cos(q[i]), np.sin(q[i])
             k1, k2 = (k + 1) % 3, (k + 2) % 3
             for x in range(3):
-                R[i, x, k] = B[x, k]
-                R[i, x, k1] = c * B[x, k1] + s * B[x, k2]
-                R[i, x, k2] = -s * B[x, k1] + c * B[x, k2]
-        for x in range(3):
-            r[x] = o[i, x] - op[x]
-        wr = _cross(wp, r)
-        for x in range(3):
-            w[i, x] = wp[x] + (0.0 if prism else u[i, x] * qt[i])
-            v[i, x] = vp[x] + wr[x] + (u[i, x] * qt[i] if prism else 0.0)
+                b1, b2 = R[i, x, k1], R[i, x, k2]
+                R[i, x, k1] = c * b1 + s * b2
+                R[i, x, k2] = -s * b1 + c * b2
+        qd = qt[i]
+        if p >= 0:
+            wp0, wp1, wp2 = w[p, 0], w[p, 1], w[p, 2]
+            r0, r1, r2 = o[i, 0] - o[p, 0], o[i, 1] - o[p, 1], o[i, 2] - o[p, 2]
+            wr0, wr1, wr2 = wp1 * r2 - wp2 * r1, wp2 * r0 - wp0 * r2, wp0 * r1 - wp1 * r0
+            vp0, vp1, vp2 = v[p, 0], v[p, 1], v[p, 2]
+        else:
+            wp0 = wp1 = wp2 = r0 = r1 = r2 = wr0 = wr1 = wr2 = vp0 = vp1 = vp2 = 0.0
+        if prism:
+            w[i, 0], w[i, 1], w[i, 2] = wp0, wp1, wp2
+            v[i, 0], v[i, 1], v[i, 2] = vp0 + wr0 + u0 * qd, vp1 + wr1 + u1 * qd, vp2 + wr2 + u2 * qd
+        else:
+            w[i, 0], w[i, 1], w[i, 2] = wp0 + u0 * qd, wp1 + u1 * qd, wp2 + u2 * qd
+            v[i, 0], v[i, 1], v[i, 2] = vp0 + wr0, vp1 + wr1, vp2 + wr2
         if acc:
-            wu = _cross(wp, (u[i, 0], u[i, 1], u[i, 2]))
-            alr = _cross(alp, r)
-            wwr = _cross(wp, wr)
-            for x in range(3):
-                if prism:
-                    al[i, x] = alp[x]
-                    a[i, x] = ap[x] + alr[x] + wwr[x] + u[i, x] * qtt[i] + 2.0 * wu[x] * qt[i]
-                else:
-                    al[i, x] = alp[x] + u[i, x] * qtt[i] + wu[x] * qt[i]
-                    a[i, x] = ap[x] + alr[x] + wwr[x]
+            if p >= 0:
+                ap0, ap1, ap2 = al[p, 0], al[p, 1], al[p, 2]
+                alr0, alr1, alr2 = ap1 * r2 - ap2 * r1, ap2 * r0 - ap0 * r2, ap0 * r1 - ap1 * r0
+                wwr0, wwr1, wwr2 = wp1 * wr2 - wp2 * wr1, wp2 * wr0 - wp0 * wr2, wp0 * wr1 - wp1 * wr0
+                a0_, a1_, a2_ = a[p, 0] + alr0 + wwr0, a[p, 1] + alr1 + wwr1, a[p, 2] + alr2 + wwr2
+            else:
+                ap0 = ap1 = ap2 = a0_ = a1_ = a2_ = 0.0
+            wu0, wu1, wu2 = wp1 * u2 - wp2 * u1, wp2 * u0 - wp0 * u2, wp0 * u1 - wp1 * u0
+            qdd = qtt[i]
+            if prism:
+                al[i, 0], al[i, 1], al[i, 2] = ap0, ap1, ap2
+                a[i, 0] = a0_ + u0 * qdd + 2.0 * wu0 * qd
+                a[i, 1] = a1_ + u1 * qdd + 2.0 * wu1 * qd
+                a[i, 2] = a2_ + u2 * qdd + 2.0 * wu2 * qd
+            else:
+                al[i, 0], al[i, 1], al[i, 2] = ap0 + u0 * qdd + wu0 * qd, ap1 + u1 * qdd + wu1 * qd, ap2 + u2 * qdd + wu2 * qd
+                a[i, 0], a[i, 1], a[i, 2] = a0_, a1_, a2_
 
 
 @njit(cache=True)
@@ -321,4 +331,215 @@ def closure(q, tree, link, pos, rot, work, jacobian):
                 for e in range(3):
                     J[3 + e, k] += s * (ab[e, 0] * uk[0] + ab[e, 1] * uk[1] + ab[e, 2] * uk[2])
             k = parent[k]
+    return J
+
+
+@njit(cache=True)
+def _link_inertia(R, o, lk, mass, com, inertia, pc, Jg):
+    """Global CoG ``pc`` and inertia about it ``Jg`` of link ``lk``."""
+    for x in range(3):
+        pc[x] = o[lk, x] + R[lk, x, 0] * com[lk, 0] + R[lk, x, 1] * com[lk, 1] + R[lk, x, 2] * com[lk, 2]
+    for x in range(3):
+        for y in range(3):
+            s = 0.0
+            for i in range(3):
+                for j in range(3):
+                    s += R[lk, x, i] * inertia[lk, i, j] * R[lk, y, j]
+            Jg[x, y] = s
+
+
+@njit(cache=True)
+def mass_matrix(q, tree, body, work, M):
+    """The tree's mass matrix into ``M`` (composite rigid bodies, in global coordinates): the
+    subtree of link ``i`` moving rigidly with unit ``q̈_i`` has momentum p (linear) and L (about its
+    CoG c); joint ``j`` at or above ``i`` takes ``u_j·p`` (slide) or ``u_j·(L + (c - o_j) × p)``."""
+    jtype, parent, RJ, pJ = tree
+    mass, com, inertia = body
+    R, o, w, v, al, a, u = work
+    n = q.size
+    frames(q, np.zeros(n), np.empty(0), jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    mc, s1, th = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3))  # mass, first moment, inertia about 0
+    pc, Jg = np.empty(3), np.empty((3, 3))
+    for k in range(n):
+        if mass[k] > 0.0:
+            _link_inertia(R, o, k, mass, com, inertia, pc, Jg)
+            mc[k] = mass[k]
+            pp = pc[0] * pc[0] + pc[1] * pc[1] + pc[2] * pc[2]
+            for x in range(3):
+                s1[k, x] = mass[k] * pc[x]
+                for y in range(3):
+                    th[k, x, y] = Jg[x, y] + mass[k] * ((pp if x == y else 0.0) - pc[x] * pc[y])
+    for k in range(n - 1, 0, -1):
+        p = parent[k]
+        if p >= 0:
+            mc[p] += mc[k]
+            s1[p] += s1[k]
+            th[p] += th[k]
+    M[:, :] = 0.0
+    for i in range(n):
+        if mc[i] <= 0.0:
+            continue
+        c = (s1[i, 0] / mc[i], s1[i, 1] / mc[i], s1[i, 2] / mc[i])
+        cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+        ui = (u[i, 0], u[i, 1], u[i, 2])
+        if jtype[i] >= PRISMATIC:
+            pl = (mc[i] * ui[0], mc[i] * ui[1], mc[i] * ui[2])
+            L = (0.0, 0.0, 0.0)
+        else:
+            m = _cross(ui, (c[0] - o[i, 0], c[1] - o[i, 1], c[2] - o[i, 2]))
+            pl = (mc[i] * m[0], mc[i] * m[1], mc[i] * m[2])
+            Lx = [0.0, 0.0, 0.0]
+            for x in range(3):
+                for y in range(3):
+                    Jc = th[i, x, y] - mc[i] * ((cc if x == y else 0.0) - c[x] * c[y])
+                    Lx[x] += Jc * ui[y]
+            L = (Lx[0], Lx[1], Lx[2])
+        j = i
+        while j >= 0:
+            uj = (u[j, 0], u[j, 1], u[j, 2])
+            if jtype[j] >= PRISMATIC:
+                m_ = uj[0] * pl[0] + uj[1] * pl[1] + uj[2] * pl[2]
+            else:
+                r = _cross((c[0] - o[j, 0], c[1] - o[j, 1], c[2] - o[j, 2]), pl)
+                m_ = uj[0] * (L[0] + r[0]) + uj[1] * (L[1] + r[1]) + uj[2] * (L[2] + r[2])
+            M[j, i] = m_
+            M[i, j] = m_
+            j = parent[j]
+    return M
+
+
+@njit(cache=True)
+def inertial_forces(q, qt, qtt, tree, body, gravity, work, h):
+    """``M(q)·q̈ + h(q, q̇)``: the generalized inertia forces minus gravity's (the equations of
+    motion are ``M·q̈ + h = Q``; ``q̈ = 0`` gives ``h``), by a forward pass of the link accelerations and a
+    backward pass of the subtrees' forces and moments (recursive Newton-Euler, global frame)."""
+    jtype, parent, RJ, pJ = tree
+    mass, com, inertia = body
+    R, o, w, v, al, a, u = work
+    n = q.size
+    frames(q, qt, qtt, jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    F, N = np.zeros((n, 3)), np.zeros((n, 3))  # subtree force, moment about o_k
+    pc, Jg = np.empty(3), np.empty((3, 3))
+    for k in range(n):
+        if mass[k] > 0.0:
+            _link_inertia(R, o, k, mass, com, inertia, pc, Jg)
+            r = (pc[0] - o[k, 0], pc[1] - o[k, 1], pc[2] - o[k, 2])
+            wk, ak = (w[k, 0], w[k, 1], w[k, 2]), (al[k, 0], al[k, 1], al[k, 2])
+            ar, wr = _cross(ak, r), _cross(wk, r)
+            wwr = _cross(wk, wr)
+            f = (mass[k] * (a[k, 0] + ar[0] + wwr[0] - gravity[0]), mass[k] * (a[k, 1] + ar[1] + wwr[1] - gravity[1]),
+                 mass[k] * (a[k, 2] + ar[2] + wwr[2] - gravity[2]))
+            Jw = (Jg[0, 0] * wk[0] + Jg[0, 1] * wk[1] + Jg[0, 2] * wk[2], Jg[1, 0] * wk[0] + Jg[1, 1] * wk[1]
+                  + Jg[1, 2] * wk[2], Jg[2, 0] * wk[0] + Jg[2, 1] * wk[1] + Jg[2, 2] * wk[2])
+            wJw = _cross(wk, Jw)
+            rf = _cross(r, f)
+            for x in range(3):
+                F[k, x] = f[x]
+                N[k, x] = Jg[x, 0] * ak[0] + Jg[x, 1] * ak[1] + Jg[x, 2] * ak[2] + wJw[x] + rf[x]
+    for k in range(n - 1, -1, -1):
+        uk = (u[k, 0], u[k, 1], u[k, 2])
+        if jtype[k] >= PRISMATIC:
+            h[k] = uk[0] * F[k, 0] + uk[1] * F[k, 1] + uk[2] * F[k, 2]
+        else:
+            h[k] = uk[0] * N[k, 0] + uk[1] * N[k, 1] + uk[2] * N[k, 2]
+        p = parent[k]
+        if p >= 0:
+            d = _cross((o[k, 0] - o[p, 0], o[k, 1] - o[p, 1], o[k, 2] - o[p, 2]), (F[k, 0], F[k, 1], F[k, 2]))
+            for x in range(3):
+                F[p, x] += F[k, x]
+                N[p, x] += N[k, x] + d[x]
+    return h
+
+
+@njit(cache=True)
+def _gradient(R, o, w, v, jtype, parent, u, link, local, axis, sign, s, g, idx):
+    """The gradient ``∂x/∂q`` of spring ``s`` into ``g`` (entries ``idx[:count]``, the rest zero);
+    returns (x, ẋ, count)."""
+    x, xt, p0, p1, a0, dd = spring_state(R, o, w, v, link, local, axis, sign, s)
+    count = 0
+    k = link[s, 1]
+    while k >= 0:
+        if jtype[k] >= PRISMATIC:
+            gk = u[k, 0] * a0[0] + u[k, 1] * a0[1] + u[k, 2] * a0[2]
+        else:
+            m = _cross((u[k, 0], u[k, 1], u[k, 2]), (p1[0] - o[k, 0], p1[1] - o[k, 1], p1[2] - o[k, 2]))
+            gk = m[0] * a0[0] + m[1] * a0[1] + m[2] * a0[2]
+        g[k] = sign[s] * gk
+        idx[count] = k
+        count += 1
+        k = parent[k]
+    k = link[s, 0]
+    while k >= 0:
+        if jtype[k] >= PRISMATIC:
+            gk = -(u[k, 0] * a0[0] + u[k, 1] * a0[1] + u[k, 2] * a0[2])
+        else:
+            uk = (u[k, 0], u[k, 1], u[k, 2])
+            m = _cross(uk, (p0[0] - o[k, 0], p0[1] - o[k, 1], p0[2] - o[k, 2]))
+            ua = _cross(uk, a0)
+            gk = -(m[0] * a0[0] + m[1] * a0[1] + m[2] * a0[2]) + ua[0] * dd[0] + ua[1] * dd[1] + ua[2] * dd[2]
+        new = True
+        for i in range(count):
+            if idx[i] == k:
+                new = False
+        if new:
+            g[k] = sign[s] * gk
+            idx[count] = k
+            count += 1
+        else:
+            g[k] += sign[s] * gk
+        k = parent[k]
+    return x, xt, count
+
+
+@njit(cache=True)
+def generalized_forces(q, qt, b, a_, c, tree, body, gravity, springs, coord, csign, spring_of, work, scratch, out):
+    """The right-hand side ``Q - h`` of the equations of motion ``M·q̈ = Q - h`` on the tree
+    coordinates: the DOFs' linear pieces ``f = b·x + a + c·ẋ`` as ``Q = -f·∂x/∂q``, minus the
+    inertia forces at zero joint accelerations and gravity's."""
+    jtype, parent, RJ, pJ = tree
+    link, local, axis, sign = springs
+    R, o, w, v, al, a, u = work
+    n = q.size
+    inertial_forces(q, qt, scratch[0], tree, body, gravity, work, out)  # leaves the frames of (q, q̇) in work
+    for i in range(n):
+        out[i] = -out[i]
+    g, idx = np.zeros(n), np.empty(2 * n, dtype=np.int64)
+    for d in range(coord.size):
+        j = coord[d]
+        if j >= 0:
+            x, xt = csign[d] * q[j], csign[d] * qt[j]
+            out[j] -= csign[d] * (b[d] * x + a_[d] + c[d] * xt)
+            continue
+        x, xt, count = _gradient(R, o, w, v, jtype, parent, u, link, local, axis, sign, spring_of[d], g, idx)
+        f = b[d] * x + a_[d] + c[d] * xt
+        for i in range(count):
+            out[idx[i]] -= f * g[idx[i]]
+            g[idx[i]] = 0.0
+    return out
+
+
+@njit(cache=True)
+def force_jacobian(q, qt, b, c, fq, fqt, tree, springs, coord, csign, spring_of, work, J):
+    """``-fq·∂Q/∂q - fqt·∂Q/∂q̇`` of the DOFs' linear pieces, without the springs' geometric terms
+    (their axes and lever arms held): ``Σ (fq·b + fqt·c)·g·gᵀ`` (the inertia forces' derivatives
+    are left out too; Newton's contraction takes the rest)."""
+    jtype, parent, RJ, pJ = tree
+    link, local, axis, sign = springs
+    R, o, w, v, al, a, u = work
+    n = q.size
+    frames(q, qt, np.empty(0), jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    J[:, :] = 0.0
+    g, idx = np.zeros(n), np.empty(2 * n, dtype=np.int64)
+    for d in range(coord.size):
+        k = fq * b[d] + fqt * c[d]
+        j = coord[d]
+        if j >= 0:
+            J[j, j] += k
+            continue
+        _, _, count = _gradient(R, o, w, v, jtype, parent, u, link, local, axis, sign, spring_of[d], g, idx)
+        for i in range(count):
+            for m in range(count):
+                J[idx[i], idx[m]] += k * g[idx[i]] * g[idx[m]]
+        for i in range(count):
+            g[idx[i]] = 0.0
     return J

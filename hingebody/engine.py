@@ -29,7 +29,7 @@ from exudyn.utilities import (
 )
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 from exudyn.rigidBodyUtilities import HomogeneousTransformation, TreeLink
-from exudyn.utilities import CoordinateVectorConstraint, MarkerNodeCoordinates
+from exudyn.utilities import CoordinateVectorConstraint, MarkerNodeCoordinates, NodeGenericODE2, ObjectGenericODE2
 
 from . import _kinematics, _lawkernel, _tree
 from .errors import SimulationError, expect
@@ -46,6 +46,7 @@ CROSS_MASS_FRACTION = 1e-3  # mass of a universal joint's cross, of the lighter 
 PIECE_NAMES = ("stiffness", "offset", "damping")  # connector parameters of a linear piece b, a, c
 ENGINES = ("redundant", "tree")  # rigid bodies and joint constraints; minimal (joint) coordinates
 ENGINE_VARIABLE = "HINGEBODY_ENGINE"  # the environment's choice of engine where none is given
+TREE_OBJECT = "generic"  # the tree engine's exudyn object: "generic" (ObjectGenericODE2) or "kinematic tree"
 
 
 @dataclass(frozen=True)
@@ -194,14 +195,22 @@ class CrashModel:
         weakref.finalize(self, _release, self._sc, mbs)
         plan = self._plan = _TreePlan(v, sc.speed)
         g = [0.0, 0.0, -9.81] if sc.gravity else [0.0, 0.0, 0.0]
-        links = [TreeLink(linkInertia=RigidBodyInertia(mass=m, inertiaTensor=j, com=c.tolist(), inertiaTensorAtCOM=True),
-                          jointType=_JOINT_TYPES[t], parent=p,
-                          jointHT=HomogeneousTransformation(rj, pj.tolist()), graphicsDataList=[])
-                 for t, p, rj, pj, m, c, j in zip(plan.jtype, plan.parent, plan.RJ, plan.pJ, *plan.inertia())]
-        self._tree = mbs.CreateKinematicTree(listOfTreeLinks=links, initialCoordinates_t=plan.qt0,
-                                             gravity=g, show=False)
+        self._tree_object = TREE_OBJECT
+        if TREE_OBJECT == "kinematic tree":  # exudyn's ObjectKinematicTree (measured slower, see docs/benchmarks.md)
+            links = [TreeLink(linkInertia=RigidBodyInertia(mass=m, inertiaTensor=j, com=c.tolist(),
+                                                           inertiaTensorAtCOM=True),
+                              jointType=_JOINT_TYPES[t], parent=p,
+                              jointHT=HomogeneousTransformation(rj, pj.tolist()), graphicsDataList=[])
+                     for t, p, rj, pj, m, c, j in zip(plan.jtype, plan.parent, plan.RJ, plan.pJ, *plan.inertia())]
+            self._tree = mbs.CreateKinematicTree(listOfTreeLinks=links, initialCoordinates_t=plan.qt0,
+                                                 gravity=g, show=False)
+            node = mbs.GetObject(self._tree)["nodeNumber"]
+        else:
+            n = len(plan.jtype)
+            node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=[0.0] * n,
+                                               initialCoordinates_t=plan.qt0, numberOfODE2Coordinates=n))
+            self._tree = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=np.zeros((n, n))))
         self._closures = []
-        node = mbs.GetObject(self._tree)["nodeNumber"]
         m_tree = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=node))
         m_none = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=mbs.AddNode(NodePointGround())))
         for closure in plan.closures:
@@ -217,9 +226,14 @@ class CrashModel:
         self._bodies = {b.name: k for k, b in enumerate(v.bodies)}
         self._crosses = [(None, m) for m in plan.cross_mass]
         n_steps = self.n_steps_for(sc)
-        self._kin = _TreeKinematics(mbs, plan, self._tree_points(), n_steps)
-        self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, self._kin)
-        mbs.SetObjectParameter(self._tree, "forceUserFunction", self._stepper.forces)
+        self._kin = _TreeKinematics(mbs, plan, self._tree_points(), n_steps, g)
+        st = self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, self._kin)
+        if TREE_OBJECT == "kinematic tree":
+            mbs.SetObjectParameter(self._tree, "forceUserFunction", st.forces)
+        else:
+            for name, uf in (("forceUserFunction", st.generalized), ("massMatrixUserFunction", st.mass),
+                             ("jacobianUserFunction", st.jacobian)):
+                mbs.SetObjectParameter(self._tree, name, uf)
         mbs.Assemble()
         self._settings = self._solver_settings()
 
@@ -269,7 +283,12 @@ class CrashModel:
 
     def _solver_settings(self) -> exu.SimulationSettings:
         self.n_steps = self.n_steps_for(self.scenario)
-        return _settings(self.n_steps, self.scenario.step)
+        s = _settings(self.n_steps, self.scenario.step)
+        if self.engine == "tree" and self._tree_object == "generic":
+            # the compiled Jacobian is cheap: a fresh one every step takes 2.5 Newton iterations a
+            # step instead of 7 (the modified Newton's contraction on an old one)
+            s.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
+        return s
 
     def mobility(self) -> dict[str, int]:
         """Degrees of freedom and redundant constraints of the assembled joints (exudyn's
@@ -707,9 +726,15 @@ class _TreeKinematics:
     per read), the state recorded once per step, and the traces of the redundant engine computed
     from the recorded states' body poses with the same formulas (:func:`_kinematics.history`)."""
 
-    def __init__(self, mbs, plan: _TreePlan, points: dict[str, list], n_steps: int) -> None:
+    def __init__(self, mbs, plan: _TreePlan, points: dict[str, list], n_steps: int, gravity: list[float]) -> None:
         self.data = mbs.systemData
         n = len(plan.jtype)
+        masses, coms, inertias = plan.inertia()
+        self.body_inertia = (np.array(masses, dtype=float), np.array(coms, dtype=float).reshape(-1, 3),
+                             np.array(inertias, dtype=float).reshape(-1, 3, 3))
+        self.gravity = np.array(gravity, dtype=float)
+        self.M, self.J = np.zeros((n, n)), np.zeros((n, n))
+        self.scratch = (np.zeros(n),)
         self.tree = (np.array(plan.jtype, dtype=np.int64), np.array(plan.parent, dtype=np.int64),
                      np.array(plan.RJ, dtype=float).reshape(-1, 3, 3), np.array(plan.pJ, dtype=float).reshape(-1, 3))
         sp = plan.springs
@@ -747,6 +772,17 @@ class _TreeKinematics:
     def forces(self, q, qt, coef: np.ndarray) -> np.ndarray:
         return _tree.forces(q, qt, coef[0], coef[1], coef[2], self.tree, self.springs, *self.dof_map, self.work,
                             self.out)
+
+    def generalized(self, q, qt, coef: np.ndarray) -> np.ndarray:
+        return _tree.generalized_forces(q, qt, coef[0], coef[1], coef[2], self.tree, self.body_inertia, self.gravity,
+                                        self.springs, *self.dof_map, self.work, self.scratch, self.out)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        return _tree.mass_matrix(q, self.tree, self.body_inertia, self.work, self.M)
+
+    def jacobian(self, q, qt, coef: np.ndarray, fq: float, fqt: float) -> np.ndarray:
+        return _tree.force_jacobian(q, qt, coef[0], coef[2], fq, fqt, self.tree, self.springs, *self.dof_map,
+                                    self.work, self.J)
 
     def record(self, k: int, t: float) -> None:
         d = self.data
@@ -941,6 +977,16 @@ class _TreeStepper(_Stepper):
     def forces(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
         """The tree's ``forceUserFunction``: every DOF's linear piece as generalized forces."""
         return self.kin.forces(np.asarray(q), np.asarray(q_t), self.coef)
+
+    def generalized(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
+        """The generic object's ``forceUserFunction``: spring forces minus inertia and gravity forces."""
+        return self.kin.generalized(np.asarray(q), np.asarray(q_t), self.coef)
+
+    def mass(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
+        return self.kin.mass_matrix(np.asarray(q))
+
+    def jacobian(self, mbs, t: float, itemNumber, q, q_t, fODE2: float, fODE2_t: float) -> np.ndarray:
+        return self.kin.jacobian(np.asarray(q), np.asarray(q_t), self.coef, fODE2, fODE2_t)
 
 
 @contextmanager
