@@ -349,7 +349,7 @@ def _link_inertia(R, o, lk, mass, com, inertia, pc, Jg):
 
 
 @njit(cache=True)
-def mass_matrix(q, tree, body, work, M):
+def mass_matrix(q, tree, body, work, scratch, M):
     """The tree's mass matrix into ``M`` (composite rigid bodies, in global coordinates): the
     subtree of link ``i`` moving rigidly with unit ``q̈_i`` has momentum p (linear) and L (about its
     CoG c); joint ``j`` at or above ``i`` takes ``u_j·p`` (slide) or ``u_j·(L + (c - o_j) × p)``."""
@@ -357,9 +357,11 @@ def mass_matrix(q, tree, body, work, M):
     mass, com, inertia = body
     R, o, w, v, al, a, u = work
     n = q.size
-    frames(q, np.zeros(n), np.empty(0), jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
-    mc, s1, th = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3))  # mass, first moment, inertia about 0
-    pc, Jg = np.empty(3), np.empty((3, 3))
+    zero, mc, s1, th, _, _, pc, Jg = scratch[:8]  # mc, s1, th: mass, first moment, inertia about 0
+    frames(q, zero, zero[:0], jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    mc[:] = 0.0
+    s1[:, :] = 0.0
+    th[:, :, :] = 0.0
     for k in range(n):
         if mass[k] > 0.0:
             _link_inertia(R, o, k, mass, com, inertia, pc, Jg)
@@ -409,7 +411,7 @@ def mass_matrix(q, tree, body, work, M):
 
 
 @njit(cache=True)
-def inertial_forces(q, qt, qtt, tree, body, gravity, work, h):
+def inertial_forces(q, qt, qtt, tree, body, gravity, work, scratch, h):
     """``M(q)·q̈ + h(q, q̇)``: the generalized inertia forces minus gravity's (the equations of
     motion are ``M·q̈ + h = Q``; ``q̈ = 0`` gives ``h``), by a forward pass of the link accelerations and a
     backward pass of the subtrees' forces and moments (recursive Newton-Euler, global frame)."""
@@ -418,8 +420,9 @@ def inertial_forces(q, qt, qtt, tree, body, gravity, work, h):
     R, o, w, v, al, a, u = work
     n = q.size
     frames(q, qt, qtt, jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
-    F, N = np.zeros((n, 3)), np.zeros((n, 3))  # subtree force, moment about o_k
-    pc, Jg = np.empty(3), np.empty((3, 3))
+    F, N, pc, Jg = scratch[4], scratch[5], scratch[6], scratch[7]  # subtree force, moment about o_k
+    F[:, :] = 0.0
+    N[:, :] = 0.0
     for k in range(n):
         if mass[k] > 0.0:
             _link_inertia(R, o, k, mass, com, inertia, pc, Jg)
@@ -500,10 +503,10 @@ def generalized_forces(q, qt, b, a_, c, tree, body, gravity, springs, coord, csi
     link, local, axis, sign = springs
     R, o, w, v, al, a, u = work
     n = q.size
-    inertial_forces(q, qt, scratch[0], tree, body, gravity, work, out)  # leaves the frames of (q, q̇) in work
+    inertial_forces(q, qt, scratch[0], tree, body, gravity, work, scratch, out)  # leaves the frames in work
     for i in range(n):
         out[i] = -out[i]
-    g, idx = np.zeros(n), np.empty(2 * n, dtype=np.int64)
+    g, idx = scratch[8], scratch[9]
     for d in range(coord.size):
         j = coord[d]
         if j >= 0:
@@ -519,7 +522,7 @@ def generalized_forces(q, qt, b, a_, c, tree, body, gravity, springs, coord, csi
 
 
 @njit(cache=True)
-def force_jacobian(q, qt, b, c, fq, fqt, tree, springs, coord, csign, spring_of, work, J):
+def force_jacobian(q, qt, b, c, fq, fqt, tree, springs, coord, csign, spring_of, work, scratch, J):
     """``-fq·∂Q/∂q - fqt·∂Q/∂q̇`` of the DOFs' linear pieces, without the springs' geometric terms
     (their axes and lever arms held): ``Σ (fq·b + fqt·c)·g·gᵀ`` (the inertia forces' derivatives
     are left out too; Newton's contraction takes the rest)."""
@@ -527,9 +530,9 @@ def force_jacobian(q, qt, b, c, fq, fqt, tree, springs, coord, csign, spring_of,
     link, local, axis, sign = springs
     R, o, w, v, al, a, u = work
     n = q.size
-    frames(q, qt, np.empty(0), jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    frames(q, qt, scratch[0][:0], jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
     J[:, :] = 0.0
-    g, idx = np.zeros(n), np.empty(2 * n, dtype=np.int64)
+    g, idx = scratch[8], scratch[9]
     for d in range(coord.size):
         k = fq * b[d] + fqt * c[d]
         j = coord[d]

@@ -288,6 +288,9 @@ class CrashModel:
             # the compiled Jacobian is cheap: a fresh one every step takes 2.5 Newton iterations a
             # step instead of 7 (the modified Newton's contraction on an old one)
             s.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
+            # a few dozen coordinates: the dense solver assembles the object's matrices without
+            # sparse triplets (0.83 against 0.89-0.92 s CPU per GCM crash)
+            s.linearSolver.solverType = exu.LinearSolverType.EXUdense
         return s
 
     def mobility(self) -> dict[str, int]:
@@ -734,7 +737,10 @@ class _TreeKinematics:
                              np.array(inertias, dtype=float).reshape(-1, 3, 3))
         self.gravity = np.array(gravity, dtype=float)
         self.M, self.J = np.zeros((n, n)), np.zeros((n, n))
-        self.scratch = (np.zeros(n),)
+        # zeros, then composite masses, first moments, inertias, subtree forces, moments, a CoG, an
+        # inertia tensor, a gradient (kept zero between uses) and its entries
+        self.scratch = (np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3)),
+                        np.zeros((n, 3)), np.zeros(3), np.zeros((3, 3)), np.zeros(n), np.zeros(2 * n, dtype=np.int64))
         self.tree = (np.array(plan.jtype, dtype=np.int64), np.array(plan.parent, dtype=np.int64),
                      np.array(plan.RJ, dtype=float).reshape(-1, 3, 3), np.array(plan.pJ, dtype=float).reshape(-1, 3))
         sp = plan.springs
@@ -778,11 +784,11 @@ class _TreeKinematics:
                                         self.springs, *self.dof_map, self.work, self.scratch, self.out)
 
     def mass_matrix(self, q) -> np.ndarray:
-        return _tree.mass_matrix(q, self.tree, self.body_inertia, self.work, self.M)
+        return _tree.mass_matrix(q, self.tree, self.body_inertia, self.work, self.scratch, self.M)
 
     def jacobian(self, q, qt, coef: np.ndarray, fq: float, fqt: float) -> np.ndarray:
         return _tree.force_jacobian(q, qt, coef[0], coef[2], fq, fqt, self.tree, self.springs, *self.dof_map,
-                                    self.work, self.J)
+                                    self.work, self.scratch, self.J)
 
     def record(self, k: int, t: float) -> None:
         d = self.data
