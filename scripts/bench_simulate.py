@@ -4,6 +4,7 @@ previous engine.
     python scripts/bench_simulate.py                      # all vehicles, best of 3 runs each
     python scripts/bench_simulate.py --repeat 5 vehicles/gcm
     python scripts/bench_simulate.py --against a5471b7    # the engine to compare with (git revision)
+    python scripts/bench_simulate.py --tree vehicles/gcm  # the tree engine against the redundant one
 
 Per vehicle and scenario: bodies, springs, steps, CPU and wall seconds per crash (best of N,
 model re-used), Newton iterations per step, repeated solves (a hinge changed its linear piece),
@@ -12,12 +13,16 @@ Every crash runs in a fresh worker process, alternating between this engine and 
 one (its package and vehicles extracted from git at ``--against``, each with its own vehicle
 data), so that a busy machine slows both alike; the ratio is previous CPU / this CPU. Then,
 for the 3-D check vehicle: a fresh build and run against a re-run of the built model.
+
+With ``--tree``, "this" is the tree engine (minimal coordinates, ``engine="tree"``) and
+"previous" the redundant engine of the same checkout, alternating in fresh workers as above.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tarfile
@@ -74,19 +79,27 @@ def previous_tree(rev: str, into: Path) -> Path:
     return into
 
 
-def worker(root: Path, path: Path, scenario: str, runs: int) -> dict:
+def worker(root: Path, path: Path, scenario: str, runs: int, engine: str | None = None) -> dict:
+    env = dict(os.environ)
+    env.pop("HINGEBODY_ENGINE", None)
+    if engine:
+        env["HINGEBODY_ENGINE"] = engine  # CrashModel's choice where none is given
     out = subprocess.run([sys.executable, "-c", WORKER, str(root), str(path), scenario, str(runs)],
-                         capture_output=True, text=True, check=True, cwd=root)
+                         capture_output=True, text=True, check=True, cwd=root, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def bench(path: Path, repeat: int, old_root: Path | None) -> list[dict]:
+def bench(path: Path, repeat: int, old_root: Path | None, tree: bool = False) -> list[dict]:
     v = hb.load_vehicle(path)
     old_path = old_root / path.relative_to(ROOT) if old_root else None
     rows = []
     for name in v.scenarios:
         new, old = [], []
         for _ in range(repeat):  # alternate, one crash per worker after one warm-up in it
+            if tree:
+                new.append(worker(ROOT, path, name, 2, "tree"))
+                old.append(worker(ROOT, path, name, 2, "redundant"))
+                continue
             new.append(worker(ROOT, path, name, 2))
             if old_path is not None and old_path.exists():
                 old.append(worker(old_root, old_path, name, 2))
@@ -128,12 +141,15 @@ def main() -> None:
     ap.add_argument("vehicles", nargs="*", type=Path, help="vehicle files (default: all shipped)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--against", default=PREVIOUS, help="git revision of the engine to compare with ('' for none)")
+    ap.add_argument("--tree", action="store_true",
+                    help="the tree engine against the redundant engine of this checkout (ignores --against)")
     ap.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     with tempfile.TemporaryDirectory() as tmp:
-        old_root = previous_tree(args.against, Path(tmp)) if args.against else None
-        rows = [r for p in (args.vehicles or vehicle_files()) for r in bench(p.resolve(), args.repeat, old_root)]
+        old_root = previous_tree(args.against, Path(tmp)) if args.against and not args.tree else None
+        rows = [r for p in (args.vehicles or vehicle_files())
+                for r in bench(p.resolve(), args.repeat, old_root, args.tree)]
     reuse = reuse_vs_fresh(ROOT / "vehicles" / "frame3d", args.repeat)
     print()
     print(" | ".join(f"{k}: {v:.3f}" if isinstance(v, float) else f"{k}: {v}" for k, v in reuse.items()))
