@@ -339,13 +339,19 @@ def _link_inertia(R, o, lk, mass, com, inertia, pc, Jg):
     """Global CoG ``pc`` and inertia about it ``Jg`` of link ``lk``."""
     for x in range(3):
         pc[x] = o[lk, x] + R[lk, x, 0] * com[lk, 0] + R[lk, x, 1] * com[lk, 1] + R[lk, x, 2] * com[lk, 2]
-    for x in range(3):
-        for y in range(3):
-            s = 0.0
-            for i in range(3):
-                for j in range(3):
-                    s += R[lk, x, i] * inertia[lk, i, j] * R[lk, y, j]
-            Jg[x, y] = s
+    for i in range(3):  # Jg = R·(J·Rᵀ)
+        t0 = inertia[lk, i, 0] * R[lk, 0, 0] + inertia[lk, i, 1] * R[lk, 0, 1] + inertia[lk, i, 2] * R[lk, 0, 2]
+        t1 = inertia[lk, i, 0] * R[lk, 1, 0] + inertia[lk, i, 1] * R[lk, 1, 1] + inertia[lk, i, 2] * R[lk, 1, 2]
+        t2 = inertia[lk, i, 0] * R[lk, 2, 0] + inertia[lk, i, 1] * R[lk, 2, 1] + inertia[lk, i, 2] * R[lk, 2, 2]
+        for x in range(3):
+            if i == 0:
+                Jg[x, 0] = R[lk, x, i] * t0
+                Jg[x, 1] = R[lk, x, i] * t1
+                Jg[x, 2] = R[lk, x, i] * t2
+            else:
+                Jg[x, 0] += R[lk, x, i] * t0
+                Jg[x, 1] += R[lk, x, i] * t1
+                Jg[x, 2] += R[lk, x, i] * t2
 
 
 @njit(cache=True)
@@ -546,3 +552,163 @@ def force_jacobian(q, qt, b, c, fq, fqt, tree, springs, coord, csign, spring_of,
         for i in range(count):
             g[idx[i]] = 0.0
     return J
+
+
+# ---------------------------------------------------------------- packed entry points
+# A call from Python unboxes every array argument (about 0.3 µs each); the solver's user
+# functions are called some 20,000 times a crash, so the model's arrays travel as two flat
+# buffers, an int64 ``I`` and a float64 ``F``, laid out by :func:`pack` and viewed by ``_views``.
+
+INT_FIELDS = (("jtype", 1), ("parent", 1), ("link", 2), ("coord", 1), ("spring_of", 1), ("idx", 1),
+              ("closure_link", 2))
+FLOAT_FIELDS = (("RJ", 3), ("pJ", 2), ("mass", 1), ("com", 2), ("inertia", 3), ("gravity", 1), ("local", 3),
+                ("axis", 2), ("sign", 1), ("csign", 1), ("closure_pos", 3), ("closure_rot", 4),
+                ("R", 3), ("o", 2), ("w", 2), ("v", 2), ("al", 2), ("a", 2), ("u", 2),
+                ("zero", 1), ("mc", 1), ("s1", 2), ("th", 3), ("F", 2), ("N", 2), ("pc", 1), ("Jg", 2),
+                ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 2))
+
+
+def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The buffers ``I`` and ``F`` of the named arrays (every field of INT_FIELDS and FLOAT_FIELDS):
+    a header of each field's shape (4 entries), then the data."""
+    head, ints, floats = [], [], []
+    for fields, dtype, data in ((INT_FIELDS, np.int64, ints), (FLOAT_FIELDS, np.float64, floats)):
+        for name, ndim in fields:
+            a = np.ascontiguousarray(arrays[name], dtype=dtype)
+            if a.ndim != ndim:
+                raise ValueError(f"{name}: {a.ndim} dimensions, expected {ndim}")
+            head.extend(list(a.shape) + [1] * (4 - ndim))
+            data.append(a.ravel())
+    I = np.concatenate([np.array([len(head) + 1] + head, dtype=np.int64), *ints])
+    return I, np.concatenate(floats)
+
+
+@njit(cache=True)
+def _i1(I, h, k):
+    s = I[1 + 4 * h]
+    return I[k:k + s], k + s
+
+
+@njit(cache=True)
+def _i2(I, h, k):
+    s0, s1 = I[1 + 4 * h], I[2 + 4 * h]
+    return I[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
+
+
+@njit(cache=True)
+def _f1(I, F, h, k):
+    s = I[1 + 4 * h]
+    return F[k:k + s], k + s
+
+
+@njit(cache=True)
+def _f2(I, F, h, k):
+    s0, s1 = I[1 + 4 * h], I[2 + 4 * h]
+    return F[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
+
+
+@njit(cache=True)
+def _f3(I, F, h, k):
+    s0, s1, s2 = I[1 + 4 * h], I[2 + 4 * h], I[3 + 4 * h]
+    return F[k:k + s0 * s1 * s2].reshape((s0, s1, s2)), k + s0 * s1 * s2
+
+
+@njit(cache=True)
+def _f4(I, F, h, k):
+    s0, s1, s2, s3 = I[1 + 4 * h], I[2 + 4 * h], I[3 + 4 * h], I[4 + 4 * h]
+    return F[k:k + s0 * s1 * s2 * s3].reshape((s0, s1, s2, s3)), k + s0 * s1 * s2 * s3
+
+
+@njit(cache=True)
+def _views(I, F):
+    """The model's arrays in the buffers, as (ints, floats, work, scratch) tuples."""
+    k = I[0]
+    jtype, k = _i1(I, 0, k)
+    parent, k = _i1(I, 1, k)
+    link, k = _i2(I, 2, k)
+    coord, k = _i1(I, 3, k)
+    spring_of, k = _i1(I, 4, k)
+    idx, k = _i1(I, 5, k)
+    cl_link, k = _i2(I, 6, k)
+    h, k = 7, 0
+    RJ, k = _f3(I, F, h, k)
+    pJ, k = _f2(I, F, h + 1, k)
+    mass, k = _f1(I, F, h + 2, k)
+    com, k = _f2(I, F, h + 3, k)
+    inertia, k = _f3(I, F, h + 4, k)
+    gravity, k = _f1(I, F, h + 5, k)
+    local, k = _f3(I, F, h + 6, k)
+    axis, k = _f2(I, F, h + 7, k)
+    sign, k = _f1(I, F, h + 8, k)
+    csign, k = _f1(I, F, h + 9, k)
+    cl_pos, k = _f3(I, F, h + 10, k)
+    cl_rot, k = _f4(I, F, h + 11, k)
+    R, k = _f3(I, F, h + 12, k)
+    o, k = _f2(I, F, h + 13, k)
+    w, k = _f2(I, F, h + 14, k)
+    v, k = _f2(I, F, h + 15, k)
+    al, k = _f2(I, F, h + 16, k)
+    a, k = _f2(I, F, h + 17, k)
+    u, k = _f2(I, F, h + 18, k)
+    zero, k = _f1(I, F, h + 19, k)
+    mc, k = _f1(I, F, h + 20, k)
+    s1, k = _f2(I, F, h + 21, k)
+    th, k = _f3(I, F, h + 22, k)
+    Fs, k = _f2(I, F, h + 23, k)
+    Ns, k = _f2(I, F, h + 24, k)
+    pc, k = _f1(I, F, h + 25, k)
+    Jg, k = _f2(I, F, h + 26, k)
+    g, k = _f1(I, F, h + 27, k)
+    M, k = _f2(I, F, h + 28, k)
+    J, k = _f2(I, F, h + 29, k)
+    out, k = _f1(I, F, h + 30, k)
+    x, k = _f1(I, F, h + 31, k)
+    xt, k = _f1(I, F, h + 32, k)
+    C, k = _f2(I, F, h + 33, k)
+    CJ, k = _f2(I, F, h + 34, k)
+    tree = (jtype, parent, RJ, pJ)
+    body = (mass, com, inertia)
+    springs = (link, local, axis, sign)
+    dof_map = (coord, csign, spring_of)
+    work = (R, o, w, v, al, a, u)
+    scratch = (zero, mc, s1, th, Fs, Ns, pc, Jg, g, idx)
+    closures = (cl_link, cl_pos, cl_rot)
+    return tree, body, gravity, springs, dof_map, work, scratch, closures, (M, J, out, x, xt, C, CJ)
+
+
+@njit(cache=True)
+def packed_forces(q, qt, coef, I, F):
+    """:func:`generalized_forces` on the packed model."""
+    tree, body, gravity, springs, (coord, csign, spring_of), work, scratch, _, res = _views(I, F)
+    return generalized_forces(q, qt, coef[0], coef[1], coef[2], tree, body, gravity, springs, coord, csign,
+                              spring_of, work, scratch, res[2])
+
+
+@njit(cache=True)
+def packed_mass(q, I, F):
+    """:func:`mass_matrix` on the packed model."""
+    tree, body, _, _, _, work, scratch, _, res = _views(I, F)
+    return mass_matrix(q, tree, body, work, scratch, res[0])
+
+
+@njit(cache=True)
+def packed_jacobian(q, qt, coef, fq, fqt, I, F):
+    """:func:`force_jacobian` on the packed model."""
+    tree, _, _, springs, (coord, csign, spring_of), work, scratch, _, res = _views(I, F)
+    return force_jacobian(q, qt, coef[0], coef[2], fq, fqt, tree, springs, coord, csign, spring_of, work, scratch,
+                          res[1])
+
+
+@njit(cache=True)
+def packed_read(q, qt, I, F):
+    """:func:`read` on the packed model (new arrays)."""
+    tree, _, _, springs, (coord, csign, spring_of), work, _, _, _ = _views(I, F)
+    return read(q, qt, tree, springs, coord, csign, spring_of, work)
+
+
+@njit(cache=True)
+def packed_closure(q, k, jacobian, I, F):
+    """:func:`closure` ``k`` on the packed model (the tree's coordinates come first in ``q``)."""
+    tree, _, _, _, _, work, _, (cl_link, cl_pos, cl_rot), _ = _views(I, F)
+    n = tree[0].size
+    return closure(q[:n], tree, cl_link[k], cl_pos[k], cl_rot[k], work, jacobian)

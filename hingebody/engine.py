@@ -210,15 +210,6 @@ class CrashModel:
             node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=[0.0] * n,
                                                initialCoordinates_t=plan.qt0, numberOfODE2Coordinates=n))
             self._tree = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=np.zeros((n, n))))
-        self._closures = []
-        m_tree = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=node))
-        m_none = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=mbs.AddNode(NodePointGround())))
-        for closure in plan.closures:
-            c = _Closure(closure, plan)
-            self._closures.append(c)  # the user functions must outlive the constraint
-            mbs.AddObject(CoordinateVectorConstraint(
-                markerNumbers=[m_tree, m_none], scalingMarker0=np.zeros((6, 1)), constraintUserFunction=c.equations,
-                jacobianUserFunction=c.jacobian))
         self.dofs = plan.dofs
         self.wall_x = plan.wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
         plan.add_contacts(v, self.wall_x)
@@ -227,6 +218,15 @@ class CrashModel:
         self._crosses = [(None, m) for m in plan.cross_mass]
         n_steps = self.n_steps_for(sc)
         self._kin = _TreeKinematics(mbs, plan, self._tree_points(), n_steps, g)
+        self._closures = []
+        m_tree = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=node))
+        m_none = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=mbs.AddNode(NodePointGround())))
+        for k in range(len(plan.closures)):
+            c = _Closure(self._kin, k)
+            self._closures.append(c)  # the user functions must outlive the constraint
+            mbs.AddObject(CoordinateVectorConstraint(
+                markerNumbers=[m_tree, m_none], scalingMarker0=np.zeros((6, 1)), constraintUserFunction=c.equations,
+                jacobianUserFunction=c.jacobian))
         st = self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, self._kin)
         if TREE_OBJECT == "kinematic tree":
             mbs.SetObjectParameter(self._tree, "forceUserFunction", st.forces)
@@ -705,23 +705,16 @@ class _TreePlan:
 
 
 class _Closure:
-    """A loop closure's constraint equations and their Jacobian, compiled (:func:`_tree.closure`)."""
+    """A loop closure's constraint equations and their Jacobian (:func:`_tree.closure`, compiled)."""
 
-    def __init__(self, closure: tuple, plan: _TreePlan) -> None:
-        (l0, p0, r0), (l1, p1, r1) = closure
-        n = len(plan.jtype)
-        self.tree = (np.array(plan.jtype, dtype=np.int64), np.array(plan.parent, dtype=np.int64),
-                     np.array(plan.RJ, dtype=float).reshape(-1, 3, 3), np.array(plan.pJ, dtype=float).reshape(-1, 3))
-        self.args = (np.array([l0, l1], dtype=np.int64), np.array([p0, p1], dtype=float),
-                     np.array([r0, r1], dtype=float))
-        self.work = (np.zeros((n, 3, 3)), *(np.zeros((n, 3)) for _ in range(6)))
-        self.n = n
+    def __init__(self, kin: _TreeKinematics, k: int) -> None:
+        self.kin, self.k = kin, k
 
     def equations(self, mbs, t, itemNumber, q, q_t, velocityLevel):
-        return _tree.closure(np.asarray(q)[:self.n], self.tree, *self.args, self.work, False)[:, 0]
+        return _tree.packed_closure(np.asarray(q, dtype=float), self.k, False, *self.kin.packed)[:, 0]
 
     def jacobian(self, mbs, t, itemNumber, q, q_t, velocityLevel):
-        return _tree.closure(np.asarray(q)[:self.n], self.tree, *self.args, self.work, True)
+        return _tree.packed_closure(np.asarray(q, dtype=float), self.k, True, *self.kin.packed)
 
 
 class _TreeKinematics:
@@ -737,6 +730,24 @@ class _TreeKinematics:
                              np.array(inertias, dtype=float).reshape(-1, 3, 3))
         self.gravity = np.array(gravity, dtype=float)
         self.M, self.J = np.zeros((n, n)), np.zeros((n, n))
+        nd, nc = len(plan.coord), len(plan.closures)
+        sp = plan.springs
+        self.packed = _tree.pack({
+            "jtype": plan.jtype, "parent": plan.parent,
+            "link": np.array([[s[0], s[2]] for s in sp], dtype=np.int64).reshape(-1, 2),
+            "coord": plan.coord, "spring_of": plan.spring_of, "idx": np.zeros(2 * n, dtype=np.int64),
+            "closure_link": np.array([[c[0][0], c[1][0]] for c in plan.closures], dtype=np.int64).reshape(-1, 2),
+            "RJ": np.array(plan.RJ).reshape(-1, 3, 3), "pJ": np.array(plan.pJ).reshape(-1, 3),
+            "mass": masses, "com": np.array(coms).reshape(-1, 3), "inertia": np.array(inertias).reshape(-1, 3, 3),
+            "gravity": gravity, "local": np.array([[s[1], s[3]] for s in sp], dtype=float).reshape(-1, 2, 3),
+            "axis": np.array([s[4] for s in sp], dtype=float).reshape(-1, 3),
+            "sign": np.array([s[5] for s in sp], dtype=float), "csign": plan.csign,
+            "closure_pos": np.array([[c[0][1], c[1][1]] for c in plan.closures], dtype=float).reshape(-1, 2, 3),
+            "closure_rot": np.array([[c[0][2], c[1][2]] for c in plan.closures], dtype=float).reshape(-1, 2, 3, 3),
+            **{k: np.zeros((n, 3)) for k in ("o", "w", "v", "al", "a", "u", "s1", "F", "N")},
+            "R": np.zeros((n, 3, 3)), "th": np.zeros((n, 3, 3)), "zero": np.zeros(n), "mc": np.zeros(n),
+            "pc": np.zeros(3), "Jg": np.zeros((3, 3)), "g": np.zeros(n), "M": np.zeros((n, n)), "J": np.zeros((n, n)),
+            "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((6, 1)), "CJ": np.zeros((6, n))})
         # zeros, then composite masses, first moments, inertias, subtree forces, moments, a CoG, an
         # inertia tensor, a gradient (kept zero between uses) and its entries
         self.scratch = (np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3)),
@@ -772,8 +783,7 @@ class _TreeKinematics:
     def read(self) -> tuple[np.ndarray, np.ndarray]:
         """Every DOF's deformation and rate in the current configuration."""
         d = self.data
-        return _tree.read(d.GetODE2Coordinates(copy=False), d.GetODE2Coordinates_t(copy=False), self.tree,
-                          self.springs, *self.dof_map, self.work)
+        return _tree.packed_read(d.GetODE2Coordinates(copy=False), d.GetODE2Coordinates_t(copy=False), *self.packed)
 
     def forces(self, q, qt, coef: np.ndarray) -> np.ndarray:
         return _tree.forces(q, qt, coef[0], coef[1], coef[2], self.tree, self.springs, *self.dof_map, self.work,
@@ -986,13 +996,15 @@ class _TreeStepper(_Stepper):
 
     def generalized(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
         """The generic object's ``forceUserFunction``: spring forces minus inertia and gravity forces."""
-        return self.kin.generalized(np.asarray(q), np.asarray(q_t), self.coef)
+        return _tree.packed_forces(np.asarray(q), np.asarray(q_t), self.coef, *self.kin.packed)
 
     def mass(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
-        return self.kin.mass_matrix(np.asarray(q))
+        """The generic object's ``massMatrixUserFunction``."""
+        return _tree.packed_mass(np.asarray(q), *self.kin.packed)
 
     def jacobian(self, mbs, t: float, itemNumber, q, q_t, fODE2: float, fODE2_t: float) -> np.ndarray:
-        return self.kin.jacobian(np.asarray(q), np.asarray(q_t), self.coef, fODE2, fODE2_t)
+        """The generic object's ``jacobianUserFunction``."""
+        return _tree.packed_jacobian(np.asarray(q), np.asarray(q_t), self.coef, fODE2, fODE2_t, *self.kin.packed)
 
 
 @contextmanager
