@@ -297,6 +297,8 @@ class CrashModel:
         """Degrees of freedom and redundant constraints of the assembled joints (exudyn's
         constraint Jacobian rank); a redundant constraint makes the solve singular."""
         from exudyn.solver import ComputeSystemDegreeOfFreedom
+        if self.engine == "tree":
+            self._kin.forget()
         info = ComputeSystemDegreeOfFreedom(self.mbs, self._settings, threshold=1e-10, verbose=False)
         return {"degrees of freedom": int(info["degreeOfFreedom"]),
                 "redundant constraints": int(info["redundantConstraints"])}
@@ -711,10 +713,10 @@ class _Closure:
         self.kin, self.k = kin, k
 
     def equations(self, mbs, t, itemNumber, q, q_t, velocityLevel):
-        return _tree.packed_closure(np.asarray(q, dtype=float), self.k, False, *self.kin.packed)[:, 0]
+        return _tree.packed_closure(self.kin.state()[0], self.k, False, *self.kin.packed)[:, 0]
 
     def jacobian(self, mbs, t, itemNumber, q, q_t, velocityLevel):
-        return _tree.packed_closure(np.asarray(q, dtype=float), self.k, True, *self.kin.packed)
+        return _tree.packed_closure(self.kin.state()[0], self.k, True, *self.kin.packed)
 
 
 class _TreeKinematics:
@@ -730,6 +732,7 @@ class _TreeKinematics:
                              np.array(inertias, dtype=float).reshape(-1, 3, 3))
         self.gravity = np.array(gravity, dtype=float)
         self.M, self.J = np.zeros((n, n)), np.zeros((n, n))
+        self._state: tuple[np.ndarray, np.ndarray] | None = None
         nd, nc = len(plan.coord), len(plan.closures)
         sp = plan.springs
         self.packed = _tree.pack({
@@ -779,6 +782,19 @@ class _TreeKinematics:
         self.ref = np.zeros(7 * len(plan.body_link))
         size = (n_steps + 1, n)
         self.q, self.qt, self.qtt, self.t = np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(n_steps + 1)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The system's current coordinates and rates, as the user functions are given them (exudyn
+        hands them over as lists, 1.5 µs each to convert): views onto exudyn's vectors, taken at
+        the first call after :meth:`forget` (tests/test_engine_tree.py checks them against the
+        lists through a whole crash)."""
+        if self._state is None:
+            self._state = (self.data.GetODE2Coordinates(copy=False), self.data.GetODE2Coordinates_t(copy=False))
+        return self._state
+
+    def forget(self) -> None:
+        """Take the views anew at the next call (before a solve: the solver may allocate anew)."""
+        self._state = None
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
         """Every DOF's deformation and rate in the current configuration."""
@@ -987,6 +1003,10 @@ class _TreeStepper(_Stepper):
         super().__init__(*args, **kwargs)
         self.coef = np.zeros((3, len(self.springs)))  # no forces before the first reset()
 
+    def reset(self, *args, **kwargs) -> None:
+        self.kin.forget()
+        super().reset(*args, **kwargs)
+
     def _apply(self, b: np.ndarray, a: np.ndarray, c: np.ndarray) -> None:
         self.coef = np.array((b, a, c))
 
@@ -996,15 +1016,17 @@ class _TreeStepper(_Stepper):
 
     def generalized(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
         """The generic object's ``forceUserFunction``: spring forces minus inertia and gravity forces."""
-        return _tree.packed_forces(np.asarray(q), np.asarray(q_t), self.coef, *self.kin.packed)
+        q, q_t = self.kin.state()
+        return _tree.packed_forces(q, q_t, self.coef, *self.kin.packed)
 
     def mass(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
         """The generic object's ``massMatrixUserFunction``."""
-        return _tree.packed_mass(np.asarray(q), *self.kin.packed)
+        return _tree.packed_mass(self.kin.state()[0], *self.kin.packed)
 
     def jacobian(self, mbs, t: float, itemNumber, q, q_t, fODE2: float, fODE2_t: float) -> np.ndarray:
         """The generic object's ``jacobianUserFunction``."""
-        return _tree.packed_jacobian(np.asarray(q), np.asarray(q_t), self.coef, fODE2, fODE2_t, *self.kin.packed)
+        q, q_t = self.kin.state()
+        return _tree.packed_jacobian(q, q_t, self.coef, fODE2, fODE2_t, *self.kin.packed)
 
 
 @contextmanager
