@@ -94,7 +94,9 @@ def frames(q, qt, qtt, jtype, parent, RJ, pJ, R, o, w, v, al, a, u):
                 a[i, 1] = a1_ + u1 * qdd + 2.0 * wu1 * qd
                 a[i, 2] = a2_ + u2 * qdd + 2.0 * wu2 * qd
             else:
-                al[i, 0], al[i, 1], al[i, 2] = ap0 + u0 * qdd + wu0 * qd, ap1 + u1 * qdd + wu1 * qd, ap2 + u2 * qdd + wu2 * qd
+                al[i, 0] = ap0 + u0 * qdd + wu0 * qd
+                al[i, 1] = ap1 + u1 * qdd + wu1 * qd
+                al[i, 2] = ap2 + u2 * qdd + wu2 * qd
                 a[i, 0], a[i, 1], a[i, 2] = a0_, a1_, a2_
 
 
@@ -535,7 +537,6 @@ def force_jacobian(q, qt, b, c, fq, fqt, tree, springs, coord, csign, spring_of,
     jtype, parent, RJ, pJ = tree
     link, local, axis, sign = springs
     R, o, w, v, al, a, u = work
-    n = q.size
     frames(q, qt, scratch[0][:0], jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
     J[:, :] = 0.0
     g, idx = scratch[8], scratch[9]
@@ -557,19 +558,19 @@ def force_jacobian(q, qt, b, c, fq, fqt, tree, springs, coord, csign, spring_of,
 # ---------------------------------------------------------------- packed entry points
 # A call from Python unboxes every array argument (about 0.3 µs each); the solver's user
 # functions are called some 20,000 times a crash, so the model's arrays travel as two flat
-# buffers, an int64 ``I`` and a float64 ``F``, laid out by :func:`pack` and viewed by ``_views``.
+# buffers, an int64 ``ib`` and a float64 ``fb``, laid out by :func:`pack` and viewed by ``_views``.
 
 INT_FIELDS = (("jtype", 1), ("parent", 1), ("link", 2), ("coord", 1), ("spring_of", 1), ("idx", 1),
               ("closure_link", 2))
 FLOAT_FIELDS = (("RJ", 3), ("pJ", 2), ("mass", 1), ("com", 2), ("inertia", 3), ("gravity", 1), ("local", 3),
                 ("axis", 2), ("sign", 1), ("csign", 1), ("closure_pos", 3), ("closure_rot", 4),
                 ("R", 3), ("o", 2), ("w", 2), ("v", 2), ("al", 2), ("a", 2), ("u", 2),
-                ("zero", 1), ("mc", 1), ("s1", 2), ("th", 3), ("F", 2), ("N", 2), ("pc", 1), ("Jg", 2),
+                ("zero", 1), ("mc", 1), ("s1", 2), ("th", 3), ("fb", 2), ("N", 2), ("pc", 1), ("Jg", 2),
                 ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 2))
 
 
 def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
-    """The buffers ``I`` and ``F`` of the named arrays (every field of INT_FIELDS and FLOAT_FIELDS):
+    """The buffers ``ib`` and ``fb`` of the named arrays (every field of INT_FIELDS and FLOAT_FIELDS):
     a header of each field's shape (4 entries), then the data."""
     head, ints, floats = [], [], []
     for fields, dtype, data in ((INT_FIELDS, np.int64, ints), (FLOAT_FIELDS, np.float64, floats)):
@@ -579,93 +580,93 @@ def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
                 raise ValueError(f"{name}: {a.ndim} dimensions, expected {ndim}")
             head.extend(list(a.shape) + [1] * (4 - ndim))
             data.append(a.ravel())
-    I = np.concatenate([np.array([len(head) + 1] + head, dtype=np.int64), *ints])
-    return I, np.concatenate(floats)
+    ib = np.concatenate([np.array([len(head) + 1] + head, dtype=np.int64), *ints])
+    return ib, np.concatenate(floats)
 
 
 @njit(cache=True)
-def _i1(I, h, k):
-    s = I[1 + 4 * h]
-    return I[k:k + s], k + s
+def _i1(ib, h, k):
+    s = ib[1 + 4 * h]
+    return ib[k:k + s], k + s
 
 
 @njit(cache=True)
-def _i2(I, h, k):
-    s0, s1 = I[1 + 4 * h], I[2 + 4 * h]
-    return I[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
+def _i2(ib, h, k):
+    s0, s1 = ib[1 + 4 * h], ib[2 + 4 * h]
+    return ib[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
 
 
 @njit(cache=True)
-def _f1(I, F, h, k):
-    s = I[1 + 4 * h]
-    return F[k:k + s], k + s
+def _f1(ib, fb, h, k):
+    s = ib[1 + 4 * h]
+    return fb[k:k + s], k + s
 
 
 @njit(cache=True)
-def _f2(I, F, h, k):
-    s0, s1 = I[1 + 4 * h], I[2 + 4 * h]
-    return F[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
+def _f2(ib, fb, h, k):
+    s0, s1 = ib[1 + 4 * h], ib[2 + 4 * h]
+    return fb[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
 
 
 @njit(cache=True)
-def _f3(I, F, h, k):
-    s0, s1, s2 = I[1 + 4 * h], I[2 + 4 * h], I[3 + 4 * h]
-    return F[k:k + s0 * s1 * s2].reshape((s0, s1, s2)), k + s0 * s1 * s2
+def _f3(ib, fb, h, k):
+    s0, s1, s2 = ib[1 + 4 * h], ib[2 + 4 * h], ib[3 + 4 * h]
+    return fb[k:k + s0 * s1 * s2].reshape((s0, s1, s2)), k + s0 * s1 * s2
 
 
 @njit(cache=True)
-def _f4(I, F, h, k):
-    s0, s1, s2, s3 = I[1 + 4 * h], I[2 + 4 * h], I[3 + 4 * h], I[4 + 4 * h]
-    return F[k:k + s0 * s1 * s2 * s3].reshape((s0, s1, s2, s3)), k + s0 * s1 * s2 * s3
+def _f4(ib, fb, h, k):
+    s0, s1, s2, s3 = ib[1 + 4 * h], ib[2 + 4 * h], ib[3 + 4 * h], ib[4 + 4 * h]
+    return fb[k:k + s0 * s1 * s2 * s3].reshape((s0, s1, s2, s3)), k + s0 * s1 * s2 * s3
 
 
 @njit(cache=True)
-def _views(I, F):
+def _views(ib, fb):
     """The model's arrays in the buffers, as (ints, floats, work, scratch) tuples."""
-    k = I[0]
-    jtype, k = _i1(I, 0, k)
-    parent, k = _i1(I, 1, k)
-    link, k = _i2(I, 2, k)
-    coord, k = _i1(I, 3, k)
-    spring_of, k = _i1(I, 4, k)
-    idx, k = _i1(I, 5, k)
-    cl_link, k = _i2(I, 6, k)
+    k = ib[0]
+    jtype, k = _i1(ib, 0, k)
+    parent, k = _i1(ib, 1, k)
+    link, k = _i2(ib, 2, k)
+    coord, k = _i1(ib, 3, k)
+    spring_of, k = _i1(ib, 4, k)
+    idx, k = _i1(ib, 5, k)
+    cl_link, k = _i2(ib, 6, k)
     h, k = 7, 0
-    RJ, k = _f3(I, F, h, k)
-    pJ, k = _f2(I, F, h + 1, k)
-    mass, k = _f1(I, F, h + 2, k)
-    com, k = _f2(I, F, h + 3, k)
-    inertia, k = _f3(I, F, h + 4, k)
-    gravity, k = _f1(I, F, h + 5, k)
-    local, k = _f3(I, F, h + 6, k)
-    axis, k = _f2(I, F, h + 7, k)
-    sign, k = _f1(I, F, h + 8, k)
-    csign, k = _f1(I, F, h + 9, k)
-    cl_pos, k = _f3(I, F, h + 10, k)
-    cl_rot, k = _f4(I, F, h + 11, k)
-    R, k = _f3(I, F, h + 12, k)
-    o, k = _f2(I, F, h + 13, k)
-    w, k = _f2(I, F, h + 14, k)
-    v, k = _f2(I, F, h + 15, k)
-    al, k = _f2(I, F, h + 16, k)
-    a, k = _f2(I, F, h + 17, k)
-    u, k = _f2(I, F, h + 18, k)
-    zero, k = _f1(I, F, h + 19, k)
-    mc, k = _f1(I, F, h + 20, k)
-    s1, k = _f2(I, F, h + 21, k)
-    th, k = _f3(I, F, h + 22, k)
-    Fs, k = _f2(I, F, h + 23, k)
-    Ns, k = _f2(I, F, h + 24, k)
-    pc, k = _f1(I, F, h + 25, k)
-    Jg, k = _f2(I, F, h + 26, k)
-    g, k = _f1(I, F, h + 27, k)
-    M, k = _f2(I, F, h + 28, k)
-    J, k = _f2(I, F, h + 29, k)
-    out, k = _f1(I, F, h + 30, k)
-    x, k = _f1(I, F, h + 31, k)
-    xt, k = _f1(I, F, h + 32, k)
-    C, k = _f2(I, F, h + 33, k)
-    CJ, k = _f2(I, F, h + 34, k)
+    RJ, k = _f3(ib, fb, h, k)
+    pJ, k = _f2(ib, fb, h + 1, k)
+    mass, k = _f1(ib, fb, h + 2, k)
+    com, k = _f2(ib, fb, h + 3, k)
+    inertia, k = _f3(ib, fb, h + 4, k)
+    gravity, k = _f1(ib, fb, h + 5, k)
+    local, k = _f3(ib, fb, h + 6, k)
+    axis, k = _f2(ib, fb, h + 7, k)
+    sign, k = _f1(ib, fb, h + 8, k)
+    csign, k = _f1(ib, fb, h + 9, k)
+    cl_pos, k = _f3(ib, fb, h + 10, k)
+    cl_rot, k = _f4(ib, fb, h + 11, k)
+    R, k = _f3(ib, fb, h + 12, k)
+    o, k = _f2(ib, fb, h + 13, k)
+    w, k = _f2(ib, fb, h + 14, k)
+    v, k = _f2(ib, fb, h + 15, k)
+    al, k = _f2(ib, fb, h + 16, k)
+    a, k = _f2(ib, fb, h + 17, k)
+    u, k = _f2(ib, fb, h + 18, k)
+    zero, k = _f1(ib, fb, h + 19, k)
+    mc, k = _f1(ib, fb, h + 20, k)
+    s1, k = _f2(ib, fb, h + 21, k)
+    th, k = _f3(ib, fb, h + 22, k)
+    Fs, k = _f2(ib, fb, h + 23, k)
+    Ns, k = _f2(ib, fb, h + 24, k)
+    pc, k = _f1(ib, fb, h + 25, k)
+    Jg, k = _f2(ib, fb, h + 26, k)
+    g, k = _f1(ib, fb, h + 27, k)
+    M, k = _f2(ib, fb, h + 28, k)
+    J, k = _f2(ib, fb, h + 29, k)
+    out, k = _f1(ib, fb, h + 30, k)
+    x, k = _f1(ib, fb, h + 31, k)
+    xt, k = _f1(ib, fb, h + 32, k)
+    C, k = _f2(ib, fb, h + 33, k)
+    CJ, k = _f2(ib, fb, h + 34, k)
     tree = (jtype, parent, RJ, pJ)
     body = (mass, com, inertia)
     springs = (link, local, axis, sign)
@@ -677,38 +678,38 @@ def _views(I, F):
 
 
 @njit(cache=True)
-def packed_forces(q, qt, coef, I, F):
+def packed_forces(q, qt, coef, ib, fb):
     """:func:`generalized_forces` on the packed model."""
-    tree, body, gravity, springs, (coord, csign, spring_of), work, scratch, _, res = _views(I, F)
+    tree, body, gravity, springs, (coord, csign, spring_of), work, scratch, _, res = _views(ib, fb)
     return generalized_forces(q, qt, coef[0], coef[1], coef[2], tree, body, gravity, springs, coord, csign,
                               spring_of, work, scratch, res[2])
 
 
 @njit(cache=True)
-def packed_mass(q, I, F):
+def packed_mass(q, ib, fb):
     """:func:`mass_matrix` on the packed model."""
-    tree, body, _, _, _, work, scratch, _, res = _views(I, F)
+    tree, body, _, _, _, work, scratch, _, res = _views(ib, fb)
     return mass_matrix(q, tree, body, work, scratch, res[0])
 
 
 @njit(cache=True)
-def packed_jacobian(q, qt, coef, fq, fqt, I, F):
+def packed_jacobian(q, qt, coef, fq, fqt, ib, fb):
     """:func:`force_jacobian` on the packed model."""
-    tree, _, _, springs, (coord, csign, spring_of), work, scratch, _, res = _views(I, F)
+    tree, _, _, springs, (coord, csign, spring_of), work, scratch, _, res = _views(ib, fb)
     return force_jacobian(q, qt, coef[0], coef[2], fq, fqt, tree, springs, coord, csign, spring_of, work, scratch,
                           res[1])
 
 
 @njit(cache=True)
-def packed_read(q, qt, I, F):
+def packed_read(q, qt, ib, fb):
     """:func:`read` on the packed model (new arrays)."""
-    tree, _, _, springs, (coord, csign, spring_of), work, _, _, _ = _views(I, F)
+    tree, _, _, springs, (coord, csign, spring_of), work, _, _, _ = _views(ib, fb)
     return read(q, qt, tree, springs, coord, csign, spring_of, work)
 
 
 @njit(cache=True)
-def packed_closure(q, k, jacobian, I, F):
+def packed_closure(q, k, jacobian, ib, fb):
     """:func:`closure` ``k`` on the packed model (the tree's coordinates come first in ``q``)."""
-    tree, _, _, _, _, work, _, (cl_link, cl_pos, cl_rot), _ = _views(I, F)
+    tree, _, _, _, _, work, _, (cl_link, cl_pos, cl_rot), _ = _views(ib, fb)
     n = tree[0].size
     return closure(q[:n], tree, cl_link[k], cl_pos[k], cl_rot[k], work, jacobian)

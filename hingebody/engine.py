@@ -733,7 +733,7 @@ class _TreeKinematics:
         self.gravity = np.array(gravity, dtype=float)
         self.M, self.J = np.zeros((n, n)), np.zeros((n, n))
         self._state: tuple[np.ndarray, np.ndarray] | None = None
-        nd, nc = len(plan.coord), len(plan.closures)
+        nd = len(plan.coord)
         sp = plan.springs
         self.packed = _tree.pack({
             "jtype": plan.jtype, "parent": plan.parent,
