@@ -1,0 +1,221 @@
+"""The tree engine (minimal coordinates, ``engine="tree"``) against the redundant engine's physics.
+
+Issue 19's acceptance: per shipped vehicle and scenario, pulse figures (peak CFC60, time to
+zero velocity, dynamic crush) and the barrier peak within 0.5 %, every accelerometer's x
+acceleration (CFC60) rated ISO/TS 18571 R ≥ 0.99 against the redundant engine, the energy
+balance error no larger than the redundant engine's (to 0.01 % of the initial kinetic energy)
+and the energy absorbed per hinge group within 1 % (of the group's energy, or of 0.1 % of all
+absorbed energy where a group takes less). A crash too short for a 10 kHz rating (the tube
+bending test, 0.6 ms) has its CFC60 traces within 0.5 % of their peak instead. The tests run the cheap vehicles and the
+GCM's ECE R33 crash; ``python tests/test_engine_tree.py`` prints the figures of every shipped
+vehicle and scenario.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hingebody as hb
+from hingebody import _tree
+from hingebody.engine import CrashModel
+from hingebody.metrics import ISO_DT, iso18571
+
+ROOT = Path(__file__).resolve().parents[1]
+PULSE = ("peak [g]", "time to zero velocity [s]", "dynamic crush [m]")
+SEED001 = ("A_pillar", "FW_center", "front_sill", "B_pillar_mid", "B_pillar_bot")
+
+
+def _relative(a: float, b: float) -> float:
+    """|a - b| / |b|; 0 where both are NaN (a figure that does not apply to the run)."""
+    if np.isnan(a) and np.isnan(b):
+        return 0.0
+    return abs(a - b) / max(abs(b), 1e-12)
+
+
+def acceptance(tree: hb.CrashResult, redundant: hb.CrashResult, vehicle: hb.Vehicle) -> dict:
+    """Issue 19's figures of a tree-engine crash against the redundant engine's."""
+    pulse = max(_relative(tree.pulse[a.name][k], redundant.pulse[a.name][k])
+                for a in vehicle.accelerometers for k in PULSE)
+    st, sr = tree.summary, redundant.summary
+    barrier = max(_relative(st[k], sr[k]) for k in ("barrier force peak [kN]", "barrier force peak CFC60 [kN]"))
+    grid = np.arange(tree.time[0], tree.time[-1] + 0.5 * ISO_DT, ISO_DT)
+    iso, trace = [], []
+    for a in vehicle.accelerometers:
+        key = f"{a.name}: acceleration x CFC60 [g]"
+        trace.append(np.abs(tree[key] - redundant[key]).max() / np.abs(redundant[key]).max())
+        if grid.size >= 10:  # ISO/TS 18571 is defined at 10 kHz: a crash of under 1 ms has no rating
+            iso.append(iso18571(grid, np.interp(grid, redundant.time, redundant[key]),
+                                np.interp(grid, tree.time, tree[key]))["overall R"])
+    ga, gr = st["absorbed energy per group [J]"], sr["absorbed energy per group [J]"]
+    total = sum(abs(x) for x in gr.values())
+    groups = {g: abs(ga[g] - gr[g]) / max(abs(gr[g]), 1e-3 * total) for g in gr}
+    key = "energy balance error [% of initial kinetic energy]"
+    return {"pulse": pulse, "barrier": barrier, "min ISO R": min(iso, default=np.nan), "trace": max(trace),
+            "balance tree [%]": st[key],
+            "balance redundant [%]": sr[key], "group energy": max(groups.values()),
+            "CPU tree [s]": st["CPU time [s]"], "CPU redundant [s]": sr["CPU time [s]"]}
+
+
+def _check(fig: dict) -> None:
+    assert fig["pulse"] < 0.005
+    assert fig["barrier"] < 0.005
+    assert fig["min ISO R"] >= 0.99 or (np.isnan(fig["min ISO R"]) and fig["trace"] < 0.005)
+    assert fig["balance tree [%]"] <= fig["balance redundant [%]"] + 0.01
+    assert fig["group energy"] < 0.01
+
+
+def _vehicle_files() -> list[Path]:
+    return sorted(p for p in (ROOT / "vehicles").glob("**/*.toml")
+                  if p.name == "vehicle.toml" or p.parent.name == "krash")
+
+
+CHEAP = [p for p in _vehicle_files() if p.parent.name not in ("gcm",)]
+
+
+@pytest.mark.parametrize("path", CHEAP, ids=lambda p: p.stem if p.parent.name == "krash" else p.parent.name)
+def test_small_vehicles_are_the_same_car_on_the_tree(path):
+    v = hb.load_vehicle(path)
+    sc = next(iter(v.scenarios))
+    _check(acceptance(CrashModel(v, sc, engine="tree").run(), CrashModel(v, sc, engine="redundant").run(), v))
+
+
+@pytest.fixture(scope="module")
+def gcm():
+    return hb.load_vehicle(ROOT / "vehicles" / "gcm")
+
+
+@pytest.fixture(scope="module")
+def gcm_tree(gcm):
+    return CrashModel(gcm, "ece_r33", engine="tree")
+
+
+@pytest.fixture(scope="module")
+def r33_tree(gcm_tree):
+    return gcm_tree.run()
+
+
+def test_gcm_is_the_same_car_on_the_tree(gcm, gcm_tree, r33_tree):
+    """33 DOF either way: 39 tree coordinates and 6 closure equations (the bumper beam's loop)."""
+    assert gcm_tree.mobility() == {"degrees of freedom": 33, "redundant constraints": 0}
+    assert len(gcm_tree._plan.closures) == 1
+    fig = acceptance(r33_tree, CrashModel(gcm, "ece_r33", engine="redundant").run(), gcm)
+    _check(fig)
+
+
+def _velocities(r) -> np.ndarray:
+    return np.array([r[f"{s}: velocity x [m/s]"] for s in SEED001])
+
+
+def test_tree_is_converged_in_the_time_step(gcm, r33_tree):
+    """As on the redundant engine: halving the 0.1 ms step moves no seed-001 accelerometer's
+    velocity by 0.02 m/s."""
+    sc = gcm.scenario("ece_r33")
+    half = CrashModel(gcm, replace(sc, step=sc.step / 2), engine="tree").run()
+    np.testing.assert_array_equal(half.time, r33_tree.time)
+    assert np.abs(_velocities(half) - _velocities(r33_tree)).max() < 0.02
+
+
+@pytest.mark.parametrize("group", ["frame", "body"])
+def test_tree_response_is_smooth_in_the_scale_factors(gcm_tree, r33_tree, group):
+    """As on the redundant engine (tests/test_gcm.py): the velocity change per unit δ at
+    δ = 1e-3 and 1e-2 within a factor 2."""
+    base = _velocities(r33_tree)
+    per_unit = [np.abs(_velocities(gcm_tree.run({group: 1 + d})) - base).sum() / d for d in (1e-3, 1e-2)]
+    assert per_unit[1] > 0
+    assert 0.5 < per_unit[0] / per_unit[1] < 2.0
+
+
+def test_tree_rerun_is_bitwise_a_fresh_build(gcm, gcm_tree, r33_tree):
+    again = gcm_tree.run({"frame": 0.9})
+    fresh = CrashModel(gcm, "ece_r33", engine="tree").run({"frame": 0.9})
+    for key in ("B_pillar_bot: acceleration x CFC60 [g]", "energy hinges [J]"):
+        np.testing.assert_array_equal(again[key], fresh[key])
+    assert not np.array_equal(again["energy hinges [J]"], r33_tree["energy hinges [J]"])
+
+
+def test_mass_matrix_and_inertia_forces_are_exudyns_kinematic_tree(gcm):
+    """The compiled dynamics (composite bodies, Newton-Euler) against exudyn's own
+    ObjectKinematicTree of the same links, at a random state: M·q̈ + h equals exudyn's
+    residual without springs (its mass matrix times q̈ minus its right-hand side)."""
+    import exudyn as exu
+
+    from hingebody import engine
+    model = CrashModel(gcm, "ece_r33", engine="tree")
+    old, engine.TREE_OBJECT = engine.TREE_OBJECT, "kinematic tree"
+    try:
+        ktree = CrashModel(gcm, "ece_r33", engine="tree")
+    finally:
+        engine.TREE_OBJECT = old
+    n = len(model._plan.jtype)
+    rng = np.random.default_rng(1)
+    q, qt = rng.normal(scale=0.1, size=n), rng.normal(scale=1.0, size=n)
+    kin = model._kin
+    ours = _tree.packed_mass(q, *kin.packed).copy()
+    h = _tree.inertial_forces(q, qt, np.zeros(n), kin.tree, kin.body_inertia, kin.gravity, kin.work,
+                              tuple(a.copy() for a in kin.scratch), np.zeros(n))
+    mbs = ktree.mbs
+    mbs.SetObjectParameter(ktree._tree, "forceUserFunction", 0)
+    mbs.systemData.SetODE2Coordinates(q)
+    mbs.systemData.SetODE2Coordinates_t(qt)
+    solver = exu.MainSolverImplicitSecondOrder()
+    solver.InitializeSolver(mbs, ktree._settings)
+    mbs.systemData.SetODE2Coordinates(q)
+    mbs.systemData.SetODE2Coordinates_t(qt)
+    solver.ComputeMassMatrix(mbs)
+    theirs = solver.GetSystemMassMatrix()
+    solver.ComputeODE2RHS(mbs)
+    rhs = solver.GetSystemResidual()[:n]
+    solver.FinalizeSolver(mbs, ktree._settings)
+    scale = np.abs(theirs).max()
+    assert np.abs(ours - theirs).max() < 1e-10 * scale
+    assert np.abs(h + rhs).max() < 1e-9 * max(np.abs(rhs).max(), 1.0)
+
+
+def test_user_functions_see_the_coordinates_exudyn_hands_them(gcm):
+    """The user functions read the coordinates through views onto exudyn's vectors instead of
+    the lists exudyn passes: through a crash they are the same numbers."""
+    v = gcm
+    sc = replace(v.scenario("ece_r33"), duration=0.02)
+    model = CrashModel(v, sc, engine="tree")
+    st, seen = model._stepper, []
+    generalized = st.generalized
+
+    def spy(mbs, t, item, q, q_t):
+        view, view_t = model._kin.state()
+        seen.append(np.array_equal(view, q) and np.array_equal(view_t, q_t))
+        return generalized(mbs, t, item, q, q_t)
+    model.mbs.SetObjectParameter(model._tree, "forceUserFunction", spy)
+    model.run()
+    assert len(seen) > 400 and all(seen)
+
+
+def test_engine_is_chosen_by_argument_or_environment(monkeypatch):
+    v = hb.load_vehicle(ROOT / "vehicles" / "one_element")
+    assert CrashModel(v).engine == "redundant"
+    monkeypatch.setenv("HINGEBODY_ENGINE", "tree")
+    assert CrashModel(v).engine == "tree"
+    assert CrashModel(v, engine="redundant").engine == "redundant"
+    with pytest.raises(ValueError, match="redundant, tree"):
+        CrashModel(v, engine="minimal")
+    monkeypatch.setenv("HINGEBODY_ENGINE", "fast")
+    with pytest.raises(ValueError, match="HINGEBODY_ENGINE"):
+        CrashModel(v)
+
+
+def main() -> None:
+    """The acceptance figures of every shipped vehicle and scenario (tree against redundant)."""
+    paths = [Path(p) for p in sys.argv[1:]] or _vehicle_files()
+    for path in paths:
+        v = hb.load_vehicle(path)
+        for sc in v.scenarios:
+            fig = acceptance(CrashModel(v, sc, engine="tree").run(), CrashModel(v, sc, engine="redundant").run(), v)
+            print(f"{v.name} {sc}: " + ", ".join(f"{k} {x:.3g}" for k, x in fig.items()), flush=True)
+
+
+if __name__ == "__main__":
+    main()
