@@ -1,6 +1,14 @@
 """Benchmark: what exudyn's implicit solve would cost the GCM on minimal coordinates.
 
     python scripts/bench_kinematic_tree.py [--repeat 3]
+    python scripts/bench_kinematic_tree.py --engines [--repeat 3]
+
+``--engines`` times the real thing instead (issue 19): the GCM's ECE R33 crash on the redundant
+engine, on the tree engine (``engine="tree"``: exudyn's ``ObjectGenericODE2`` with the compiled
+tree dynamics) and on the tree engine built on exudyn's ``ObjectKinematicTree`` (its own
+mass matrix and inertia forces, the compiled springs as its ``forceUserFunction``; numerical
+Jacobian, so modified Newton), alternating in one process, with the solve's share and the
+callbacks' share of the CPU.
 
 A rough floor for idea 3 of docs/benchmarks.md, not a model of the car: an exudyn
 ``ObjectKinematicTree`` of 34 joint coordinates (a prismatic root of 1,100 kg, then 33
@@ -199,11 +207,42 @@ def tree_solve(mbs) -> tuple[float, int]:
     return time.process_time() - c0, int(solver.it.newtonStepsCount)
 
 
+def engines(repeat: int) -> None:
+    """The GCM crash on the redundant engine and on both tree variants, alternating."""
+    from hingebody import engine
+    v = hb.load_vehicle(ROOT / "vehicles" / "gcm")
+    models = {"redundant (231 coordinates, 198 constraint equations)": hb.CrashModel(v, "ece_r33", engine="redundant"),
+              "tree, ObjectGenericODE2 (39 coordinates, 6 closure equations)": hb.CrashModel(v, "ece_r33",
+                                                                                             engine="tree")}
+    old, engine.TREE_OBJECT = engine.TREE_OBJECT, "kinematic tree"
+    try:
+        models["tree, ObjectKinematicTree (39 coordinates, 6 closure equations)"] = hb.CrashModel(v, "ece_r33",
+                                                                                                  engine="tree")
+    finally:
+        engine.TREE_OBJECT = old
+    runs: dict[str, list] = {name: [] for name in models}
+    for m in models.values():
+        m.run()  # warm-up
+    for _ in range(repeat):
+        for name, m in models.items():
+            s = m.run().summary
+            runs[name].append((s["CPU time [s]"], s["hinge update time [s]"], s["Newton iterations per step"],
+                               s["Jacobian updates"]))
+    for name, figures in runs.items():
+        cpu, update, its, jac = min(figures)
+        print(f"{name}: {cpu:.3f} s CPU (best of {len(figures)}), solve without callbacks {cpu - update:.3f} s, "
+              f"callbacks {update:.3f} s, {its:.2f} Newton iterations per step, {jac} Jacobians")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--engines", action="store_true", help="time the engines instead of the rough floor")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
+    if args.engines:
+        engines(args.repeat)
+        return
     names = {"none": "no contacts", "springs": f"{CONTACTS} link-point springs",
              "loads": f"{CONTACTS} link-point loads", "forces": f"{CONTACTS} contacts as generalized forces"}
     trees = {key: tree_model(key) for key in names}

@@ -120,7 +120,7 @@ def test_tree_is_converged_in_the_time_step(gcm, r33_tree):
     assert np.abs(_velocities(half) - _velocities(r33_tree)).max() < 0.02
 
 
-@pytest.mark.parametrize("group", ["frame", "body"])
+@pytest.mark.parametrize("group", ["body", "frame", "bumper", "subframe", "bumper_subframe"])
 def test_tree_response_is_smooth_in_the_scale_factors(gcm_tree, r33_tree, group):
     """As on the redundant engine (tests/test_gcm.py): the velocity change per unit δ at
     δ = 1e-3 and 1e-2 within a factor 2."""
