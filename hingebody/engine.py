@@ -29,7 +29,9 @@ from exudyn.utilities import (
 )
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 from exudyn.rigidBodyUtilities import HomogeneousTransformation, TreeLink
-from exudyn.utilities import CoordinateVectorConstraint, MarkerNodeCoordinates, NodeGenericODE2, ObjectGenericODE2
+from exudyn.utilities import (
+    CoordinateVectorConstraint, MarkerNodeCoordinates, NodeGenericODE2, ObjectGenericODE2,
+)
 
 from . import _kinematics, _lawkernel, _tree
 from .errors import SimulationError, expect
@@ -227,15 +229,49 @@ class CrashModel:
             mbs.AddObject(CoordinateVectorConstraint(
                 markerNumbers=[m_tree, m_none], scalingMarker0=np.zeros((6, 1)), constraintUserFunction=c.equations,
                 jacobianUserFunction=c.jacobian))
-        st = self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, self._kin)
-        if TREE_OBJECT == "kinematic tree":
+        self._linear = TREE_OBJECT == "generic" and plan.coordinate_springs() is not None
+        if self._linear:  # every spring acts on one coordinate or two: exudyn's connectors, no Python per call
+            self._build_linear_tree(node, n_steps)
+        elif TREE_OBJECT == "kinematic tree":
+            st = self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, self._kin)
             mbs.SetObjectParameter(self._tree, "forceUserFunction", st.forces)
         else:
+            st = self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, self._kin)
             for name, uf in (("forceUserFunction", st.generalized), ("massMatrixUserFunction", st.mass),
                              ("jacobianUserFunction", st.jacobian)):
                 mbs.SetObjectParameter(self._tree, name, uf)
         mbs.Assemble()
         self._settings = self._solver_settings()
+
+    def _build_linear_tree(self, node: int, n_steps: int) -> None:
+        """A tree of slides only (bodies guided along x, joined by spring joints and slides): its
+        mass matrix and gravity forces are constant and every spring's deformation is one
+        coordinate, or the difference of two, plus a constant. Then the springs are exudyn's
+        coordinate springs with the linear-piece user function, as on the redundant engine (the
+        constant goes into the piece's offset), and no Python runs inside the solve."""
+        mbs, kin, plan = self.mbs, self._kin, self._plan
+        n = len(plan.jtype)
+        zero = np.zeros(n)
+        h = _tree.inertial_forces(zero, zero, zero, kin.tree, kin.body_inertia, kin.gravity, kin.work,
+                                  kin.scratch, np.zeros(n))
+        mbs.SetObjectParameter(self._tree, "massMatrix", _tree.packed_mass(zero, *kin.packed).copy())
+        mbs.SetObjectParameter(self._tree, "forceVector", (-h).tolist())
+        m_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
+        coordinate = [mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=i)) for i in range(n)]
+        springs, self._ufs = [], []
+        x_ref = []
+        for first, second, x0 in plan.coordinate_springs():
+            m0 = m_ground if first < 0 else coordinate[first]
+            m1 = m_ground if second < 0 else coordinate[second]
+            o = mbs.AddObject(CoordinateSpringDamper(markerNumbers=[m0, m1], stiffness=1.0, damping=0.0, offset=0.0))
+            uf = CreateSymbolicUserFunction(mbs, _linear_spring, "springForceUserFunction", o)
+            mbs.SetObjectParameter(o, "springForceUserFunction", uf)
+            springs.append(o)
+            self._ufs.append(uf)
+            x_ref.append(x0)
+        self._springs = springs
+        self._stepper = _LinearTreeStepper(mbs, springs, self.bank, n_steps, self.scenario.step, kin,
+                                           np.array(x_ref))
 
     def _tree_points(self) -> dict[str, list]:
         """The recorded bodies and body points: (body index, position from its CoG) per key; bodies
@@ -285,9 +321,10 @@ class CrashModel:
         self.n_steps = self.n_steps_for(self.scenario)
         s = _settings(self.n_steps, self.scenario.step)
         if self.engine == "tree" and self._tree_object == "generic":
-            # the compiled Jacobian is cheap: a fresh one every step takes 2.5 Newton iterations a
-            # step instead of 7 (the modified Newton's contraction on an old one)
-            s.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
+            if not self._linear:
+                # the compiled Jacobian is cheap: a fresh one every step takes 2.5 Newton iterations
+                # a step instead of 7 (the modified Newton's contraction on an old one)
+                s.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
             # a few dozen coordinates: the dense solver assembles the object's matrices without
             # sparse triplets (0.83 against 0.89-0.92 s CPU per GCM crash)
             s.linearSolver.solverType = exu.LinearSolverType.EXUdense
@@ -685,6 +722,35 @@ class _TreePlan:
             self.hist.append((0, -1, k, p0, (c.point - v.body(c.body).cog).tolist(), np.array([1.0, 0.0, 0.0]), 1.0))
             self._spring(-1, p0, self.body_link[k], c.point, np.array([1.0, 0.0, 0.0]), 1.0)
 
+    def coordinate_springs(self) -> list[tuple[int, int, float]] | None:
+        """Where every DOF is one tree coordinate or the difference of two plus a constant (a tree
+        of slides without loops): per DOF the coordinates (first, second; -1 for none) whose
+        difference ``q[second] - q[first]`` the DOF's deformation is, less the constant; else None."""
+        if self.closures or any(t < _PRISMATIC_X for t in self.jtype):
+            return None
+        out = []
+        for d, j in enumerate(self.coord):
+            if j >= 0:
+                out.append((j, -1, 0.0) if self.csign[d] < 0 else (-1, j, 0.0))
+                continue
+            l0, r0, l1, r1, axis, sign = self.springs[self.spring_of[d]]
+            a0 = axis if l0 < 0 else self.Rref[l0] @ axis
+            g: dict[int, float] = {}
+            for link, side in ((l1, 1.0), (l0, -1.0)):
+                k = link
+                while k >= 0:
+                    g[k] = g.get(k, 0.0) + side * sign * float(a0 @ self.Rref[k][:, self.jtype[k] % 3])
+                    k = self.parent[k]
+            g = {k: x for k, x in g.items() if abs(x) > 1e-12}
+            plus = [k for k, x in g.items() if abs(x - 1.0) < 1e-12]
+            minus = [k for k, x in g.items() if abs(x + 1.0) < 1e-12]
+            if len(plus) + len(minus) != len(g) or len(plus) > 1 or len(minus) > 1 or not g:
+                return None
+            p0 = r0 if l0 < 0 else self.oref[l0] + self.Rref[l0] @ r0
+            p1 = self.oref[l1] + self.Rref[l1] @ r1
+            out.append((minus[0] if minus else -1, plus[0] if plus else -1, float(sign * (a0 @ (p1 - p0)))))
+        return out
+
     def inertia(self) -> tuple[list, list, list]:
         """Per link: mass, CoG and inertia about the CoG in the link frame (bodies and crosses on it)."""
         masses, coms, inertias = [], [], []
@@ -1027,6 +1093,32 @@ class _TreeStepper(_Stepper):
         """The generic object's ``jacobianUserFunction``."""
         q, q_t = self.kin.state()
         return _tree.packed_jacobian(q, q_t, self.coef, fODE2, fODE2_t, *self.kin.packed)
+
+
+class _LinearTreeStepper(_Stepper):
+    """The stepper of a tree of slides: its springs are exudyn connectors on one coordinate or
+    the difference of two (:meth:`CrashModel._build_linear_tree`), whose deformation is the
+    DOF's less a constant ``x_ref``; a piece ``b·x + a + c·ẋ`` is handed to them as
+    ``b·δ + (a + b·x_ref) + c·δ̇``. The deformations are read from the tree coordinates."""
+
+    def __init__(self, mbs, springs: list, bank: LawBank, n_steps: int, step: float, kinematics,
+                 x_ref: np.ndarray) -> None:
+        self.x_ref = x_ref
+        super().__init__(mbs, springs, bank, n_steps, step, kinematics)
+
+    def reset(self, *args, **kwargs) -> None:
+        self.handed = np.full((3, len(self.springs)), np.nan)
+        super().reset(*args, **kwargs)
+
+    def _apply(self, b: np.ndarray, a: np.ndarray, c: np.ndarray) -> None:
+        new = np.array((b, a, c))
+        handed = np.array((b, a + b * self.x_ref, c))
+        index = _lawkernel.changed(handed, self.handed, PIECE_ROUNDOFF)
+        if index.size:
+            values, set_parameter = handed.ravel().tolist(), self.mbs.SetObjectParameter
+            for i in index.tolist():
+                set_parameter(*self.targets[i], values[i])
+        self.coef, self.handed = new, handed
 
 
 @contextmanager
