@@ -289,29 +289,28 @@ _PAIRS = ((1, 2), (2, 0), (0, 1))  # the orientation equations: column i of fram
 
 
 @njit(cache=True)
-def closure(q, tree, link, pos, rot, work, jacobian):
+def closure(q, tree, link, pos, rot, work, jacobian, zero, C, J):
     """A loop closure locking the frame ``rot[0]`` at ``pos[0]`` of link ``link[0]`` to the frame
     ``rot[1]`` at ``pos[1]`` of ``link[1]``: the 6 equations (position difference, then
     ``f0[:, 1]·f1[:, 2]``, ``f0[:, 2]·f1[:, 0]``, ``f0[:, 0]·f1[:, 1]``) or, with ``jacobian``,
-    their exact derivative (6, coordinates)."""
+    their exact derivative (6, coordinates), into ``C`` (6, 1) or ``J`` (6, coordinates);
+    ``zero``: zeros, one per coordinate."""
     jtype, parent, RJ, pJ = tree
     R, o, w, v, al, a, u = work
-    n = q.size
-    frames(q, np.zeros(n), np.empty(0), jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    frames(q, zero, zero[:0], jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
     F0, F1 = np.empty((3, 3)), np.empty((3, 3))
     _frame_of(R, link[0], rot[0], F0)
     _frame_of(R, link[1], rot[1], F1)
     p0, _ = _point(R, o, w, v, link[0], pos[0])
     p1, _ = _point(R, o, w, v, link[1], pos[1])
     if not jacobian:
-        c = np.empty((6, 1))
         for x in range(3):
-            c[x, 0] = p0[x] - p1[x]
+            C[x, 0] = p0[x] - p1[x]
         for e in range(3):
             i, k = _PAIRS[e]
-            c[3 + e, 0] = F0[0, i] * F1[0, k] + F0[1, i] * F1[1, k] + F0[2, i] * F1[2, k]
-        return c
-    J = np.zeros((6, n))
+            C[3 + e, 0] = F0[0, i] * F1[0, k] + F0[1, i] * F1[1, k] + F0[2, i] * F1[2, k]
+        return C
+    J[:, :] = 0.0
     ab = np.empty((3, 3))
     for e in range(3):
         i, k = _PAIRS[e]
@@ -381,10 +380,12 @@ def mass_matrix(q, tree, body, work, scratch, M):
                     th[k, x, y] = Jg[x, y] + mass[k] * ((pp if x == y else 0.0) - pc[x] * pc[y])
     for k in range(n - 1, 0, -1):
         p = parent[k]
-        if p >= 0:
+        if p >= 0 and mc[k] > 0.0:
             mc[p] += mc[k]
-            s1[p] += s1[k]
-            th[p] += th[k]
+            for x in range(3):
+                s1[p, x] += s1[k, x]
+                for y in range(3):
+                    th[p, x, y] += th[k, x, y]
     M[:, :] = 0.0
     for i in range(n):
         if mc[i] <= 0.0:
@@ -710,6 +711,6 @@ def packed_read(q, qt, ib, fb):
 @njit(cache=True)
 def packed_closure(q, k, jacobian, ib, fb):
     """:func:`closure` ``k`` on the packed model (the tree's coordinates come first in ``q``)."""
-    tree, _, _, _, _, work, _, (cl_link, cl_pos, cl_rot), _ = _views(ib, fb)
+    tree, _, _, _, _, work, scratch, (cl_link, cl_pos, cl_rot), res = _views(ib, fb)
     n = tree[0].size
-    return closure(q[:n], tree, cl_link[k], cl_pos[k], cl_rot[k], work, jacobian)
+    return closure(q[:n], tree, cl_link[k], cl_pos[k], cl_rot[k], work, jacobian, scratch[0], res[5], res[6])
