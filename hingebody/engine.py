@@ -5,6 +5,11 @@ crashes it into the wall with given group scale factors and returns a
 :class:`~hingebody.result.CrashResult`. Re-running changes connector parameters
 only (no rebuild). Pickling a model pickles its vehicle; the model is rebuilt
 on the other side, so a run is a picklable call.
+
+Two engines solve the same car: ``"redundant"`` (the default: rigid bodies on their own
+coordinates, joined by exudyn's joints) and ``"tree"`` (minimal coordinates: the hinge DOFs are
+the coordinates of one generic exudyn object whose dynamics :mod:`hingebody._tree` computes,
+loops closed by 6 equations each; see docs/benchmarks.md, "Minimal coordinates").
 """
 
 from __future__ import annotations
