@@ -36,12 +36,12 @@ from hingebody import charts, drawings; mark("import matplotlib, charts, drawing
 from pathlib import Path
 import numpy as np
 out = Path(sys.argv[2]); out.mkdir(exist_ok=True)
-from hingebody import report
-report._csv(out / "traces.csv", {"time [s]": r.time, **r.channels})
+from hingebody import runfolder
+runfolder._csv(out / "traces.csv", {"time [s]": r.time, **r.channels})
 hc = {"time [s]": r.time}
 for n, tr in r.hinges.items():
     hc.update({f"{n}: {k}": np.asarray(x, dtype=float) for k, x in tr.items()})
-report._csv(out / "hinges.csv", hc); mark("traces.csv, hinges.csv")
+runfolder._csv(out / "hinges.csv", hc); mark("traces.csv, hinges.csv")
 charts.pulses(r, out / "pulses.png"); mark("pulses.png")
 charts.energies(r, out / "energy.png"); mark("energy.png")
 charts.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
