@@ -16,7 +16,8 @@ finished work is lost; wall times are reported only for runs that were not resum
 Methods: ``local`` (plain identify, the SQP from x0), ``screen`` (64 Latin-hypercube points,
 then the SQP from the best 3 distinct; one round), ``de`` (differential evolution, NP 48, CR 0.9, F 0.8,
 12 generations, then the SQP from the best 2 distinct; while no polish fits, a second round of 24
-generations and 2 more polishes: the default), ``de1`` (its first round only). Prints a row per run and a table per
+generations and 2 more polishes, and the first fit refined to TolFun 1e-3: the default), ``de1``
+(its first round only, no refinement). Prints a row per run and a table per
 method: truths recovered with every factor within 5 %, median and worst of the largest factor
 error, runs reported as a success with a factor more than 10 % off, simulations, wall time.
 """
@@ -43,9 +44,9 @@ NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_sub
 GROUPS = ("body", "frame", "bumper", "subframe", "bumper_subframe")
 METHODS = {
     "local": ("local", None),
-    "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3, rounds=1)),
+    "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3, rounds=1, refine=None)),
     "de": ("global", SearchOptions(strategy="de", polish=2)),  # the default: NP 48, 12 then 24 generations
-    "de1": ("global", SearchOptions(strategy="de", polish=2, rounds=1)),  # one round only
+    "de1": ("global", SearchOptions(strategy="de", polish=2, rounds=1, refine=None)),  # one round, no refinement
 }
 
 

@@ -248,13 +248,15 @@ def test_a_second_round_runs_its_whole_phase_after_the_first_rounds_polishes(far
 
 
 def test_global_from_a_near_start_is_the_local_identification(recovery):
-    """The global method polishes x₀ first, as the local method does: from a near start it ends
-    where plain identify does, bit for bit, and polishes nothing else (that car fits)."""
+    """The global method polishes x₀ first, as the local method does: from a near start that
+    polish ends where plain identify does, bit for bit, and fits, so nothing else is polished; the
+    fit goes on to the finer TolFun from there and can only end lower."""
     problem, local, _ = recovery
     glob = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2), workers=2,
                     report=False)
-    assert glob.x == local.x and glob.success
-    assert [s["start"] for s in glob.starts] == ["x0"]
+    assert [s["start"] for s in glob.starts] == ["x0", "x0, refined"] and glob.success
+    assert glob.starts[0]["x"] == local.x and glob.starts[1]["x0"] == local.x
+    assert glob.fun <= local.fun
 
 
 @pytest.mark.parametrize("rows", [5, 25])  # killed in the screen (13 points) and in the first polish

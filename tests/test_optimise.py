@@ -5,6 +5,7 @@ analytic F, and the global phase on a multi-modal and a constrained function."""
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -176,3 +177,19 @@ def test_a_further_round_retraces_the_first_and_finds_the_well_that_the_first_mi
         assert sum(asked[p] >= 3 for p in set(first)) >= 12 * (1 + 3)
     for seed in (0, 1):
         assert run(seed, 1)[1] == run(seed, 3)[1]
+
+
+def test_the_first_fit_is_polished_on_to_a_finer_tolfun():
+    """With TolFun 0.3 the polish that first gets F under 0.5 stops at F 0.068 in the global well;
+    the refinement (TolFun 1e-3) goes on from there to 2.5e-4, at the well's floor."""
+    lo, hi = np.full(3, 0.1), np.full(3, 2.0)
+    search = SearchOptions(points=16, polish=1, seed=0, de=DEOptions(population=12, generations=3))
+    phase, results = minimize(_analytic(_rastrigin), np.ones(3), lo, hi, 1e-4, [], search, Options(tol_fun=0.3),
+                              enough=lambda r: r.fun < 0.5)
+    fit, refined = results[-2:]
+    assert refined.label == f"{fit.label}, refined" and phase["refined"] == 1
+    assert fit.fun > 0.05 and refined.fun < 1e-3 and refined.x == pytest.approx(RASTRIGIN_MIN, abs=0.01)
+    assert refined.iterations[0]["x"] == pytest.approx(fit.x)  # it starts where the fit ended
+    unrefined = minimize(_analytic(_rastrigin), np.ones(3), lo, hi, 1e-4, [], replace(search, refine=None),
+                         Options(tol_fun=0.3), enough=lambda r: r.fun < 0.5)[1]
+    assert [r.label for r in unrefined] == [r.label for r in results[:-1]]

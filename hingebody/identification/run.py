@@ -294,7 +294,7 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarra
     summary = {"strategy": search.strategy, "x": problem.scales(phase.x), "fun": phase.fun, "maxcv": phase.maxcv,
                "generations": phase.nit, "message": phase.message, **cost,
                "candidates": [{"x": problem.scales(x), "fun": f} for x, f in phase.candidates]}
-    return summary, results, len(phase.candidates)
+    return summary, results, len(phase.candidates) + phase.get("refined", 0)
 
 
 def _fits(r: StartResult, level: float | None, tol_con: float) -> bool:

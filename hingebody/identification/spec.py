@@ -46,6 +46,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     population = 48                      # de: NP
     generations = 12                     # de: at most
     rounds = 2                           # while no polish fits: a phase of twice the budget, its new candidates
+    refine = 1e-3                        # TolFun of a last SQP from the first fit
     [options]                            # fmincon names of seed 001 Table 2
     TolFun = 0.01
     TolX = 0.1
@@ -72,7 +73,7 @@ OPTION_KEYS = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxIt
                "MaxFunEvals": "max_fev"}
 SEARCH_KEYS = {"global": "global", "strategy": "strategy", "points": "points", "polish": "polish",
                "distance": "distance", "MaxFunEvals": "polish_fev", "seed": "seed", "population": "population",
-               "generations": "generations", "rounds": "rounds"}
+               "generations": "generations", "rounds": "rounds", "refine": "refine"}
 RUN_KEYS = ("x0", "designs", "starts", "seed", "workers", "scheduler", "out")
 
 

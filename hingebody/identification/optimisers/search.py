@@ -14,7 +14,9 @@ lie at least ``distance`` apart from x₀ and from each other (∞-norm, as a fr
 group's bound range), until one fits (``enough``). When none does, a further round
 (``rounds``) runs the phase again with twice its budget — DE twice the generations, retracing
 the first ones from the cache; the screen twice the points — and polishes its best candidates
-that lie apart from every start and end already polished. The polished minima that end apart
+that lie apart from every start and end already polished. The first polish that fits goes on
+to a finer TolFun (``refine``, 1e-3 against seed 001's 0.01: a fit at the noise level can
+still lie in a long shallow valley where 0.01 stops short). The polished minima that end apart
 and fit almost as well as the best (F within ``BASIN_BAND``) are the other basins, reported
 beside the answer.
 """
@@ -45,6 +47,7 @@ class SearchOptions:
     distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
     polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
     rounds: int = 2  # phases, each with twice the budget of the one before, while no polish fits
+    refine: float | None = 1e-3  # TolFun of a last SQP from the first fit (None: none)
     seed: int = 0
     de: DEOptions = field(default_factory=lambda: DEOptions(generations=12))
 
@@ -55,6 +58,8 @@ class SearchOptions:
             raise ValueError(f"points {self.points}, polish {self.polish} and rounds {self.rounds}: at least 1 each")
         if not 0 < self.distance < 1:
             raise ValueError(f"distance {self.distance}: a fraction of the bound range in (0, 1)")
+        if self.refine is not None and not self.refine > 0:
+            raise ValueError(f"refine {self.refine}: a TolFun > 0, or None")
         if self.strategy == "de":
             self.de.check()
 
@@ -94,7 +99,8 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP
     (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``;
     then, while none is enough, for ``search.rounds`` rounds in all, a longer phase and its new
-    candidates.
+    candidates. The first result that is enough is polished on to TolFun ``search.refine``
+    (``phase["refined"]`` 1).
     ``before_phase()`` and ``before_polish()`` are called before each phase and each polish (to
     set their budgets); ``on_iteration(label,
     row)`` gets the phase's rows and the polishes' iterations. Returns the phase (x, fun, maxcv,
@@ -134,6 +140,12 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
             label = "x0" if not results else f"basin {len(results)}"
             results.append(solve(fun, p.x, lower, upper, fd_step, bounds, options, label, on_iteration))
             if enough and enough(results[-1]):
+                if search.refine is not None:  # the fit, on to a finer TolFun than the search's
+                    if before_polish:
+                        before_polish()
+                    results.append(solve(fun, results[-1].x, lower, upper, fd_step, bounds,
+                                         replace(options, tol_fun=search.refine), f"{label}, refined", on_iteration))
+                    phase["refined"] = 1
                 return phase, results
     return phase, results
 
