@@ -1,6 +1,6 @@
 """Benchmark of the global identification (issue 17): far starts on the GCM at ECE R33.
 
-    python scripts/bench_global.py [--methods local,screen,de,de1] [--truths 8] [--seed 0]
+    python scripts/bench_global.py [--methods local,screen,de,de1,surrogate,lowfi] [--truths 8] [--seed 0]
                                    [--out out/bench_global] [--workers 2] [--only 1,4] [--near] [--table]
 
 Hidden truths are drawn (seeded) from [0.55, 1.45]^5 over the five design groups, each with
@@ -17,7 +17,9 @@ Methods: ``local`` (plain identify, the SQP from x0), ``screen`` (64 Latin-hyper
 then the SQP from the best 3 distinct; one round), ``de`` (differential evolution, NP 48, CR 0.9, F 0.8,
 12 generations, then the SQP from the best 2 distinct; while no polish fits, a second round of 24
 generations and 2 more polishes, and the first fit refined to TolFun 1e-3: the default), ``de1``
-(its first round only, no refinement). Prints a row per run and a table per
+(its first round only, no refinement), ``surrogate`` (160 simulations chosen on a radial-basis
+model of F, then as ``de``: 2 polishes, a second round of 320, the first fit refined), ``lowfi``
+(``de`` with its phase on the GCM at twice the solver step, 0.2 ms). Prints a row per run and a table per
 method: truths recovered with every factor within 5 %, median and worst of the largest factor
 error, runs reported as a success with a factor more than 10 % off, simulations, wall time.
 """
@@ -47,6 +49,8 @@ METHODS = {
     "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3, rounds=1, refine=None)),
     "de": ("global", SearchOptions(strategy="de", polish=2)),  # the default: NP 48, 12 then 24 generations
     "de1": ("global", SearchOptions(strategy="de", polish=2, rounds=1, refine=None)),  # one round, no refinement
+    "surrogate": ("global", SearchOptions(strategy="surrogate", points=160, polish=2)),
+    "lowfi": ("global", SearchOptions(strategy="de", polish=2, coarse=2)),  # the phase at a 0.2 ms step
 }
 
 
@@ -85,6 +89,7 @@ def run(method: str, truth: dict[str, float], ref: Path, out: Path, workers: int
            "worst error": max(abs(e) for e in errors.values()), "fun0": res.fun0, "fun": res.fun,
            "fun explained": res.fun_explained, "success": bool(res.success), "message": res.message,
            "simulations": res.simulations["total (with the identifiability Jacobian)"],
+           "coarse simulations": res.simulations.get("phase at the coarse step", 0),
            "wall [s]": None if resumed else time.perf_counter() - t0,
            "basins": len(res.basins)}
     row_file.write_text(json.dumps(row, indent=2) + "\n")
@@ -93,17 +98,19 @@ def run(method: str, truth: dict[str, float], ref: Path, out: Path, workers: int
 
 def table(rows: list[dict]) -> None:
     print("| method | recovered within 5 % | median / worst largest factor error | successes > 10 % off "
-          "| simulations median / max | wall [min] median / max |")
-    print("|---|---|---|---|---|---|")
+          "| simulations median / max | of them at the coarse step | wall [min] median / max |")
+    print("|---|---|---|---|---|---|---|")
     for method in dict.fromkeys(r["method"] for r in rows):
         rs = [r for r in rows if r["method"] == method]
         worst = [r["worst error"] for r in rs]
-        sims = [r["simulations"] for r in rs]
+        sims = [r["simulations"] + r.get("coarse simulations", 0) for r in rs]
+        coarse = statistics.median(r.get("coarse simulations", 0) for r in rs)
         walls = [r["wall [s]"] / 60 for r in rs if r["wall [s]"] is not None]
         wall = f"{statistics.median(walls):.1f} / {max(walls):.1f}" if walls else "n/a (resumed)"
         false = sum(r["success"] and r["worst error"] > 0.10 for r in rs)
         print(f"| {method} | {sum(w <= 0.05 for w in worst)} of {len(rs)} | {100 * statistics.median(worst):.1f} % / "
-              f"{100 * max(worst):.1f} % | {false} | {statistics.median(sims):.0f} / {max(sims)} | {wall} |")
+              f"{100 * max(worst):.1f} % | {false} | {statistics.median(sims):.0f} / {max(sims)} | {coarse:.0f} "
+              f"| {wall} |")
 
 
 def main() -> None:
@@ -136,7 +143,8 @@ def main() -> None:
                     rows.append(json.loads(done.read_text()) | {"truth no.": i})
         for r in rows:
             print(f"{r['method']} truth {r['truth no.']}: worst error {100 * r['worst error']:.1f} %, success "
-                  f"{r['success']}, F {r['fun0']:.3g} -> {r['fun']:.3g}, {r['simulations']} simulations")
+                  f"{r['success']}, F {r['fun0']:.3g} -> {r['fun']:.3g}, {r['simulations']} simulations "
+                  f"(+ {r.get('coarse simulations', 0)} at the coarse step)")
         if rows:
             table(rows)
         return
@@ -147,7 +155,8 @@ def main() -> None:
             rows.append(row)
             print(f"{method} truth {i} {truth}: worst error {100 * row['worst error']:.1f} %, success "
                   f"{row['success']}, F {row['fun0']:.3g} -> {row['fun']:.3g} (explained {row['fun explained']:.3g}), "
-                  f"{row['simulations']} simulations, wall {row['wall [s]'] or float('nan'):.0f} s", flush=True)
+                  f"{row['simulations']} simulations (+ {row['coarse simulations']} at the coarse step), "
+                  f"wall {row['wall [s]'] or float('nan'):.0f} s", flush=True)
     table(rows)
 
 

@@ -14,11 +14,11 @@ from ..errors import InputError, expect
 from ..trace import Trace
 from ..vehicle import Scenario, Vehicle
 from .hybrid import make_criterion
-from .objective import Criterion
+from .objective import Criterion, L1Acceleration
 from .schema import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
 from .targets import CONSTRAINT_KINDS, Constraint, Target, make_target, model_time
 
-__all__ = ["Constraint", "Problem", "Target", "make_problem", "model_time", "split_groups"]
+__all__ = ["Constraint", "Problem", "Target", "coarsened", "make_problem", "model_time", "split_groups"]
 
 DEFAULT_BOUNDS = (0.1, 2.0)
 DEFAULT_FD_STEP = 1e-2  # relative forward-difference step when no noise study is given
@@ -94,6 +94,34 @@ class Problem:
                 **({"objective": d} if (d := self.criterion.describe()) else {}),
                 **({"design factors": dict(self.design)} if self.design else {}),
                 **{k: str(v) for k, v in self.source.items()}}
+
+
+def coarsened(problem: Problem, factor: int) -> Problem:
+    """The problem on a model run at ``factor`` times the solver step (a low-fidelity global phase):
+    the reference samples that lie on the coarser output grid, Eq. 3.1 over them. The output
+    grid is the solver's (or as fine as the problem's, when that is coarser still)."""
+    if problem.criterion.kind != "l1-acceleration":
+        raise InputError(f"a coarse phase ranks candidates by Eq. 3.1; the problem's objective is "
+                         f"{problem.criterion.kind!r}; allowed: coarse = 1", key="search.coarse")
+    sc = problem.scenario
+    every = max(round(1.0 / (sc.sample_rate * sc.step)), 1)
+    step = sc.step * factor
+    spacing = step * max(every // factor, 1)
+    try:
+        coarse = replace(sc, step=step, sample_rate=1.0 / spacing)
+    except ValueError as e:
+        raise InputError(f"the scenario at {factor}× its step: {e}", key="search.coarse") from None
+    n_grid = model_time(coarse).size
+    targets = {}
+    for a, t in problem.targets.items():
+        time = model_time(sc)[t.index]
+        k = np.round(time / spacing)
+        on = (np.abs(time - k * spacing) < 1e-3 * sc.step) & (k < n_grid)
+        if on.sum() < 10:
+            raise InputError(f"at {factor}× the step, fewer than 10 samples of {a!r} remain", key="search.coarse")
+        targets[a] = replace(t, index=k[on].astype(int), acc=t.acc[on], vel=t.vel[on], disp=t.disp[on])
+    return replace(problem, scenario=coarse, targets=targets, criterion=L1Acceleration(targets, dict(problem.weights)),
+                   key=uuid.uuid4().hex)
 
 
 def split_groups(vehicle: Vehicle, splits: dict[str, list[str]]) -> Vehicle:

@@ -20,7 +20,7 @@ from .identifiability import identifiability
 from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
-from .problem import Problem
+from .problem import Problem, coarsened
 
 
 HISTORY = "history.csv"  # every identification folder holds it from its first simulation on
@@ -206,7 +206,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                     on_iteration(label, row | {"simulations": len(ev.used)})
                 level, first = explained(problem), points[0][1]
                 if method == "global":
-                    phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded, level)
+                    with phase_model(problem, search, folder, resume, ev) as phase_fun:
+                        phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded,
+                                                             level, phase_fun)
                 else:
                     results, candidates = _local(problem, fun, ev, points, constraints, options, recorded), len(points)
                 found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
@@ -218,10 +220,13 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                 details = ev.detail([initial, best.x], "result") if report and folder else None
                 replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
                 simulated = ev.simulations
+        counts = {"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used),
+                  "simulated": simulated, "replayed": replayed}
+        if phase and "coarse simulations" in phase:
+            counts["phase at the coarse step"] = phase["coarse simulations"]
         res = _result(problem, ev, method, best, found, results, initial, raw, constraints, options, level, ident,
                       verdict=_verdict(method, best, found[1:], level, len(results), candidates), nfev=nfev,
-                      simulations={"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used),
-                                   "simulated": simulated, "replayed": replayed}, t_start=t_start)
+                      simulations=counts, t_start=t_start)
         if phase is not None:
             res["global"] = phase
         if folder is not None:
@@ -267,10 +272,34 @@ def _search_summary(search: SearchOptions) -> dict:
     return out | ({"de": vars(search.de)} if search.strategy == "de" else {})
 
 
+@contextmanager
+def phase_model(problem: Problem, search: SearchOptions, folder: Path | None, resume: bool, ev: Evaluator):
+    """The global phase's batch callable at ``search.coarse`` times the solver step, with its own
+    history in ``phase/``; None when the phase runs on the problem's own model."""
+    if search.coarse == 1:
+        yield None
+        return
+    coarse = coarsened(problem, search.coarse)
+    if folder is not None:
+        (folder / "phase").mkdir(exist_ok=True)
+    history = History(folder / "phase" / HISTORY, coarse, resume) if folder is not None else NoHistory()
+    try:
+        cev = Evaluator(coarse, ev.executor, history, max_fev=10 ** 9, on_simulation=ev.on_simulation)
+        cev.keep_traces = False  # the phase ranks candidates by F
+        raw = cev([np.ones(problem.n)])[0]
+        if raw.failed:
+            raise SimulationError(f"the raw model at {search.coarse}× the solver step fails: {raw.status}")
+        yield ProblemFunction(coarse, resolve(coarse.constraints, raw.measures), cev)
+    finally:
+        history.close()
+
+
 def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarray, search: SearchOptions,
-            options: Options, on_iteration, level: float | None) -> tuple[dict, list[StartResult], int]:
+            options: Options, on_iteration, level: float | None,
+            phase_fun: ProblemFunction | None = None) -> tuple[dict, list[StartResult], int]:
     """The global method on the problem: its phase summary, the polishes and how many
-    candidates there were. The polishes stop at the first car that fits the reference to its noise."""
+    candidates there were. The polishes stop at the first car that fits the reference to its noise.
+    ``phase_fun``: the phase on a cheaper model (:func:`phase_model`)."""
     cost = {"simulations": 0, "wall [s]": 0.0}  # of the phases (every round's)
     started: dict = {}
 
@@ -288,12 +317,15 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarra
     try:
         phase, results = minimize(fun, x0, problem.lower, problem.upper, problem.fd_step, fun.constraints, search,
                                   options, on_iteration, before_polish, lambda r: _fits(r, level, options.tol_con),
-                                  before_phase)
+                                  before_phase, phase_fun)
     finally:
         ev.keep_traces = True
     summary = {"strategy": search.strategy, "x": problem.scales(phase.x), "fun": phase.fun, "maxcv": phase.maxcv,
                "generations": phase.nit, "message": phase.message, **cost,
                "candidates": [{"x": problem.scales(x), "fun": f} for x, f in phase.candidates]}
+    if phase_fun is not None:
+        summary |= {"coarse step [s]": phase_fun.problem.scenario.step,
+                    "coarse simulations": len(phase_fun.evaluator.used)}
     return summary, results, len(phase.candidates) + phase.get("refined", 0)
 
 

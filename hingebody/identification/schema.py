@@ -246,7 +246,8 @@ OBJECTIVE = either(choice(*OBJECTIVE_KINDS), Table({
 SEARCH = Table({"global": flag, "strategy": choice(*SEARCH_STRATEGIES), "points": integer(1, 100_000),
                 "polish": integer(1, 1000), "distance": number(0, 1, above=True, below=True),
                 "MaxFunEvals": integer(1), "seed": SEED, "population": integer(5, 100_000),
-                "generations": integer(1, 100_000), "rounds": integer(1, 10), "refine": POSITIVE})
+                "generations": integer(1, 100_000), "rounds": integer(1, 10), "refine": POSITIVE,
+                "coarse": integer(1, 16)})
 SPLIT = mapping(NAMES, "{NEW_GROUP = [HINGE, ...], ...}", least=1)
 WEIGHTS = mapping(NONNEGATIVE, "{ACCELEROMETER = weight, ...}", least=1)
 PROBLEM = Table({"groups": NAMES, "splits": SPLIT, "mapping": CHANNELS, "accelerometers": NAMES, "weights": WEIGHTS,

@@ -37,8 +37,8 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     reference = {"intrusion [m]: firewall" = 0.017}   # target values a file reference lacks
     [search]                             # the global phase (identify --global; hingebody.identification.search)
     global = true                        # explore the bounds, then polish the best basins (default false)
-    strategy = "screen"                  # or "de" (differential evolution)
-    points = 64                          # screen: Latin-hypercube points
+    strategy = "screen"                  # or "de" (differential evolution), "surrogate" (an RBF model of F)
+    points = 64                          # screen: Latin-hypercube points; surrogate: simulations
     polish = 3                           # distinct candidates the SQP polishes
     distance = 0.1                       # closer candidates (fraction of the bound range) are one basin
     MaxFunEvals = 200                    # per polish (default 40 per group)
@@ -47,6 +47,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     generations = 12                     # de: at most
     rounds = 2                           # while no polish fits: a phase of twice the budget, its new candidates
     refine = 1e-3                        # TolFun of a last SQP from the first fit
+    coarse = 1                           # the phase at this multiple of the solver step (low fidelity)
     [options]                            # fmincon names of seed 001 Table 2
     TolFun = 0.01
     TolX = 0.1
@@ -73,7 +74,7 @@ OPTION_KEYS = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxIt
                "MaxFunEvals": "max_fev"}
 SEARCH_KEYS = {"global": "global", "strategy": "strategy", "points": "points", "polish": "polish",
                "distance": "distance", "MaxFunEvals": "polish_fev", "seed": "seed", "population": "population",
-               "generations": "generations", "rounds": "rounds", "refine": "refine"}
+               "generations": "generations", "rounds": "rounds", "refine": "refine", "coarse": "coarse"}
 RUN_KEYS = ("x0", "designs", "starts", "seed", "workers", "scheduler", "out")
 
 

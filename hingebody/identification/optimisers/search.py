@@ -4,7 +4,12 @@
 
 - ``"screen"``: one batch of ``points`` Latin-hypercube points over the bounds (and the start);
 - ``"de"``: differential evolution over the bounds (seed 000 §4.5, :mod:`.de`; the start
-  is the first member of the population).
+  is the first member of the population);
+- ``"surrogate"``: ``points`` simulations chosen on a radial-basis model of F fitted to the
+  ones before (:mod:`.surrogate`).
+
+The phase may run on a cheaper model than the polish (``coarse``: the identification's
+low-fidelity phase at a multiple of the solver step; ``minimize(phase_fun=…)``).
 
 Every point of the phase is a simulation like any other: cached, appended to ``history.csv``
 and replayed on ``--resume``. The phase's points, in order of merit (feasible first, then F),
@@ -12,8 +17,9 @@ are the candidates. The SQP (:func:`.sqp.solve`, ``polish_fev`` simulations at m
 starts first from x₀, as the local method would, then from the best ``polish`` candidates that
 lie at least ``distance`` apart from x₀ and from each other (∞-norm, as a fraction of each
 group's bound range), until one fits (``enough``). When none does, a further round
-(``rounds``) runs the phase again with twice its budget — DE twice the generations, retracing
-the first ones from the cache; the screen twice the points — and polishes its best candidates
+(``rounds``) runs the phase again with twice its budget — DE twice the generations, the
+surrogate twice the points, both retracing the first ones from the cache; the screen a further
+Latin hypercube — and polishes its best candidates
 that lie apart from every start and end already polished. The first polish that fits goes on
 to a finer TolFun (``refine``, 1e-3 against seed 001's 0.01: a fit at the noise level can
 still lie in a long shallow valley where 0.01 stops short). The polished minima that end apart
@@ -32,8 +38,9 @@ from scipy.stats import qmc
 from .base import key, max_violation, rank
 from .de import DEOptions, evolve
 from .sqp import Options, StartResult, solve
+from .surrogate import search as surrogate_search
 
-STRATEGIES = ("screen", "de")
+STRATEGIES = ("screen", "de", "surrogate")
 BASIN_BAND = 0.2  # another basin is reported when its F is within this fraction of the best F
 
 
@@ -42,13 +49,14 @@ class SearchOptions:
     """The global phase's settings (spec ``[search]``)."""
 
     strategy: str = "de"  # chosen by scripts/bench_global.py: DE recovered more far truths than the screen
-    points: int = 64  # screen: Latin-hypercube points
+    points: int = 64  # screen: Latin-hypercube points; surrogate: simulations of the phase
     polish: int = 2  # distinct candidates the SQP polishes
     distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
     polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
     rounds: int = 2  # phases, each with twice the budget of the one before, while no polish fits
     refine: float | None = 1e-3  # TolFun of a last SQP from the first fit (None: none)
     seed: int = 0
+    coarse: int = 1  # the phase's model runs at this multiple of the solver step (1: the polish's model)
     de: DEOptions = field(default_factory=lambda: DEOptions(generations=12))
 
     def check(self) -> None:
@@ -58,6 +66,8 @@ class SearchOptions:
             raise ValueError(f"points {self.points}, polish {self.polish} and rounds {self.rounds}: at least 1 each")
         if not 0 < self.distance < 1:
             raise ValueError(f"distance {self.distance}: a fraction of the bound range in (0, 1)")
+        if not 1 <= self.coarse <= 16:
+            raise ValueError(f"coarse {self.coarse}: a whole multiple of the solver step, 1 to 16")
         if self.refine is not None and not self.refine > 0:
             raise ValueError(f"refine {self.refine}: a TolFun > 0, or None")
         if self.strategy == "de":
@@ -70,8 +80,9 @@ class SearchOptions:
 def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: SearchOptions, x0: np.ndarray,
             on_generation=None, round: int = 0) -> OptimizeResult:
     """The global phase on the batch callable ``fun`` (:mod:`.base`) under ``bounds``, its ``round``
-    (0 first): DE to ``2**round`` times the generations, the screen over ``round + 1`` Latin
-    hypercubes. Returns x, fun, maxcv of the best point, nit (generations; 0 for a screen) and message."""
+    (0 first): DE to ``2**round`` times the generations, the surrogate to ``2**round`` times the
+    points, the screen over ``round + 1`` Latin hypercubes. Returns x, fun, maxcv of the best point,
+    nit (generations or batches; 0 for a screen) and message."""
     options.check()
 
     def batch(points):
@@ -81,6 +92,8 @@ def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: Se
                           "generations": options.de.generations * 2 ** round})
         res = evolve(batch, lower, upper, de, x0=x0, on_generation=on_generation)
         return OptimizeResult(x=res.x, fun=res.fun, maxcv=res.maxcv, nit=res.nit, message=f"DE: {res.message}")
+    if options.strategy == "surrogate":
+        return surrogate_search(batch, lower, upper, options.points * 2 ** round, options.seed, x0, on_generation)
     u = np.vstack([qmc.LatinHypercube(d=len(lower), seed=options.seed + r).random(options.points)
                    for r in range(round + 1)])  # the rounds before: cached
     points = [np.asarray(x0, dtype=float)] + list(lower + u * (upper - lower))
@@ -95,12 +108,13 @@ def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: Se
 
 def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float, bounds: list,
              search: SearchOptions, options: Options, on_iteration=None, before_polish=None,
-             enough=None, before_phase=None) -> tuple[OptimizeResult, list[StartResult]]:
+             enough=None, before_phase=None, phase_fun=None) -> tuple[OptimizeResult, list[StartResult]]:
     """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP
     (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``;
     then, while none is enough, for ``search.rounds`` rounds in all, a longer phase and its new
     candidates. The first result that is enough is polished on to TolFun ``search.refine``
-    (``phase["refined"]`` 1).
+    (``phase["refined"]`` 1). ``phase_fun`` (default ``fun``) is the batch callable of the phase:
+    a cheaper model of the same problem, whose F only ranks the candidates.
     ``before_phase()`` and ``before_polish()`` are called before each phase and each polish (to
     set their budgets); ``on_iteration(label,
     row)`` gets the phase's rows and the polishes' iterations. Returns the phase (x, fun, maxcv,
@@ -109,7 +123,7 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     seen: dict = {}
 
     def recording(points, traces=False):
-        out = fun(points, traces)
+        out = (phase_fun or fun)(points, traces)
         for p in out:
             seen.setdefault(key(p.x), p)
         return out
