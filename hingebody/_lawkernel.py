@@ -13,7 +13,7 @@ from numba import njit
 
 TIE_TOL = 1e-9  # relative force difference below which a state counts as on the envelope
 # rows of S
-K, F0P, F0N, FREE, ELASTIC, MDENS, XD, KD, FB, XB, C, WIDTH, RP, RN = range(14)
+K, F0P, F0N, FREE, ELASTIC, MDENS, XD, KD, FB, XB, C, WIDTH, RP, RN, CP = range(15)  # C, CP: dead space −, +
 
 
 @njit(cache=True)
@@ -54,9 +54,9 @@ def _cap(u, side, env, env_slope, reach, fb, width):
 @njit(cache=True)
 def _geometry(S, R, i, x):
     """(x_eff, lower, upper, trial deformation) of DOF ``i`` at ``x``."""
-    c, fb, width = S[C, i], S[FB, i], S[WIDTH, i]
-    xe = x - min(max(x, -c), c)
-    xt = x - c if S[FREE, i] else xe
+    c, cp, fb, width = S[C, i], S[CP, i], S[FB, i], S[WIDTH, i]
+    xe = x - min(max(x, -c), cp)
+    xt = x - cp if S[FREE, i] else xe
     upper = _cap(xe, 0.0, _env(xe, S[F0P, i], R[0, i], R[1, i]), 0.0, S[RP, i], fb, width)[0]
     if S[FREE, i]:
         lower = 0.0
@@ -68,10 +68,16 @@ def _geometry(S, R, i, x):
 
 
 @njit(cache=True)
+def _engaged(S, i, x):
+    """Outside the dead space (−C to CP)."""
+    return x > S[CP, i] or x < -S[C, i]
+
+
+@njit(cache=True)
 def _damped(S, i, x, broken):
     """Does the structural damper act? Outside the dead space, or everywhere for free-negative
     laws, whose trial force stays negative in the gap."""
-    return not broken and (S[FREE, i] != 0.0 or abs(x) > S[C, i])
+    return not broken and (S[FREE, i] != 0.0 or _engaged(S, i, x))
 
 
 @njit(cache=True)
@@ -95,7 +101,7 @@ def _spring(S, R, i, x, xp, broken, over):
 @njit(cache=True)
 def _total(S, R, i, x, v, xp, broken, scale, damping, cs):
     fs = scale * _spring(S, R, i, x, xp, broken, _over(S, i, x, v, broken, scale, cs))
-    fd = damping * v if (abs(x) > S[C, i] and not broken) else 0.0
+    fd = damping * v if (_engaged(S, i, x) and not broken) else 0.0
     if S[FREE, i]:
         return max(fs + fd, 0.0) if fs > 0.0 else 0.0
     return fs + fd
@@ -104,9 +110,12 @@ def _total(S, R, i, x, v, xp, broken, scale, damping, cs):
 @njit(cache=True)
 def _piece(S, R, i, x, xp, broken, side, over):
     """Slope of the spring force's piece at ``x`` on side ``side``; is it the elastic line?"""
-    c, k, fb, width = S[C, i], S[K, i], S[FB, i], S[WIDTH, i]
+    k, fb, width = S[K, i], S[FB, i], S[WIDTH, i]
     free, elastic = S[FREE, i] != 0.0, S[ELASTIC, i] != 0.0
-    outside = abs(x) > c or (abs(x) == c and side * np.sign(x) > 0.0 and c > 0.0) or c == 0.0 or free
+    forward = x > 0.0 or (x == 0.0 and side > 0.0)  # the side of the dead space that counts
+    d = S[CP, i] if forward else S[C, i]
+    u = x if forward else -x
+    outside = u > d or (u == d and d > 0.0 and (side > 0.0 if forward else side < 0.0)) or d == 0.0 or free
     xe, lower, upper, xt = _geometry(S, R, i, x)
     trial = k * (xt - xp) + over
     du = _cap(xe, side, _env(xe, S[F0P, i], R[0, i], R[1, i]), _env_slope(xe, side, R[0, i], R[1, i]),
@@ -161,7 +170,7 @@ def linearize(S, R, law, x, v, xp, broken, scale, damping, side, cs):
         over = _over(S, i, x[j], v[j], broken[j], scale[j], cs[j])
         f0 = _spring(S, R, i, x[j], xp[j], broken[j], over)
         bj, elastic = _piece(S, R, i, x[j], xp[j], broken[j], side[j], over)
-        engaged = abs(x[j]) > S[C, i] and not broken[j]
+        engaged = _engaged(S, i, x[j]) and not broken[j]
         total = scale[j] * f0 + (damping[j] * v[j] if engaged else 0.0)
         off = S[FREE, i] != 0.0 and (f0 <= 0.0 or total < 0.0)
         csj = cs[j] if (elastic and _damped(S, i, x[j], broken[j]) and not off) else 0.0  # acts on this piece

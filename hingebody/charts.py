@@ -16,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from .laws import Variation, varied
 from .result import CrashResult
 from .vehicle import Vehicle
 
@@ -109,13 +110,14 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
             dkey = next(k for k in h if k.startswith("deformation"))
             fkey = next(k for k in h if k.startswith("force"))
             base, _, dof = name.partition(":")
-            law = laws[base][1 if dof == "rz" else 0]
-            scale = result.scales.get(_group_of(vehicle, base), 1.0)
+            group = _group_of(vehicle, base)
+            law = varied(laws[base][1 if dof == "rz" else 0], Variation(**result.variations.get(group, {})))
+            scale = result.scales.get(group, 1.0)
             x = h[dkey]
             lo, hi = min(x.min(), 0.0), max(x.max(), 1e-9)
             xs = np.linspace(lo, hi + 0.1 * (hi - lo), 200)
             fl = 1e3  # plot kN or kN*m
-            env = scale * law.curve(np.maximum(np.abs(xs) - law.clearance, 0.0))
+            env = scale * law.curve(np.maximum(xs - law.clearance - law.onset, 0.0))
             ax.plot(xs, np.where(xs >= 0, env, np.nan) / fl, color="0.6", lw=1, ls="--")
             if law.negative_curve is not None:
                 neg = scale * law.negative_curve(np.maximum(np.abs(xs) - law.clearance, 0.0))

@@ -40,7 +40,7 @@ from exudyn.utilities import (
 
 from . import _kinematics, _lawkernel, _tree
 from .errors import SimulationError, expect
-from .laws import HingeLaw, LawBank
+from .laws import HingeLaw, LawBank, Variation, varied
 from .result import CrashResult, RawRun, build_result
 from .vehicle import RANGES, Scenario, Vehicle
 
@@ -362,44 +362,61 @@ class CrashModel:
                 "redundant constraints": int(info["redundantConstraints"])}
 
     # ------------------------------------------------------------ run
-    def group_scales(self, scales: Mapping[str, float] | None) -> np.ndarray:
-        """One factor per spring from ``{group: factor}`` (groups not named keep 1.0)."""
+    def group_scales(self, scales: Mapping[str, float | Variation] | None) -> np.ndarray:
+        """One force factor per spring from ``{group: factor or Variation}`` (groups not named keep 1.0)."""
+        return self._variations(scales)[0]
+
+    def _variations(self, scales) -> tuple[np.ndarray, LawBank, dict[str, Variation]]:
+        """The force factor per spring, the run's law bank (the model's own unless a
+        :class:`~hingebody.laws.Variation` changes a group's laws) and the groups whose laws change."""
         if scales is None:
             scales = {}
         if not isinstance(scales, Mapping):
             raise TypeError(f"scale factors must be a mapping {{group: factor}} such as {{'frame': 0.8}}, "
                             f"got {type(scales).__name__} {scales!r}")
         for g, f in scales.items():
-            if isinstance(f, bool) or not isinstance(f, Real):
-                raise TypeError(f"scale factor of group {g!r} must be a number such as 0.8, "
+            if not isinstance(f, Variation) and (isinstance(f, bool) or not isinstance(f, Real)):
+                raise TypeError(f"scale factor of group {g!r} must be a number such as 0.8 or a Variation, "
                                 f"got {type(f).__name__} {f!r}")
-        scales = dict(scales)
+        var = {g: f if isinstance(f, Variation) else Variation(force=float(f)) for g, f in scales.items()}
         known = {d.group for d in self.dofs}
-        unknown = sorted(set(scales) - known)
+        unknown = sorted(set(var) - known)
         if unknown:
             raise KeyError(f"unknown group(s) {', '.join(unknown)}; groups: {', '.join(sorted(known))}")
         lo, hi, allowed = RANGES["scale"]
-        for g, f in scales.items():
-            if not (np.isfinite(f) and f > 0):
-                raise ValueError(f"scale factor of group '{g}' must be a positive number, got {f!r}")
-            if not lo <= f <= hi:
-                raise ValueError(f"scale factor of group '{g}' is {f:g}; allowed: {allowed}")
-        return np.array([float(scales.get(d.group, 1.0)) for d in self.dofs])
+        for g, v in var.items():
+            for what, f in (("scale factor", v.force), ("stretch", v.stretch), ("unloading factor", v.unloading)):
+                if not (np.isfinite(f) and f > 0):
+                    raise ValueError(f"{what} of group '{g}' must be a positive number, got {f!r}")
+                if not lo <= f <= hi:
+                    raise ValueError(f"{what} of group '{g}' is {f:g}; allowed: {allowed}")
+        scale = np.array([var[d.group].force if d.group in var else 1.0 for d in self.dofs])
+        changed = {g: v for g, v in var.items() if v.changes_laws}
+        if not changed:
+            return scale, self.bank, changed
+        laws = []
+        for d in self.dofs:
+            try:
+                laws.append(varied(d.law, var[d.group]) if d.group in var else d.law)
+            except ValueError as e:
+                raise ValueError(f"group '{d.group}', hinge '{d.name}': {e}") from None
+        return scale, LawBank(laws), changed
 
-    def _damping(self, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _damping(self, scale: np.ndarray, bank: LawBank) -> tuple[np.ndarray, np.ndarray]:
         """Viscous and structural damping coefficients, ratios taken of the critical
         ``2·sqrt(s·k·m)`` with the unloading stiffness and the reduced mass."""
-        critical = 2.0 * np.sqrt(scale * self.bank.k * np.array([d.reduced_mass for d in self.dofs]))
+        critical = 2.0 * np.sqrt(scale * bank.k * np.array([d.reduced_mass for d in self.dofs]))
         viscous = np.array([d.law.damping + d.law.damping_ratio * cr for d, cr in zip(self.dofs, critical)])
         return viscous, np.array([d.law.structural_damping for d in self.dofs]) * critical
 
-    def run(self, scales: dict[str, float] | None = None, *, progress: bool = False) -> CrashResult:
+    def run(self, scales: Mapping[str, float | Variation] | None = None, *, progress: bool = False) -> CrashResult:
         """Crash the vehicle into the rigid wall.
 
         Parameters
         ----------
-        scales : dict of str to float, optional
-            A factor per hinge group on the force (moment) axis of its curves; default 1.0 each.
+        scales : dict of str to float or Variation, optional
+            A factor per hinge group on the force (moment) axis of its curves, default 1.0 each;
+            or a :class:`~hingebody.laws.Variation` (force, onset, stretch, unloading).
         progress : bool
             Show a progress bar of the steps.
 
@@ -414,10 +431,11 @@ class CrashModel:
         SimulationError
             When the solve diverges.
         """
-        scale = self.group_scales(scales)
-        damping, structural = self._damping(scale)
+        scale, bank, changed = self._variations(scales)
+        damping, structural = self._damping(scale, bank)
         mbs = self.mbs
         stepper = self._stepper
+        stepper.bank = bank
         stepper.reset(scale, damping, structural)
         if progress:
             from tqdm import tqdm
@@ -446,7 +464,10 @@ class CrashModel:
         if not (np.all(np.isfinite(raw.body_ke)) and np.all(np.isfinite(raw.force))):
             stepper.failure = "NaN in the solution"
             raise SimulationError(self._diagnose())
-        return build_result(self.vehicle, self.scenario, self.dofs, self.bank, self.wall_x, raw)
+        result = build_result(self.vehicle, self.scenario, self.dofs, bank, self.wall_x, raw)
+        result.variations = {g: {"onset": v.onset, "stretch": v.stretch, "unloading": v.unloading}
+                             for g, v in changed.items()}
+        return result
 
     def _diagnose(self) -> str:
         st = self._stepper
@@ -954,7 +975,7 @@ class _Stepper:
         # rates are read only where the law itself needs them (structural damping, the contact
         # rule of damped free-negative laws, dead space); elsewhere a viscous damper is linear in
         # the rate and exudyn applies it
-        self.rate_read = ((damping > 0) & (self.bank.free | (self.bank.clearance > 0))) | (self.structural > 0)
+        self.rate_read = ((damping > 0) & (self.bank.free | self.bank.dead)) | (self.structural > 0)
         self.damped = np.flatnonzero(self.rate_read)
         self.xp, self.broken = np.zeros(n), np.zeros(n, dtype=bool)
         self.xp_hist = np.zeros((self.n_steps + 1, n))

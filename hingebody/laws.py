@@ -10,7 +10,8 @@ envelope ``L`` (both functions of the total deformation, as crush curves are):
     trial = k·(x_eff − xp)                  elastic unloading / reloading line
     F     = clamp(trial, L(x_eff), U(x_eff)) + densification(x_eff)
 
-``x_eff`` is ``x`` less the dead space (clearance) on either side. At the end
+``x_eff`` is ``x`` less the dead space: the clearance on either side, and on the positive
+side a further ``onset`` (an identification's shift of the curves). At the end
 of each step the state is committed: ``xp`` moves when the trial force left the
 envelope (plastic flow), and the hinge breaks for good when its force or
 deformation reaches the break limit. Everything is multiplied by the scale
@@ -35,7 +36,7 @@ the hinge opens a gap, e.g. a contact or a crushed tube pulled apart),
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -87,6 +88,7 @@ class HingeLaw:
     break_force: float | None = None
     break_deformation: float | None = None
     clearance: float = 0.0
+    onset: float = 0.0  # further dead space on the positive side (clearance + onset ≥ 0)
     damping: float = 0.0  # viscous coefficient [N·s/m or N·m·s/rad]
     damping_ratio: float = 0.0  # of critical, with the unloading stiffness
     structural_damping: float = 0.0  # of critical, on the elastic response only (capped by the envelope)
@@ -134,6 +136,7 @@ class LawBank:
         self.k = np.array([w.unloading_stiffness for w in laws], dtype=float)
         self.free = np.array([w.negative == "free" for w in laws], dtype=bool)
         self.clearance = np.array([w.clearance for w in laws], dtype=float)
+        self.dead = (self.clearance > 0) | (np.array([w.clearance + w.onset for w in laws]) > 0)  # any dead space
         pos = _padded([w.curve.ramps() for w in laws])
         neg = _padded([w.negative_curve.ramps() if w.negative_curve else zero for w in laws])
         f_break = np.array([w.break_force if w.break_force else np.inf for w in laws])
@@ -151,7 +154,8 @@ class LawBank:
             [w.densification[0] if w.densification else np.inf for w in laws],
             [w.densification[1] if w.densification else 0.0 for w in laws],
             f_break, [w.break_deformation if w.break_deformation else np.inf for w in laws],
-            self.clearance, f_break / self.k, reach_p, reach_n], dtype=float), np.ascontiguousarray(ramps))
+            self.clearance, f_break / self.k, reach_p, reach_n, [w.clearance + w.onset for w in laws]], dtype=float),
+            np.ascontiguousarray(ramps))
         self._dofs = np.arange(len(laws))
 
     def __len__(self) -> int:
@@ -218,6 +222,53 @@ class LawBank:
         from . import _lawkernel
         flat, shape = self._flat(x, (xp, float), (broken, bool))
         return _lawkernel.elastic_energy(*self.params, *flat).reshape(shape)
+
+
+VARIABLES = ("force", "onset", "stretch", "unloading")
+
+
+@dataclass(frozen=True)
+class Variation:
+    """How a run changes the laws of one hinge group (an identification's design variables):
+    ``force`` multiplies the force (moment) axis, ``stretch`` the deformation axis (curves,
+    clearances, densification and break deformation; the unloading line keeps its place on the
+    stretched curve), ``onset`` [m or rad] moves the positive side of the stretched law along it
+    (more dead space), ``unloading`` multiplies the unloading stiffness."""
+
+    force: float = 1.0
+    onset: float = 0.0
+    stretch: float = 1.0
+    unloading: float = 1.0
+
+    @property
+    def changes_laws(self) -> bool:
+        return (self.onset, self.stretch, self.unloading) != (0.0, 1.0, 1.0)
+
+
+def varied(law: HingeLaw, v: Variation) -> HingeLaw:
+    """``law`` with ``v``'s onset, stretch and unloading (the force factor is the run's scale).
+    Raises ValueError, saying why, when the result is not a valid law: a stretch or an unloading
+    factor that is not positive, an unloading stiffness below a curve's steepest slope, or an
+    onset that would take more dead space than the clearance leaves."""
+    lam, mu = v.stretch, v.unloading
+    if not (lam > 0 and mu > 0 and np.isfinite(v.onset)):
+        raise ValueError(f"stretch {lam:g} and unloading {mu:g} must be positive and onset {v.onset:g} finite")
+    if not v.changes_laws:
+        return law
+    curve = law.curve.scaled(lam, 1.0)
+    negative = law.negative.scaled(lam, 1.0) if isinstance(law.negative, Curve) else law.negative
+    k = law.unloading_stiffness * mu / lam
+    for c in (curve, negative if isinstance(negative, Curve) else None):
+        if c is not None and k < c.steepest * (1 - 1e-9):
+            raise ValueError(f"unloading stiffness {k:.4g} (×{mu:g}, stretch {lam:g}) is below the steepest slope "
+                             f"{c.steepest:.4g} of curve {c.name!r}")
+    clearance, onset = law.clearance * lam, law.onset * lam + v.onset
+    if clearance + onset < 0:
+        raise ValueError(f"onset {v.onset:g} takes more than the {clearance:g} of dead space the hinge has")
+    dens = (law.densification[0] * lam, law.densification[1] / lam) if law.densification else None
+    return replace(law, curve=curve, negative=negative, unloading_stiffness=k, densification=dens,
+                   break_deformation=law.break_deformation * lam if law.break_deformation else None,
+                   clearance=clearance, onset=onset)
 
 
 @dataclass

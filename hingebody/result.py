@@ -63,6 +63,9 @@ class CrashResult:
         The scenario it ran (name, speed, duration, step, sample rate …).
     scales : dict of str to float
         The group factors of the run.
+    variations : dict
+        Per group whose laws the run changed (:class:`~hingebody.laws.Variation`): its onset
+        [m or rad], stretch and unloading factor.
     time : ndarray
         The output grid [s]; ``result["time [s]"]`` too.
     channels : dict of str to ndarray
@@ -93,6 +96,7 @@ class CrashResult:
     summary: dict = field(default_factory=dict)
     # "time [s]", "position [m]", "rotation", "velocity [m/s]"
     poses: dict[str, np.ndarray] = field(default_factory=dict)
+    variations: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def __getitem__(self, key: str) -> np.ndarray:
         if key == "time [s]":

@@ -44,7 +44,8 @@ def invalid_because(result: CrashResult) -> str | None:
 def summary_dict(result: CrashResult) -> dict:
     problem = invalid_because(result)
     return json_ready({"valid": problem is None, **({"invalid because": problem} if problem else {}),
-                        **result.summary, "scales": result.scales, "pulse": result.pulse})
+                        **result.summary, "scales": result.scales,
+                        **({"variations": result.variations} if result.variations else {}), "pulse": result.pulse})
 
 
 def write_run(result: CrashResult, vehicle: Vehicle, out: str | Path, *, pictures: bool = True,

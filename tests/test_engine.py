@@ -9,7 +9,7 @@ import pytest
 
 import hingebody as hb
 from hingebody.engine import CrashModel, law_response
-from hingebody.laws import Curve, HingeLaw, LawBank, run_history
+from hingebody.laws import Curve, HingeLaw, LawBank, Variation, run_history
 from hingebody.units import G0
 
 from .conftest import VEHICLES
@@ -275,3 +275,38 @@ def test_ctrl_c_during_a_solve_is_an_interruption_not_a_divergence(tmp_path):
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, (out, err)
     assert "interrupted" in err and "diverged" not in err and "Traceback" not in err
+
+
+@pytest.fixture(scope="module")
+def tube():
+    return hb.load_vehicle(VEHICLES / "tube_crush")
+
+
+def test_an_onset_delays_the_crush_by_the_free_flight_it_adds(tube):
+    """An onset of 7.5 mm on the tube's contact law: the mass flies 7.5 mm further at 15 m/s
+    before it touches, so the wall force is the raw run's, 0.5 ms (10 samples) later."""
+    model = CrashModel(tube, "500kg_15ms")
+    raw, late = model.run({}), model.run({"tube": Variation(onset=0.0075)})
+    f, g = raw["barrier force [N]"], late["barrier force [N]"]
+    assert np.all(g[:10] == 0.0) and late.variations == {"tube": {"onset": 0.0075, "stretch": 1.0, "unloading": 1.0}}
+    np.testing.assert_allclose(g[10:], f[:-10], rtol=0, atol=1e-9 * f.max())
+
+
+def test_a_stretch_is_the_same_crush_of_a_heavier_slower_mass(tube):
+    """m·ẍ = −F(x/λ) is, in y = x/λ, (λm)·ÿ = −F(y) with ẏ(0) = v₀/λ: the tube stretched by 1.25
+    crushes 1.25 times as far as the raw tube under a 1.25× heavier mass at v₀/1.25, with the same
+    force at every instant."""
+    lam = 1.25
+    sc = tube.scenario("500kg_15ms")
+    heavy = replace(tube, bodies=tuple(replace(b, mass=b.mass * lam) for b in tube.bodies))
+    stretched = CrashModel(tube, sc).run({"tube": Variation(stretch=lam)})
+    slow = CrashModel(heavy, replace(sc, speed=sc.speed / lam)).run({})
+    x, y = stretched.hinges["tube"]["deformation [m]"], slow.hinges["tube"]["deformation [m]"]
+    np.testing.assert_allclose(x, lam * y, rtol=0, atol=1e-9 * x.max())
+    np.testing.assert_allclose(stretched["barrier force [N]"], slow["barrier force [N]"], rtol=0,
+                               atol=1e-9 * slow["barrier force [N]"].max())
+
+
+def test_a_variation_that_makes_an_invalid_law_is_refused_before_the_run(tube):
+    with pytest.raises(ValueError, match="hinge 'tube': .*steepest slope"):
+        CrashModel(tube, "500kg_15ms").run({"tube": Variation(unloading=1e-3)})

@@ -514,7 +514,7 @@ SPEC_KEYS = ["scenario", "groups", "accelerometers", "x0", "designs", "starts", 
              "options.TolFun", "options.TolX", "options.TolCon", "options.MaxIter", "options.MaxFunEvals", "options",
              "objective", "objective.kind", "objective.beta", "objective.gamma", "objective.peak", "search.global",
              "search.strategy", "search.points", "search.polish", "search.distance", "search.MaxFunEvals",
-             "search.seed", "search.population", "out", "nope"]
+             "search.seed", "search.population", "search.coarse", "out", "nope"]
 SPEC_VALUES = ["0", "-1", "1", "1.5", "2", "1099511627776", "nan", "inf", "-inf", '"x"', '""', '":"', '"a:b"', "true",
                "false", "[]", "[0.1]", "[0.1, 2.0]", "[nan, 1]", "[2.0, 0.1]", "[0.1, inf]", "{}", "{cg = 1}",
                '{cg = "a"}', "{nope = 1}", '{front = "a"}', '"raw"', "1e-300", "0.01", "[1]", '["cg"]', '["front"]',

@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import sys
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from hingebody.errors import InputError, SimulationError
 from hingebody.identification import Options, SearchOptions, evaluate, identify, make_problem, split_groups
 from hingebody.identification.evaluate import SerialExecutor
 from hingebody.identification.objective import measures, objective
+from hingebody.identification.problem import coarsened
 from hingebody.readers import traces_from_result
 from hingebody.runfolder import write_run
 
@@ -245,6 +247,51 @@ def test_a_second_round_runs_its_whole_phase_after_the_first_rounds_polishes(far
     res = identify(problem, method="global", search=search, workers=2, report=False)
     assert [s["start"] for s in res.starts] == ["x0", "basin 1", "basin 2"]  # basin 2: the second round's
     assert "3 of 3 candidates polished" in res.message and not res.success
+
+
+def test_a_coarse_phase_keeps_the_references_samples_and_ranks_by_the_same_physics(far, krash5):
+    """At twice the step, the coarse problem's reference is the fine one's on every other sample:
+    what make_problem builds at the coarse scenario from the reference itself. Its raw F is half the
+    fine one (half the samples) within 2 %, and at the truth it is 5 % of that, where the fine F is 0."""
+    ref, problem, _, _, _ = far
+    coarse = coarsened(problem, 2)
+    direct = make_problem(krash5, hb.read_run(ref), groups=list(FAR),
+                          scenario=replace(problem.scenario, step=2e-4, sample_rate=5000.0))
+    for a, t in coarse.targets.items():
+        np.testing.assert_array_equal(t.index, direct.targets[a].index)
+        np.testing.assert_allclose(t.acc, direct.targets[a].acc, rtol=0, atol=1e-9)
+        assert t.index.size == (problem.targets[a].index.size + 1) // 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        f = {name: [objective(p, measures(hb.CrashModel(krash5, p.scenario).run(x), p.targets)) for x in ({}, FAR)]
+             for name, p in (("fine", problem), ("coarse", coarse))}
+    assert f["coarse"][0] == pytest.approx(f["fine"][0] / 2, rel=0.02)
+    assert f["fine"][1] < 1e-6 and f["coarse"][1] < 0.06 * f["coarse"][0]
+
+
+def test_global_with_a_coarse_phase_finds_the_far_car(far, tmp_path):
+    """The screen at a 0.2 ms step, the polishes at 0.1 ms: the same far car, the phase's runs in
+    phase/history.csv and only the polishes' in history.csv."""
+    _, problem, _, _, _ = far
+    out = tmp_path / "coarse"
+    res = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2, coarse=2),
+                   workers=2, out=out, report=False)
+    for g, v in FAR.items():
+        assert res.x[g] == pytest.approx(v, rel=0.01)
+    assert res.success and res["global"]["coarse step [s]"] == pytest.approx(2e-4)
+    assert res["global"]["coarse simulations"] == 13 == res.simulations["phase at the coarse step"]
+    with open(out / "phase" / "history.csv") as fh:
+        assert sum(1 for _ in fh) - 1 == 13  # x₀ = 1 (the raw model too) and 12 screen points
+    with open(out / "history.csv") as fh:
+        assert sum(1 for _ in fh) - 1 == res.simulations["simulated"]
+
+
+def test_a_coarse_phase_of_another_objective_is_refused_before_anything_is_written(far, krash5, tmp_path):
+    ref, _, _, _, _ = far
+    problem = make_problem(krash5, hb.read_run(ref), groups=list(FAR), objective="normalised")
+    with pytest.raises(InputError, match="Eq. 3.1") as e:
+        identify(problem, method="global", search=SearchOptions(coarse=2), out=tmp_path / "o", report=False)
+    assert e.value.key == "search.coarse" and not (tmp_path / "o").exists()
 
 
 def test_global_from_a_near_start_is_the_local_identification(recovery):

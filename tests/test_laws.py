@@ -13,7 +13,7 @@ F* = 1e5/3 N.
 import numpy as np
 import pytest
 
-from hingebody.laws import Curve, HingeLaw, LawBank, run_history
+from hingebody.laws import Curve, HingeLaw, LawBank, Variation, run_history, varied
 
 K = 1e7
 PEAK = Curve("peak", [0.0, 0.02, 0.05, 0.30], [20e3, 100e3, 50e3, 50e3])
@@ -471,3 +471,39 @@ def test_bank_equals_each_law_alone():
                                    err_msg=f"law {j}")
     # the random walks actually visited yield, unloading and tension
     assert (xs.max(axis=0) > 0.05).all() and (xs.min(axis=0) < xs.max(axis=0) - 0.01).all()
+
+
+def test_a_stretched_law_is_the_law_on_a_longer_axis_by_hand():
+    """Stretch 2 on a flat 100 N curve with k = 1e4 N/m: k' = 5e3 N/m, so the elastic line meets the
+    curve at 0.02 m, the plastic offset at 0.05 m is 0.05 − 100/5e3 = 0.03 m, at 0.1 m 0.08 m, and
+    unloading to 0.095 m leaves 5e3·0.015 = 75 N. Break deformation and densification onset double
+    with the axis, densification stiffness halves."""
+    flat = HingeLaw(Curve("flat", [0.0, 1.0], [100.0, 100.0]), unloading_stiffness=1e4, densification=(0.5, 1e5),
+                    break_deformation=0.8)
+    long = varied(flat, Variation(stretch=2.0))
+    assert long.unloading_stiffness == 5e3 and long.densification == (1.0, 5e4) and long.break_deformation == 1.6
+    h = run_history(long, [0.0, 0.01, 0.05, 0.1, 0.095])
+    assert h.force == pytest.approx([0.0, 50.0, 100.0, 100.0, 75.0])
+    assert h.plastic_offset[2:] == pytest.approx([0.03, 0.08, 0.08])
+
+
+def test_an_onset_moves_the_positive_side_only_by_hand():
+    """Onset 20 mm on the flat law: nothing until 0.02 m, then the elastic line from there (50 N at
+    0.025 m); the negative (mirrored) side keeps its place: −50 N at −5 mm."""
+    flat = HingeLaw(Curve("flat", [0.0, 1.0], [100.0, 100.0]), unloading_stiffness=1e4)
+    later = varied(flat, Variation(onset=0.02))
+    assert run_history(later, [0.0, 0.01, 0.02, 0.025, 0.04]).force == pytest.approx([0.0, 0.0, 0.0, 50.0, 100.0])
+    assert run_history(later, [0.0, -0.005]).force == pytest.approx([0.0, -50.0])
+
+
+def test_a_variation_that_makes_an_invalid_law_is_refused_with_the_reason():
+    """The present law needs k ≥ the curve's steepest slope (4e6 here), so unloading 0.3 (3e6) is refused;
+    an onset of −5 mm needs 5 mm of clearance to take."""
+    with pytest.raises(ValueError, match="steepest slope"):
+        varied(law(), Variation(unloading=0.3))
+    assert varied(law(), Variation(unloading=0.4)).unloading_stiffness == pytest.approx(4e6)
+    with pytest.raises(ValueError, match="dead space"):
+        varied(law(), Variation(onset=-0.005))
+    assert varied(law(clearance=0.005), Variation(onset=-0.005)).onset == -0.005
+    assert run_history(varied(law(clearance=0.005), Variation(onset=-0.005)), [0.0, 1e-3]).force[1] == pytest.approx(
+        K * 1e-3)  # no dead space left on the positive side

@@ -13,6 +13,7 @@ import pytest
 from hingebody.identification.objective import OBJECTIVE_FACTOR
 from hingebody.identification.optimisers import (Bound, DEOptions, Options, Point, SearchOptions, Traces, better,
                                           distinct, minimize, solve)
+from hingebody.identification.optimisers import surrogate
 from hingebody.identification.optimisers.sqp import Model, subproblem
 
 T = np.linspace(0.0, 0.1, 200)
@@ -193,3 +194,27 @@ def test_the_first_fit_is_polished_on_to_a_finer_tolfun():
     unrefined = minimize(_analytic(_rastrigin), np.ones(3), lo, hi, 1e-4, [], replace(search, refine=None),
                          Options(tol_fun=0.3), enough=lambda r: r.fun < 0.5)[1]
     assert [r.label for r in unrefined] == [r.label for r in results[:-1]]
+
+
+def test_the_surrogate_finds_the_global_well_from_a_hundred_points():
+    """The radial-basis phase (96 points: 9 to start, then batches of 4) brings its best point into
+    the global well of the Rastrigin-like bowl for 5 of 6 seeds (seed 1 ends in a neighbouring one,
+    0.48 up), and the polish finds the well's floor, F 0; a longer run retraces a shorter one."""
+    lo, hi = np.full(3, 0.1), np.full(3, 2.0)
+    found = []
+    for seed in range(6):
+        calls: list = []
+        search = SearchOptions(strategy="surrogate", points=96, polish=3, seed=seed)
+        _, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
+                              Options(tol_fun=1e-8))
+        best = min(results, key=lambda r: r.fun)
+        assert len(calls) < 500
+        if np.max(np.abs(best.x - RASTRIGIN_MIN)) < 1e-3:
+            assert best.fun == pytest.approx(0.0, abs=1e-5)
+            found.append(seed)
+    assert found == [0, 2, 3, 4, 5]
+    short, long = [], []
+    for n, calls in ((40, short), (80, long)):
+        surrogate.search(lambda ps, c=calls: [(c.append(tuple(p)) or _rastrigin(np.asarray(p)), 0.0) for p in ps],
+                         lo, hi, n, seed=0, x0=np.ones(3))
+    assert len(short) == 40 and long[:40] == short

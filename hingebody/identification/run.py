@@ -182,9 +182,12 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     options = options or default_options(problem)
     search = search or SearchOptions()
     enough_for_a_gradient(options.budget(problem.n), problem.n, "options.MaxFunEvals")
+    coarse = None
     if method == "global":
         search.check()
         enough_for_a_gradient(search.budget(problem.n), problem.n, "search.MaxFunEvals")
+        if search.coarse > 1:
+            coarse = coarsened(problem, search.coarse)  # refused before anything runs
         if starts or designs:
             raise InputError("starts and designs are further starts of the local method; the global one explores "
                              "the bounds itself ([search] points, polish): give one or the other", key="starts")
@@ -206,7 +209,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                     on_iteration(label, row | {"simulations": len(ev.used)})
                 level, first = explained(problem), points[0][1]
                 if method == "global":
-                    with phase_model(problem, search, folder, resume, ev) as phase_fun:
+                    with phase_model(coarse, folder, resume, ev) as phase_fun:
                         phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded,
                                                              level, phase_fun)
                 else:
@@ -273,22 +276,21 @@ def _search_summary(search: SearchOptions) -> dict:
 
 
 @contextmanager
-def phase_model(problem: Problem, search: SearchOptions, folder: Path | None, resume: bool, ev: Evaluator):
-    """The global phase's batch callable at ``search.coarse`` times the solver step, with its own
-    history in ``phase/``; None when the phase runs on the problem's own model."""
-    if search.coarse == 1:
+def phase_model(coarse: Problem | None, folder: Path | None, resume: bool, ev: Evaluator):
+    """The global phase's batch callable on the ``coarse`` problem (:func:`.problem.coarsened`), with
+    its own history in ``phase/``; None when the phase runs on the problem's own model."""
+    if coarse is None:
         yield None
         return
-    coarse = coarsened(problem, search.coarse)
     if folder is not None:
         (folder / "phase").mkdir(exist_ok=True)
     history = History(folder / "phase" / HISTORY, coarse, resume) if folder is not None else NoHistory()
     try:
         cev = Evaluator(coarse, ev.executor, history, max_fev=10 ** 9, on_simulation=ev.on_simulation)
         cev.keep_traces = False  # the phase ranks candidates by F
-        raw = cev([np.ones(problem.n)])[0]
+        raw = cev([np.ones(coarse.n)])[0]
         if raw.failed:
-            raise SimulationError(f"the raw model at {search.coarse}× the solver step fails: {raw.status}")
+            raise SimulationError(f"the raw model at a {coarse.scenario.step:g} s step fails: {raw.status}")
         yield ProblemFunction(coarse, resolve(coarse.constraints, raw.measures), cev)
     finally:
         history.close()

@@ -2,7 +2,8 @@
 
 - :mod:`.sqp`: seed 001's SQP from one start, a trust region over the trace model;
 - :mod:`.de`: differential evolution (seed 000 §4.5);
-- :mod:`.search`: the global phase (a Latin-hypercube screen or DE over the bounds), the
+- :mod:`.surrogate`: a global phase on a radial-basis model of F (Regis & Shoemaker's MSRS);
+- :mod:`.search`: the global phase (a Latin-hypercube screen, DE or the surrogate), the
   distinct candidates the SQP polishes, the basins found and the one rule that keeps the
   better of two results.
 """
