@@ -224,7 +224,7 @@ def _compare(args) -> int:
 
 IDENTIFY_FLAGS = {"reference": "--reference", "scenario": "--scenario", "method": "--method", "workers": "--workers",
                   "scheduler": "--scheduler", "out": "--out", "starts": "--starts", "fd_step": "--fd-step",
-                  "groups": "--groups", "split": "--groups", "map": "--map", "x0": "--x0"}
+                  "groups": "--groups", "split": "--groups", "map": "--map", "x0": "--x0", "variables": "--variables"}
 
 
 def _groups(text: str) -> tuple[list[str], dict[str, list[str]] | None]:
@@ -232,6 +232,17 @@ def _groups(text: str) -> tuple[list[str], dict[str, list[str]] | None]:
     items = [g.partition("=") for g in text.split(",")]
     split = {k.strip(): [h.strip() for h in v.split("+")] for k, sep, v in items if sep}
     return [k.strip() for k, _, _ in items], split or None
+
+
+def _variables(items: list[str]) -> dict[str, list[str]]:
+    """``--variables GROUP=KIND+KIND`` items as {group: [kind, ...]}."""
+    out = {}
+    for item in items:
+        group, sep, kinds = item.partition("=")
+        if not sep or not group.strip() or not kinds.strip():
+            raise InputError(f"{item!r} is not GROUP=KIND+KIND (e.g. frame=force+onset)", key="--variables")
+        out[group.strip()] = [k.strip() for k in kinds.split("+")]
+    return out
 
 
 def _identify(args) -> int:
@@ -244,7 +255,8 @@ def _identify(args) -> int:
     flags = {"reference": args.reference, "scenario": args.scenario, "method": args.method, "workers": args.workers,
              "scheduler": args.scheduler, "out": args.out, "starts": args.starts, "fd_step": args.fd_step,
              "groups": groups, "split": split, "map": _mapping(args.map) if args.map else None,
-             "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0}
+             "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0,
+             "variables": _variables(args.variables) if args.variables else None}
     flags = validate({k: v for k, v in flags.items() if v is not None}, IDENTIFY, flags=IDENTIFY_FLAGS)
     if is_spec(args.spec_or_vehicle):
         spec = load_spec(args.spec_or_vehicle)
@@ -362,8 +374,11 @@ def _add_identify(sub) -> None:
                         "group")
     p.add_argument("--map", action="append", default=[], metavar="MODEL_ACCELEROMETER=REF_CHANNEL",
                    help="pair a model accelerometer with a reference channel (repeatable)")
+    p.add_argument("--variables", action="append", default=[], metavar="GROUP=KIND+KIND",
+                   help="the group's design variables: force (default), onset [m or rad], stretch, unloading "
+                        "(repeatable)")
     p.add_argument("--x0", type=_x0, metavar="1 | 0.1,0.2,...",
-                   help="start: one factor for all groups or one per group")
+                   help="start: one factor for all groups or one per variable")
     p.add_argument("--starts", type=int, help="Latin-hypercube starts in addition to x0")
     p.add_argument("--global", action="store_true", dest="global_search",
                    help="explore the bounds first (spec [search]), then polish the best basins with the SQP")

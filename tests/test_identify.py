@@ -454,3 +454,44 @@ def test_a_new_identification_over_an_earlier_one_leaves_the_old_or_the_new_neve
     res = json.loads((out / "result.json").read_text())
     assert state() == "new" and not list(tmp_path.glob(".out.hingebody-*"))
     assert res["simulations"]["replayed"] > 0  # the killed run's simulations, found beside the folder
+
+
+@pytest.mark.parametrize("kinds, truth", [
+    (["force", "onset"], {"frame": 0.95, "frame.onset": 0.005}),  # the frame's curves 5 mm later
+    (["force", "stretch"], {"frame": 0.95, "frame.stretch": 1.1}),  # on a 10 % longer axis
+])
+def test_variables_beyond_the_force_scale_are_recovered(krash5, tmp_path, kinds, truth):
+    """A reference made with the frame's laws varied (laws.Variation, independent of the problem's
+    mapping) comes back within 0.5 % (the onset within 0.1 mm); history.csv holds the onset in metres,
+    and a resume replays every row (the metres convert back to the optimiser's number exactly)."""
+    kw = {k.partition(".")[2] or "force": v for k, v in truth.items()}
+    ref, _ = _crashed(krash5, {"frame": hb.laws.Variation(**kw)}, tmp_path / "ref")
+    problem = make_problem(krash5, hb.read_run(ref), variables={"frame": kinds})
+    assert problem.groups == list(truth)
+    res = identify(problem, workers=2, out=tmp_path / "out", report=False)
+    for label, v in truth.items():
+        assert res.x[label] == pytest.approx(v, rel=5e-3, abs=1e-4)
+    with open(tmp_path / "out" / "history.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [float(r[f"x:{label}"]) for r in rows[:1] for label in truth] == [1.0, 0.0] if "frame.onset" in truth \
+        else [1.0, 1.0]
+    again = identify(problem, workers=2, out=tmp_path / "out", resume=True, report=False)
+    assert again.x == res.x and again.simulations["simulated"] == 0
+
+
+def test_variables_and_their_bounds_are_checked_before_anything_runs(krash5, tmp_path):
+    ref, _ = _crashed(krash5, {}, tmp_path / "ref")
+    reference = hb.read_run(ref)
+    with pytest.raises(InputError, match=r"variables.frame\[0\]: 'shift' is not allowed; allowed: 'force', 'onset'"):
+        make_problem(krash5, reference, variables={"frame": ["shift"]})
+    with pytest.raises(InputError, match="steepest slope") as e:  # the firewall's k is its curve's steepest slope
+        make_problem(krash5, reference, variables={"firewall": ["unloading"]}, bounds={"firewall.unloading": [0.5, 2]})
+    assert e.value.key == "bounds"
+    assert make_problem(krash5, reference, variables={"firewall": ["unloading"]}).lower[0] == 1.0  # so no lower
+    assert make_problem(krash5, reference, variables={"frame": ["unloading"]}).lower[0] == 0.5  # flat curves
+    with pytest.raises(InputError, match="dead space"):  # no clearance to take away
+        make_problem(krash5, reference, variables={"frame": ["onset"]}, bounds={"frame.onset": [-0.01, 0.02]})
+    p = make_problem(krash5, reference, variables={"firewall": ["onset"]}, bounds={"firewall.onset": [-0.02, 0.02]})
+    assert p.scales(p.vector({"firewall.onset": -0.015})) == {"firewall.onset": -0.015}  # 125 mm of clearance
+    assert p.describe()["bounds"] == {"firewall.onset": [-0.02, 0.02]} and p.describe()["variables"] == {
+        "firewall.onset": "onset"}

@@ -1,7 +1,7 @@
 """Checkpoints as plain CSV/JSON: every finished simulation and iteration is on disk as it happens.
 
-``history.csv`` holds one row per finished simulation: id, x per group (17
-significant digits, so the float reads back bit for bit), f (Eq. 3.1), every
+``history.csv`` holds one row per finished simulation: id, x per variable in the user's units
+(17 significant digits, so the float reads back bit for bit), f (Eq. 3.1), every
 measure (the constrained quantities among them), wall seconds and status.
 ``traces/<id>.csv.gz`` holds its residual traces (model − reference per accelerometer
 and quantity, one row each, float32 written with 9 digits, so they read back bit for
@@ -25,6 +25,7 @@ from ..errors import InputError
 from .evaluate import Evaluation, all_penalties
 from .objective import objective
 from .problem import Problem
+from .variables import inner, outer
 
 
 def _num(v: float) -> str:
@@ -78,7 +79,7 @@ class History:
         n = len(self.problem.groups)
         for i, row in enumerate(rows[1:], start=2):
             try:
-                x = tuple(float(v) for v in row[1:1 + n])
+                x = tuple(float(u) for u in inner(self.problem.variables, [float(v) for v in row[1:1 + n]]))
                 m = {k: float(v) for k, v in zip(self.names, row[2 + n:2 + n + len(self.names)])}
                 ev = Evaluation(int(row[0]), x, row[-1], float(row[-2]), m, replayed=True)
             except (ValueError, IndexError):
@@ -118,7 +119,8 @@ class History:
     def append(self, ev: Evaluation) -> None:
         if ev.residuals is not None:
             self._write_traces(ev, ev.residuals)
-        _write_line(self.fh, [ev.id, *(_num(v) for v in ev.x), _num(objective(self.problem, ev.measures)),
+        _write_line(self.fh, [ev.id, *(_num(v) for v in outer(self.problem.variables, ev.x)),
+                              _num(objective(self.problem, ev.measures)),
                               *(_num(ev.measures[k]) for k in self.names), f"{ev.wall:.3f}", ev.status])
 
     def close(self) -> None:
@@ -129,13 +131,14 @@ class Iterations:
     """``DIR/iterations.csv`` (seed 001 Table 3): start, iteration, x, f, max violation, simulations,
     elapsed time, trust radius and what the iteration did."""
 
-    def __init__(self, path: Path, groups: list[str]) -> None:
+    def __init__(self, path: Path, groups: list[str], convert=None) -> None:
+        self.convert = convert or (lambda x: x)  # the optimiser's x to the user's units
         self.fh = open(path, "w", newline="")
         _write_line(self.fh, ["start", "iteration", *(f"x:{g}" for g in groups), "f", "max violation",
                               "simulations", "elapsed [s]", "trust radius", "status"])
 
     def append(self, start: str, row: dict) -> None:
-        _write_line(self.fh, [start, row["iteration"], *(_num(v) for v in row["x"]), _num(row["f"]),
+        _write_line(self.fh, [start, row["iteration"], *(_num(v) for v in self.convert(row["x"])), _num(row["f"]),
                               _num(row["max violation"]), row["simulations"], f"{row['elapsed [s]']:.2f}",
                               f"{row['trust radius']:.4g}" if "trust radius" in row else "", row.get("status", "")])
 

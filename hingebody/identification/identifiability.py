@@ -5,8 +5,10 @@ accelerometer) get a forward-difference Jacobian J (n + 1 runs in parallel). Its
 singular values say how well the factors are pinned down together; the Gauss–Newton
 covariance σ²(JᵀJ)⁻¹ with σ² = |r|²/(m − n) gives each factor's approximate standard
 error. A group is flagged when its standard error exceeds ``FLAG_RELATIVE_SE`` of its
-value, or when it lies along a singular direction (σ_min/σ_max < ``FLAG_CONDITION``).
-The flags come from the velocity residuals (seed 001 constrains velocity errors).
+value, or when it lies along a singular direction (σ_min/σ_max < ``FLAG_CONDITION``). The
+errors are in the user's units; the flags compare them in the optimiser's (an onset's standard
+error against 62.5 mm or rad plus its value, :mod:`.variables`). The flags come from the
+velocity residuals (seed 001 constrains velocity errors).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ FLAG_CONDITION = 1e-3
 
 
 def identifiability(problem: Problem, evaluator: Evaluator, x: np.ndarray) -> dict:
-    d = fd_steps(problem.fd_step, problem.lower, problem.upper, x)
+    d = fd_steps(problem.steps, problem.lower, problem.upper, x)
     evs, res = evaluator.residual_traces(fd_points(x, d))
     failed = [ev.status for ev, r in zip(evs, res) if ev.failed or r is None]
     traces = [r for r in res if r is not None]
@@ -41,11 +43,12 @@ def identifiability(problem: Problem, evaluator: Evaluator, x: np.ndarray) -> di
         se = np.sqrt(np.clip(np.diag(sigma2 * np.linalg.inv(jtj)), 0, None)) if ok else np.full(problem.n, np.inf)
         out[q] = {"singular values": sv.tolist(), "condition number": float(sv[0] / sv[-1]) if sv[-1] > 0 else None,
                   "residual rms": float(np.sqrt(r[0] @ r[0] / m)),
-                  "standard error": problem.scales(se), "weakest direction": problem.scales(vt[-1])}
+                  "standard error": problem.deltas(se), "weakest direction": dict(zip(problem.groups,
+                                                                                        vt[-1].tolist()))}
+        if q == "velocity":
+            se_inner, weak = se, np.abs(vt[-1])
     vel = out["velocity"]
-    se = np.array([vel["standard error"][g] for g in problem.groups])
-    weak = np.abs(np.array([vel["weakest direction"][g] for g in problem.groups]))
     singular = vel["condition number"] is None or vel["condition number"] > 1 / FLAG_CONDITION
-    out["undeterminable groups"] = [g for g, s, xi, w in zip(problem.groups, se, x, weak)
+    out["undeterminable groups"] = [g for g, s, xi, w in zip(problem.groups, se_inner, x, weak)
                                     if not s <= FLAG_RELATIVE_SE * xi or (singular and w > 0.5)]
     return out

@@ -17,10 +17,11 @@ from .hybrid import make_criterion
 from .objective import Criterion, L1Acceleration
 from .schema import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
 from .targets import CONSTRAINT_KINDS, Constraint, Target, make_target, model_time
+from .variables import (DEFAULT_BOUNDS, ONSET_UNIT, Variable, check_bounds, default_bounds, inner, make_variables,
+                        outer, variations)
 
 __all__ = ["Constraint", "Problem", "Target", "coarsened", "make_problem", "model_time", "split_groups"]
 
-DEFAULT_BOUNDS = (0.1, 2.0)
 DEFAULT_FD_STEP = 1e-2  # relative forward-difference step when no noise study is given
 NOISE_STUDY_FILE = "noise_study.json"  # looked up in the vehicle's folder (scripts/noise_study.py)
 
@@ -48,43 +49,64 @@ class Problem:
     source: dict = field(default_factory=dict)  # vehicle, reference, scenario as the user named them
     key: str = field(default_factory=lambda: uuid.uuid4().hex)
     design: dict[str, float] = field(default_factory=dict)  # factors the run multiplies x by (a variant's)
+    variables: list[Variable] = field(default_factory=list)  # per label of ``groups``; default each group's force
+    fd_kinds: dict[str, float] = field(default_factory=dict)  # relative FD step of a kind, where not fd_step
+
+    def __post_init__(self) -> None:
+        if not self.variables:
+            self.variables = [Variable(g) for g in self.groups]
 
     @property
     def n(self) -> int:
         return len(self.groups)
 
-    def scales(self, x) -> dict[str, float]:
-        return {g: float(v) for g, v in zip(self.groups, x)}
+    @property
+    def steps(self) -> np.ndarray:
+        """The relative FD step of every variable (in the optimiser's units)."""
+        return np.array([self.fd_kinds.get(v.kind, self.fd_step) for v in self.variables])
 
-    def run_scales(self, x) -> dict[str, float]:
-        """The group factors a run gets: x times the design factors (a variant's), seed 000 §4.7."""
-        out = dict(self.design)
-        for g, v in self.scales(x).items():
-            out[g] = out.get(g, 1.0) * v
-        return out
+    def scales(self, x) -> dict[str, float]:
+        """{label: value} of a point, in the user's units (factors, onsets in m or rad)."""
+        return dict(zip(self.groups, outer(self.variables, x)))
+
+    def deltas(self, d) -> dict[str, float]:
+        """{label: difference} of a step or a standard error, in the user's units."""
+        return {v.label: v.outer_step(float(u)) for v, u in zip(self.variables, d)}
+
+    def run_scales(self, x) -> dict:
+        """The {group: factor or Variation} a run gets: x, the force times the design factors (a
+        variant's, seed 000 §4.7)."""
+        return variations(self.variables, outer(self.variables, x), self.design)
 
     def vector(self, design, what: str = "x0") -> np.ndarray:
-        """A design as an array: a number (every group), a sequence in group order or a {group: factor}."""
+        """A design as an array: a number (every factor; onsets 0), a sequence in variable order or a
+        {label: value}, in the user's units."""
         if isinstance(design, dict):
             unknown = sorted(set(design) - set(self.groups))
             if unknown:
                 raise InputError(f"unknown group(s) {', '.join(unknown)}; design groups: {', '.join(self.groups)}",
                                  key=what)
-            x = np.array([float(design.get(g, 1.0)) for g in self.groups])
+            neutral = {"force": 1.0, "stretch": 1.0, "unloading": 1.0, "onset": 0.0}
+            x = inner(self.variables, [float(design.get(v.label, neutral[v.kind])) for v in self.variables])
         else:
             x = np.atleast_1d(np.asarray(design, dtype=float))
             if x.size == 1:
-                x = np.full(self.n, float(x[0]))
+                x = np.array([0.0 if v.kind == "onset" else float(x[0]) for v in self.variables])
             if x.size != self.n:
                 raise InputError(f"{x.size} factors for {self.n} groups ({', '.join(self.groups)})", key=what)
+            x = inner(self.variables, x)
         if not np.all(np.isfinite(x)) or np.any(x < self.lower) or np.any(x > self.upper):
-            raise InputError(f"{x.tolist()} is outside the bounds {self.lower.tolist()} .. {self.upper.tolist()}",
-                             key=what)
+            raise InputError(f"{outer(self.variables, x)} is outside the bounds {outer(self.variables, self.lower)} .. "
+                             f"{outer(self.variables, self.upper)}", key=what)
         return x
 
     def describe(self) -> dict:
         return {"vehicle": self.vehicle.name, "scenario": self.scenario.name, "groups": list(self.groups),
-                "bounds": {g: [float(lo), float(hi)] for g, lo, hi in zip(self.groups, self.lower, self.upper)},
+                "bounds": {g: [float(f"{lo:.12g}"), float(f"{hi:.12g}")] for g, lo, hi in  # an onset's round trip
+                           zip(self.groups, outer(self.variables, self.lower), outer(self.variables, self.upper))},
+                **({"variables": {v.label: v.kind for v in self.variables}}
+                   if any(v.kind != "force" for v in self.variables) else {}),
+                **({"fd step per kind (relative)": dict(self.fd_kinds)} if self.fd_kinds else {}),
                 "accelerometers": {a: t.reference for a, t in self.targets.items()},
                 "weights": dict(self.weights),
                 **({"splits": {k: list(v) for k, v in self.splits.items()}} if self.splits else {}),
@@ -187,7 +209,8 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
                  weights: dict[str, float] | None = None, bounds: dict | tuple | None = None,
                  velocity: object = "raw", constraints: list[Constraint] | None = None,
                  fd_step=None, source: dict | None = None, objective=None,
-                 design: dict[str, float] | None = None) -> Problem:
+                 design: dict[str, float] | None = None, variables: dict[str, list[str]] | None = None,
+                 fd_steps: dict[str, float] | None = None) -> Problem:
     """The identification problem of a vehicle against reference traces (seed 001 Eq. 3.1).
 
     Parameters
@@ -225,6 +248,13 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         Where the vehicle and reference came from, for the report.
     design : dict, optional
         Factors every run multiplies the design variables by (a calibration variant's).
+    variables : dict of str to list of str, optional
+        Per group, its kinds of variable: "force" (the default), "onset" [m or rad], "stretch",
+        "unloading" (:mod:`.variables`); a group named here joins ``groups``. Labels: the group
+        for its force, else ``group.kind``; ``bounds`` and ``x0`` take them.
+    fd_steps : dict of str to float, optional
+        Per kind, its relative FD step where it is not ``fd_step`` (an onset's is relative to
+        62.5 mm or rad, :data:`.variables.ONSET_UNIT`).
 
     Returns
     -------
@@ -243,7 +273,8 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         checked(c.lower, LIMIT, f"constraints[{i}].lower")
         checked(c.upper, LIMIT, f"constraints[{i}].upper")
     given = {"groups": groups, "splits": splits, "mapping": mapping, "accelerometers": accelerometers,
-             "weights": weights, "bounds": bounds, "velocity": velocity, "design": design}
+             "weights": weights, "bounds": bounds, "velocity": velocity, "design": design, "variables": variables,
+             "fd_steps": fd_steps}
     args = validate({k: v for k, v in given.items() if v is not None}, PROBLEM)
     splits = args.get("splits") or {}
     vehicle = split_groups(vehicle, splits) if splits else vehicle
@@ -251,8 +282,10 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         sc = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
     except KeyError as e:
         raise InputError(e.args[0], key="scenario") from None
-    chosen = _groups(vehicle, args.get("groups"), splits)
-    lower, upper = _bounds(chosen, args.get("bounds"))
+    variables, fd_steps = args.get("variables"), args.get("fd_steps")
+    chosen = _groups(vehicle, args.get("groups"), splits, variables)
+    kinds = make_variables(vehicle, chosen, dict(variables or {}))
+    lower, upper = _bounds(vehicle, kinds, args.get("bounds"))
     t_model = model_time(sc)
     mapping = dict(args.get("mapping") or {})
     names = _accelerometers(vehicle, reference, mapping, args.get("accelerometers"))
@@ -261,17 +294,25 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     cons = _constraints(_velocity_constraints(args.get("velocity"), names) + list(constraints or []), targets)
     step, noise, origin = fd_settings(fd_step, vehicle)
     criterion = make_criterion(objective, targets, t_model, w)
-    return Problem(vehicle, sc, chosen, lower, upper, targets, w, cons, criterion, step, noise, origin, splits,
-                   dict(source or {}), design=dict(args.get("design") or {}))
+    unknown = sorted(set(fd_steps or {}) - {v.kind for v in kinds})
+    if unknown:
+        raise InputError(f"FD steps of kind(s) {', '.join(unknown)}, which no variable has", key="fd_steps")
+    return Problem(vehicle, sc, [v.label for v in kinds], lower, upper, targets, w, cons, criterion, step, noise,
+                   origin, splits, dict(source or {}), design=dict(args.get("design") or {}), variables=kinds,
+                   fd_kinds=dict(fd_steps or {}))
 
 
-def _groups(vehicle: Vehicle, groups: list[str] | None, splits: dict[str, list[str]]) -> list[str]:
-    """The design groups: as given, else the vehicle's ``meta.design_groups`` (else all) and the splits."""
+def _groups(vehicle: Vehicle, groups: list[str] | None, splits: dict[str, list[str]],
+            variables: dict[str, list[str]] | None = None) -> list[str]:
+    """The design groups: as given, else the vehicle's ``meta.design_groups`` (else all) and the
+    splits; then those that ``variables`` names."""
     known = vehicle.groups
-    if groups is None:
+    if groups is None and variables:
+        groups = list(variables)
+    elif groups is None:
         base = list(vehicle.meta.get("design_groups") or known)
         groups = base + [g for g in splits if g not in base]
-    groups = list(dict.fromkeys(groups))
+    groups = list(dict.fromkeys([*groups, *(variables or {})]))
     unknown = [g for g in groups if g not in known]
     if unknown or not groups:
         raise InputError(f"unknown group(s) {', '.join(unknown) or '(none given)'}; the vehicle has: "
@@ -325,19 +366,31 @@ def _constraints(cons: list[Constraint], targets: dict[str, Target]) -> list[Con
     return cons
 
 
-def _bounds(groups: list[str], bounds) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.full(len(groups), DEFAULT_BOUNDS[0])
-    hi = np.full(len(groups), DEFAULT_BOUNDS[1])
+def _bounds(vehicle: Vehicle, variables: list[Variable], bounds) -> tuple[np.ndarray, np.ndarray]:
+    """Per variable, in the optimiser's units: the given (lower, upper) of every factor, or per
+    label, else the kind's default (:func:`.variables.default_bounds`); checked for valid laws."""
+    labels = [v.label for v in variables]
+    given: dict = {}
     if isinstance(bounds, dict):
         for g, b in bounds.items():
-            if g not in groups:
-                raise InputError(f"bounds for {g!r}, which is not a design group ({', '.join(groups)})", key="bounds")
-            lo[groups.index(g)], hi[groups.index(g)] = map(float, b)
+            if g not in labels:
+                raise InputError(f"bounds for {g!r}, which is not a design variable ({', '.join(labels)})",
+                                 key="bounds")
+            given[g] = tuple(map(float, b))
     elif bounds is not None:
-        lo[:], hi[:] = map(float, bounds)
-    if np.any(lo <= 0) or np.any(hi <= lo):
-        raise InputError(f"bounds must satisfy 0 < lower < upper, got {lo.tolist()} .. {hi.tolist()}", key="bounds")
-    return lo, hi
+        given = {v.label: tuple(map(float, bounds)) for v in variables if v.kind == "force"}
+    stretch = {v.group: given.get(v.label, DEFAULT_BOUNDS["stretch"])[0] for v in variables if v.kind == "stretch"}
+    lo, hi = zip(*[given.get(v.label) or default_bounds(vehicle, v, stretch.get(v.group, 1.0)) for v in variables])
+    for v, a, b in zip(variables, lo, hi):
+        positive = v.kind != "onset"
+        if not (np.isfinite(a) and np.isfinite(b) and b > a and (a > 0 or not positive)):
+            raise InputError(f"bounds of {v.label} must satisfy {'0 < ' if positive else ''}lower < upper, "
+                             f"got {a:g} .. {b:g}", key="bounds")
+        if v.kind == "onset" and not -0.5 * ONSET_UNIT <= a < b <= ONSET_UNIT:
+            raise InputError(f"bounds of {v.label}: {a:g} .. {b:g} m (or rad); allowed: within "
+                             f"{-0.5 * ONSET_UNIT:g} .. {ONSET_UNIT:g}", key="bounds")
+    check_bounds(vehicle, variables, list(lo), list(hi))
+    return inner(variables, lo), inner(variables, hi)
 
 
 def _velocity_constraints(velocity, accelerometers: list[str]) -> list[Constraint]:

@@ -208,7 +208,7 @@ def curve_panels(problem: Problem) -> list[tuple[str, str, list]]:
     for c in problem.vehicle.contacts:
         found.setdefault((c.group, "crush"), {})[c.law.curve.name] = c.law.curve
     panels = []
-    for g in problem.groups:
+    for g in dict.fromkeys(v.group for v in problem.variables):
         for kind in ("crush", "bending"):
             curves = list(found.get((g, kind), {}).values())
             if not curves:
@@ -223,9 +223,9 @@ def curve_panels(problem: Problem) -> list[tuple[str, str, list]]:
 
 
 def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
-    """Seed 001 Fig. 7: each design group's loading curves before and after scaling, one axis per
-    kind of curve with its own unit (crush: kN over mm; bending: kN·m over rad), near-rigid
-    curves on an axis of their own."""
+    """Seed 001 Fig. 7: each design group's loading curves before and after scaling (and, where
+    they are variables, stretched and moved by the onset), one axis per kind of curve with its
+    own unit (crush: kN over mm; bending: kN·m over rad), near-rigid curves on an axis of their own."""
     plt = pyplot()
     panels = curve_panels(problem)
     cols = min(3, len(panels))
@@ -233,13 +233,17 @@ def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
     fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.5 * rows), squeeze=False)
     for ax, (g, kind, curves) in zip(axes.flat, panels):
         rot = kind.startswith("bending")
+        unit = 1.0 if rot else 1e3
+        s, lam, dx = x.get(g, 1.0), x.get(f"{g}.stretch", 1.0), x.get(f"{g}.onset", 0.0)
         for k, c in enumerate(curves):
-            xs = c.x * (1.0 if rot else 1e3)
-            ax.plot(xs, c.f / 1e3, color=f"C{k % 10}", ls="--", lw=1, label=f"{c.name} ×1")
-            ax.plot(xs, c.f * x[g] / 1e3, color=f"C{k % 10}", lw=1.6, label=f"{c.name} ×{x[g]:.3f}")
+            ax.plot(c.x * unit, c.f / 1e3, color=f"C{k % 10}", ls="--", lw=1, label=f"{c.name} ×1")
+            lead = [0.0, dx] if dx > 0 else []  # the dead space an onset adds
+            ax.plot(np.concatenate([lead, c.x * lam + dx]) * unit, np.concatenate([[0.0] * len(lead), c.f * s]) / 1e3,
+                    color=f"C{k % 10}", lw=1.6, label=f"{c.name} ×{s:.3f}")
         ax.set_xlabel("rotation [rad]" if rot else "deformation [mm]")
         ax.set_ylabel("moment [kN·m]" if rot else "force [kN]")
-        ax.set_title(f"group {g} ({kind}): factor {x[g]:.3f}", fontsize=9)
+        shown = ", ".join(f"{v.kind} {x[v.label]:.4g}" for v in problem.variables if v.group == g)
+        ax.set_title(f"group {g} ({kind}): {shown}", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
     for ax in list(axes.flat)[len(panels):]:

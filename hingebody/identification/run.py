@@ -21,6 +21,7 @@ from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
+from .variables import outer
 
 
 HISTORY = "history.csv"  # every identification folder holds it from its first simulation on
@@ -81,12 +82,14 @@ class Progress:
 
 
 @contextmanager
-def session(folder: Path | None, groups: list[str], description: dict, resume: bool, progress: bool):
+def session(folder: Path | None, groups: list[str], description: dict, resume: bool, progress: bool,
+            convert=None):
     """``(record(label, row), progress bar)`` of a run: with ``folder``, its problem.json (refused
-    on resume when it differs) and iterations.csv; closed at the end."""
+    on resume when it differs) and iterations.csv (x through ``convert``, into the user's units);
+    closed at the end."""
     if folder is not None:
         check_problem(folder / "problem.json", description, resume)
-    iterations = Iterations(folder / "iterations.csv", groups) if folder else None
+    iterations = Iterations(folder / "iterations.csv", groups, convert) if folder else None
     bar = Progress(progress)
 
     def record(label: str, row: dict) -> None:
@@ -104,7 +107,8 @@ def session(folder: Path | None, groups: list[str], description: dict, resume: b
 @contextmanager
 def checkpointed(problem: Problem, folder: Path | None, description: dict, resume: bool, progress: bool):
     """``(history, record(label, row), progress bar)``: a :func:`session` and its history.csv."""
-    with session(folder, problem.groups, description, resume, progress) as (record, bar):
+    with session(folder, problem.groups, description, resume, progress,
+                 lambda x: outer(problem.variables, x)) as (record, bar):
         history = History(folder / HISTORY, problem, resume) if folder else NoHistory()
         try:
             yield history, record, bar
@@ -244,7 +248,7 @@ def _local(problem: Problem, fun: ProblemFunction, ev: Evaluator, points: list[t
     results = []
     for label, p in points:
         ev.max_fev = len(ev.used) + options.budget(problem.n)
-        results.append(solve(fun, p, problem.lower, problem.upper, problem.fd_step, constraints, options, label,
+        results.append(solve(fun, p, problem.lower, problem.upper, problem.steps, constraints, options, label,
                              recorded))
     return results
 
@@ -317,7 +321,7 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarra
         ev.keep_traces = True
         ev.max_fev = len(ev.used) + search.budget(problem.n)
     try:
-        phase, results = minimize(fun, x0, problem.lower, problem.upper, problem.fd_step, fun.constraints, search,
+        phase, results = minimize(fun, x0, problem.lower, problem.upper, problem.steps, fun.constraints, search,
                                   options, on_iteration, before_polish, lambda r: _fits(r, level, options.tol_con),
                                   before_phase, phase_fun)
     finally:

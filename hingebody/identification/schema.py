@@ -20,6 +20,7 @@ from ..errors import InputError
 from .optimisers.de import STRATEGIES as DE_STRATEGIES
 from .optimisers.search import STRATEGIES as SEARCH_STRATEGIES
 from .optimisers.sqp import METHODS
+from ..laws import VARIABLES as VARIABLE_KINDS
 
 Check = Callable[[object], Any]  # returns the value checked (and converted)
 
@@ -219,9 +220,12 @@ def validate(data: dict, table: Table, *, file: str | None = None, section: str 
 FACTOR = number(0, 1e3, above=True)  # a group scale factor
 POSITIVE = number(0, above=True)
 NONNEGATIVE = number(0)
-DESIGN = either(FACTOR, listof(FACTOR, "[factor, ...] in group order"),
-                mapping(FACTOR, "{GROUP = factor, ...}", least=1))
-BOUNDS = either(pair(FACTOR), mapping(pair(FACTOR), "{GROUP = [low, high], ...}", least=1))
+DESIGN = either(FACTOR, listof(number(), "[value, ...] in variable order"),
+                mapping(number(), "{VARIABLE = value, ...}", least=1))  # an onset may be negative
+BOUNDS = either(pair(FACTOR), mapping(pair(number()), "{VARIABLE = [low, high], ...}", least=1))
+VARIABLES = mapping(listof(choice(*VARIABLE_KINDS), "[KIND, ...]", unique=True, least=1),
+                    "{GROUP = [KIND, ...], ...}", least=1)
+FD_STEPS = mapping(number(1e-6, 0.5, below=True), "{KIND = relative step, ...}", choice(*VARIABLE_KINDS), least=1)
 FD_STEP = number(1e-6, 0.5, below=True)  # relative forward-difference step
 WORKERS = integer(1, 1024)
 SEED = integer(0, 2 ** 32 - 1)
@@ -251,14 +255,15 @@ SEARCH = Table({"global": flag, "strategy": choice(*SEARCH_STRATEGIES), "points"
 SPLIT = mapping(NAMES, "{NEW_GROUP = [HINGE, ...], ...}", least=1)
 WEIGHTS = mapping(NONNEGATIVE, "{ACCELEROMETER = weight, ...}", least=1)
 PROBLEM = Table({"groups": NAMES, "splits": SPLIT, "mapping": CHANNELS, "accelerometers": NAMES, "weights": WEIGHTS,
-                 "bounds": BOUNDS, "velocity": VELOCITY, "design": mapping(FACTOR, "{GROUP = factor, ...}")})
+                 "bounds": BOUNDS, "velocity": VELOCITY, "design": mapping(FACTOR, "{GROUP = factor, ...}"),
+                 "variables": VARIABLES, "fd_steps": FD_STEPS})
 IDENTIFY = Table({
     "vehicle": text, "reference": text, "scenario": text, "groups": NAMES, "accelerometers": NAMES, "x0": DESIGN,
     "designs": listof(DESIGN, "[x0-like design, ...]", least=0), "starts": integer(0, 10_000), "seed": SEED,
     "method": choice(*METHODS), "workers": WORKERS, "scheduler": address,
     "fd_step": either(FD_STEP, text), "bounds": BOUNDS, "out": text,
     "split": SPLIT, "map": CHANNELS, "weights": WEIGHTS, "constraints": CONSTRAINTS,
-    "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH})
+    "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS})
 
 DE = Table({"population": integer(5, 100_000), "CR": number(0, 1), "F": number(0, 2, above=True),
             "generations": integer(1, 100_000), "strategy": choice(*DE_STRATEGIES), "tol": POSITIVE, "seed": SEED,

@@ -15,8 +15,11 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     workers = 2                          # default one per core; 1 = serial
     scheduler = "tcp://127.0.0.1:8786"   # Dask distributed
     fd_step = 0.01                       # or a noise-study JSON (see problem.fd_settings)
-    bounds = [0.1, 2.0]                  # or {group = [lo, hi]}
+    bounds = [0.1, 2.0]                  # of every force factor, or {variable = [lo, hi]} ("frame.onset" in m)
+    fd_steps = {onset = 0.01}            # relative FD step per kind of variable (default fd_step)
     out = "out/identify"
+    [variables]                          # per group its kinds (default ["force"]): force, onset, stretch, unloading
+    frame = ["force", "onset"]           # labels: frame (the force factor), frame.onset [m or rad]
     [split]                              # new group = named hinges or contacts taken out of theirs
     crash_boxes = ["crash_box_L", "crash_box_R"]
     [map]                                # model accelerometer = reference channel
@@ -134,7 +137,7 @@ def problem_from_spec(spec: dict) -> tuple[Problem, dict, Options]:
             vehicle, reference, scenario=spec.get("scenario"), groups=spec.get("groups"), splits=spec.get("split"),
             mapping=spec.get("map"), accelerometers=spec.get("accelerometers"), weights=spec.get("weights"),
             bounds=spec.get("bounds"), velocity=velocity, constraints=extra, fd_step=spec.get("fd_step"),
-            objective=spec.get("objective"),
+            objective=spec.get("objective"), variables=spec.get("variables"), fd_steps=spec.get("fd_steps"),
             source={"vehicle path": spec["vehicle"], "reference path": spec["reference"]})
     except InputError as e:
         if e.file is not None or where is None:

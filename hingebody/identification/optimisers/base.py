@@ -99,8 +99,9 @@ def rank(f: float, maxcv: float, tol_con: float) -> tuple[bool, float]:
     return maxcv > tol_con, f
 
 
-def fd_steps(fd_step: float, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Relative step h·max(|x|, lower bound); backward where a forward step leaves the bounds."""
+def fd_steps(fd_step: float | np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Relative step h·max(|x|, lower bound) (h one, or one per variable); backward where a forward
+    step leaves the bounds."""
     h = fd_step * np.maximum(np.abs(x), lower)
     return np.where(x + h > upper, -h, h)
 

@@ -106,7 +106,7 @@ def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: Se
                           message=f"screen of {len(points)} points")
 
 
-def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float, bounds: list,
+def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float | np.ndarray, bounds: list,
              search: SearchOptions, options: Options, on_iteration=None, before_polish=None,
              enough=None, before_phase=None, phase_fun=None) -> tuple[OptimizeResult, list[StartResult]]:
     """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP

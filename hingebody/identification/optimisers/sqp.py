@@ -263,12 +263,12 @@ class _Counted:
         return self.fun(points, traces)
 
 
-def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float, bounds: list,
+def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float | np.ndarray, bounds: list,
           options: Options, label: str = "x0", on_iteration=None) -> StartResult:
     """Minimise ``fun`` from ``x0`` within ``lower`` ≤ x ≤ ``upper`` and the ``bounds`` on its
-    measures (:class:`.base.Bound`), with relative FD step ``fd_step``. ``on_iteration(label, row)``
-    gets each iteration's {"iteration", "x", "f", "max violation", "simulations", "elapsed [s]",
-    "status", "trust radius"}."""
+    measures (:class:`.base.Bound`), with relative FD step ``fd_step`` (one, or one per variable).
+    ``on_iteration(label, row)`` gets each iteration's {"iteration", "x", "f", "max violation",
+    "simulations", "elapsed [s]", "status", "trust radius"}."""
     if options.method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {options.method!r}")
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -321,7 +321,7 @@ class _Box:
     bounds: list
     lower: np.ndarray
     upper: np.ndarray
-    fd_step: float
+    fd_step: float | np.ndarray
 
     def merit_parts(self, p: Point) -> tuple[float, float]:
         """(the smoothed F, Σ of the scaled constraints' violations)."""
@@ -373,7 +373,7 @@ def _trust_region(box: _Box, centre: Point, model: Model | QuasiNewton | None, o
         return np.array(centre.x), False, f"the start cannot be linearised: {centre.status}"
     lower, upper, n = box.lower, box.upper, len(box.lower)
     radius = options.tol_x
-    r_min = box.fd_step * float(np.max(np.maximum(np.abs(model.x), lower)))
+    r_min = float(np.max(box.fd_step * np.maximum(np.abs(model.x), lower)))
     width = float(np.max(upper - lower))
     central, corrections, poor = False, 0, 0
     mu = centre.merit  # a 100 % violation costs the start's F

@@ -1,0 +1,121 @@
+"""Design variables beyond the force scale: per hinge group, any of ``force`` (seed 001's factor),
+``onset`` (the positive side of its laws moved along the deformation axis [m or rad]), ``stretch``
+(the deformation axis scaled) and ``unloading`` (a factor on the unloading stiffness); the laws
+change as :func:`hingebody.laws.varied` says.
+
+The optimisers see every variable as a number near 1 (their trust radius, TolX and relative FD
+step are in those units): a factor as it is, an onset δ as u = 1 + δ/``ONSET_UNIT``. The unit is a
+power of two, so δ and u convert into each other exactly and a history written in δ replays bit
+for bit. Every point inside the bounds is a valid vehicle: :func:`check_bounds` tries the laws of
+every group at every corner of its box (each condition is monotonic in each variable) before
+anything runs.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..laws import HingeLaw, Variation, varied
+from ..vehicle import Vehicle
+
+ONSET_UNIT = 0.0625  # [m or rad]: u = 1 + δ/ONSET_UNIT
+DEFAULT_BOUNDS = {"force": (0.1, 2.0), "stretch": (0.5, 2.0), "unloading": (0.5, 4.0), "onset": (-0.03125, 0.05)}
+ROTATIONAL = ("revolute", "torsion", "universal")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One design variable: a ``kind`` of :data:`hingebody.laws.VARIABLES` on a hinge ``group``."""
+
+    group: str
+    kind: str = "force"
+
+    @property
+    def label(self) -> str:
+        """The name a user reads: the group for its force factor, else ``group.kind``."""
+        return self.group if self.kind == "force" else f"{self.group}.{self.kind}"
+
+    def inner(self, value: float) -> float:
+        """The optimiser's number for a value in the user's units."""
+        return 1.0 + value / ONSET_UNIT if self.kind == "onset" else value
+
+    def outer(self, u: float) -> float:
+        """The user's value [factor, m or rad] of the optimiser's number."""
+        return (u - 1.0) * ONSET_UNIT if self.kind == "onset" else u
+
+    def outer_step(self, d: float) -> float:
+        """A difference (a step, a standard error) in the user's units."""
+        return d * ONSET_UNIT if self.kind == "onset" else d
+
+
+def group_laws(vehicle: Vehicle, group: str) -> list[tuple[str, HingeLaw, bool]]:
+    """(hinge, law, rotational) of every hinge DOF of the group."""
+    out = [(j.name, law, j.kind in ROTATIONAL) for j in vehicle.joints if j.group == group for law in j.laws]
+    return out + [(c.name, c.law, False) for c in vehicle.contacts if c.group == group]
+
+
+def make_variables(vehicle: Vehicle, groups: list[str], kinds: dict[str, list[str]]) -> list[Variable]:
+    """The force factor of each of ``groups``, or the kinds ``kinds`` names for it (a group only in
+    ``kinds`` joins the problem)."""
+    out = []
+    for g in list(dict.fromkeys([*groups, *kinds])):
+        chosen = list(dict.fromkeys(kinds.get(g, ["force"])))  # kinds checked by the schema
+        if "onset" in chosen and len({rot for _, _, rot in group_laws(vehicle, g)}) > 1:
+            raise InputError(f"group {g!r} holds crush and rotation hinges, so one onset [m or rad] cannot move "
+                             "them all; split it (splits) into a crush and a bending group", key=f"variables.{g}")
+        out += [Variable(g, k) for k in chosen]
+    return out
+
+
+def default_bounds(vehicle: Vehicle, v: Variable, stretch_lower: float = 1.0) -> tuple[float, float]:
+    """The kind's default bounds, narrowed where the laws need it: an unloading factor no lower than
+    the group's steepest curve allows (the law needs k ≥ every slope), an onset no lower than the
+    least dead space of the group's hinges (at the lowest stretch) takes."""
+    lo, hi = DEFAULT_BOUNDS[v.kind]
+    laws = [law for _, law, _ in group_laws(vehicle, v.group)]
+    if v.kind == "unloading" and laws:
+        need = max(max(c.steepest for c in (law.curve, law.negative_curve) if c is not None) / law.unloading_stiffness
+                   for law in laws)
+        lo = max(lo, float(need))
+    if v.kind == "onset" and laws:
+        lo = max(lo, -min(law.clearance + law.onset for law in laws) * stretch_lower)
+    return lo, hi
+
+
+def variations(variables: list[Variable], values, design: dict[str, float]) -> dict[str, float | Variation]:
+    """The run's {group: factor or Variation} of user values (one per variable), the force times
+    ``design`` (a calibration variant's factors)."""
+    out: dict[str, dict[str, float]] = {g: {"force": f} for g, f in design.items()}
+    for v, value in zip(variables, values):
+        kw = out.setdefault(v.group, {})
+        kw[v.kind] = kw.get("force", 1.0) * float(value) if v.kind == "force" else float(value)
+    return {g: kw["force"] if set(kw) == {"force"} else Variation(**kw) for g, kw in out.items()}
+
+
+def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float], upper: list[float]) -> None:
+    """Refuse bounds inside which some point makes an invalid law (InputError naming the variable)."""
+    for g in dict.fromkeys(v.group for v in variables):
+        idx = [i for i, v in enumerate(variables) if v.group == g and v.kind != "force"]
+        if not idx:
+            continue
+        for corner in itertools.product(*[(lower[i], upper[i]) for i in idx]):
+            var = Variation(**{variables[i].kind: c for i, c in zip(idx, corner)})
+            for hinge, law, _ in group_laws(vehicle, g):
+                try:
+                    varied(law, var)
+                except ValueError as e:
+                    labels = ", ".join(f"{variables[i].label} = {c:g}" for i, c in zip(idx, corner))
+                    raise InputError(f"at {labels} hinge {hinge!r} is not a valid law: {e}; narrow the bounds",
+                                     key="bounds") from None
+
+
+def inner(variables: list[Variable], values) -> np.ndarray:
+    return np.array([v.inner(float(u)) for v, u in zip(variables, values)])
+
+
+def outer(variables: list[Variable], x) -> list[float]:
+    return [v.outer(float(u)) for v, u in zip(variables, x)]
