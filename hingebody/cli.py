@@ -224,7 +224,8 @@ def _compare(args) -> int:
 
 IDENTIFY_FLAGS = {"reference": "--reference", "scenario": "--scenario", "method": "--method", "workers": "--workers",
                   "scheduler": "--scheduler", "out": "--out", "starts": "--starts", "fd_step": "--fd-step",
-                  "groups": "--groups", "split": "--groups", "map": "--map", "x0": "--x0", "variables": "--variables"}
+                  "groups": "--groups", "split": "--groups", "map": "--map", "x0": "--x0", "variables": "--variables",
+                  "filter": "--filter"}
 
 
 def _groups(text: str) -> tuple[list[str], dict[str, list[str]] | None]:
@@ -256,7 +257,7 @@ def _identify(args) -> int:
              "scheduler": args.scheduler, "out": args.out, "starts": args.starts, "fd_step": args.fd_step,
              "groups": groups, "split": split, "map": _mapping(args.map) if args.map else None,
              "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0,
-             "variables": _variables(args.variables) if args.variables else None}
+             "variables": _variables(args.variables) if args.variables else None, "filter": args.filter}
     flags = validate({k: v for k, v in flags.items() if v is not None}, IDENTIFY, flags=IDENTIFY_FLAGS)
     if is_spec(args.spec_or_vehicle):
         spec = load_spec(args.spec_or_vehicle)
@@ -379,6 +380,8 @@ def _add_identify(sub) -> None:
                         "(repeatable)")
     p.add_argument("--x0", type=_x0, metavar="1 | 0.1,0.2,...",
                    help="start: one factor for all groups or one per variable")
+    p.add_argument("--filter", metavar="CFC60", help="class of the objective's accelerations: CFC60 (default), "
+                                                     "CFC30, CFC20, CFC10")
     p.add_argument("--starts", type=int, help="Latin-hypercube starts in addition to x0")
     p.add_argument("--global", action="store_true", dest="global_search",
                    help="explore the bounds first (spec [search]), then polish the best basins with the SQP")

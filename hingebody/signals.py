@@ -8,6 +8,7 @@ from numpy.typing import ArrayLike
 
 G = 9.80665  # standard gravity [m/s^2]
 CFC_CLASSES = (60, 180, 600, 1000)
+LOW_PASS_CLASSES = (10, 20, 30)  # the same design below CFC60 (not J211 channel classes): an objective's smoothing
 OLC_FREE_FLIGHT = 0.065  # [m]
 OLC_TOTAL = 0.300  # free flight 65 mm + restraint phase 235 mm [m]
 
@@ -27,8 +28,8 @@ def _finite(x: ArrayLike, name: str) -> np.ndarray:
 
 def cfc_coefficients(cfc: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """SAE J211 2-pole Butterworth coefficients (b, a), scipy convention a = [1, -b1, -b2]."""
-    if cfc not in CFC_CLASSES:
-        raise ValueError(f"unknown channel frequency class {cfc!r}; allowed: {CFC_CLASSES}")
+    if cfc not in CFC_CLASSES + LOW_PASS_CLASSES:
+        raise ValueError(f"unknown channel frequency class {cfc!r}; allowed: {LOW_PASS_CLASSES + CFC_CLASSES}")
     dt = _check_dt(dt)
     half = 2.0 * np.pi * cfc * 2.0775 * dt / 2.0  # wd*T/2
     if half >= np.pi / 2:

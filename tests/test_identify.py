@@ -26,6 +26,7 @@ from hingebody.identification import Options, SearchOptions, evaluate, identify,
 from hingebody.identification.evaluate import SerialExecutor
 from hingebody.identification.objective import measures, objective
 from hingebody.identification.problem import coarsened
+from hingebody.identification.ratings import attainable, ratings
 from hingebody.readers import traces_from_result
 from hingebody.runfolder import write_run
 
@@ -495,3 +496,42 @@ def test_variables_and_their_bounds_are_checked_before_anything_runs(krash5, tmp
     assert p.scales(p.vector({"firewall.onset": -0.015})) == {"firewall.onset": -0.015}  # 125 mm of clearance
     assert p.describe()["bounds"] == {"firewall.onset": [-0.02, 0.02]} and p.describe()["variables"] == {
         "firewall.onset": "onset"}
+
+
+def test_an_objective_at_cfc20_filters_model_and_reference_alike(krash5, tmp_path):
+    """filter = "CFC20": the reference acceleration is the J211 2-pole Butterworth at 2.0775·20 Hz,
+    forward and backward over an inverted-mirror padding of 3 cutoff periods (scipy's butter and
+    filtfilt, the padding J211's implementations use, signals.cfc_filter's docstring), F at the truth is 0 as
+    at CFC60, and the ratings stay on CFC60: the truth rates 1, the raw model below."""
+    from scipy.signal import butter, filtfilt
+    truth = {"frame": hb.laws.Variation(force=0.95, onset=0.005)}
+    ref, true_run = _crashed(krash5, truth, tmp_path / "ref")
+    reference = hb.read_run(ref)
+    problem = make_problem(krash5, reference, variables={"frame": ["force", "onset"]}, filter="CFC20")
+    target = problem.targets["cg"]
+    raw = reference["cg: acceleration x"].to_si()
+    b, a = butter(2, 2.0775 * 20, fs=1 / raw.dt)
+    pad = min(int(np.ceil(3 / (20 * raw.dt))), raw.values.size - 1)
+    expected = np.interp(true_run.time[target.index], raw.time, filtfilt(b, a, raw.values, padtype="odd", padlen=pad))
+    np.testing.assert_allclose(target.acc, expected, rtol=0, atol=1e-9 * np.abs(expected).max())
+    assert objective(problem, measures(true_run, problem.targets)) < 1e-6
+    assert problem.describe()["filter"] == "CFC20"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        raw_run = hb.CrashModel(krash5).run({})
+    assert ratings(problem, true_run)["cg"]["overall R"] == pytest.approx(1.0, abs=1e-3)
+    assert ratings(problem, raw_run)["cg"]["overall R"] < 0.9
+    fit = attainable(problem, true_run, ratings(problem, true_run))["cg"]
+    assert fit["class"] == "CFC20" and fit["ceiling"]["overall R"] < 0.95  # the lumped car's sharp pulse
+    assert fit["share above the class"] > 1e3  # the truth's CFC60 error is ~0: all of it is above the class
+
+
+def test_the_report_rates_every_accelerometer_initial_and_identified(krash5, tmp_path):
+    ref, _ = _crashed(krash5, {"frame": hb.laws.Variation(force=0.95, onset=0.005)}, tmp_path / "ref")
+    problem = make_problem(krash5, hb.read_run(ref), variables={"frame": ["force", "onset"]})
+    res = identify(problem, workers=2, out=tmp_path / "out")
+    r = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert r["ratings"]["initial"]["cg"]["overall R"] < 0.9 < r["ratings"]["identified"]["cg"]["overall R"]
+    assert r["attainable"]["cg"]["ceiling"]["overall R"] == 1.0 and r["attainable"]["cg"]["class"] == "CFC60"
+    assert res["attainable"]["cg"]["of the ceiling"] == pytest.approx(r["ratings"]["identified"]["cg"]["overall R"])
+    assert "## ISO/TS 18571 ratings" in (tmp_path / "out" / "tables.md").read_text()

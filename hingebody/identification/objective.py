@@ -22,7 +22,7 @@ import numpy as np
 
 from ..units import G0
 from .optimisers.base import rounded
-from .targets import Constraint, Target
+from .targets import Constraint, Target, model_acceleration
 
 if TYPE_CHECKING:
     from .problem import Problem
@@ -36,7 +36,7 @@ def residuals(result, target: Target) -> dict[str, np.ndarray]:
     """Model minus reference of one accelerometer on the common window (SI)."""
     a = target.accelerometer
     i = target.index
-    return {"acceleration": np.asarray(result[f"{a}: acceleration x CFC60 [g]"])[i] * G0 - target.acc,
+    return {"acceleration": model_acceleration(result, target) - target.acc,
             "velocity": np.asarray(result[f"{a}: velocity x [m/s]"])[i] - target.vel,
             "displacement": np.asarray(result[f"{a}: displacement x [m]"])[i] - target.disp}
 

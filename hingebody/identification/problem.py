@@ -114,6 +114,7 @@ class Problem:
                                  "upper": c.upper} for c in self.constraints],
                 "fd step (relative)": self.fd_step, "noise (relative)": self.noise, "fd step from": self.fd_source,
                 **({"objective": d} if (d := self.criterion.describe()) else {}),
+                **({"filter": f"CFC{c}"} if (c := next(iter(self.targets.values())).cfc) != 60 else {}),
                 **({"design factors": dict(self.design)} if self.design else {}),
                 **{k: str(v) for k, v in self.source.items()}}
 
@@ -141,7 +142,8 @@ def coarsened(problem: Problem, factor: int) -> Problem:
         on = (np.abs(time - k * spacing) < 1e-3 * sc.step) & (k < n_grid)
         if on.sum() < 10:
             raise InputError(f"at {factor}× the step, fewer than 10 samples of {a!r} remain", key="search.coarse")
-        targets[a] = replace(t, index=k[on].astype(int), acc=t.acc[on], vel=t.vel[on], disp=t.disp[on])
+        targets[a] = replace(t, index=k[on].astype(int), acc=t.acc[on], vel=t.vel[on], disp=t.disp[on],
+                             acc60=None if t.acc60 is None else t.acc60[on])
     return replace(problem, scenario=coarse, targets=targets, criterion=L1Acceleration(targets, dict(problem.weights)),
                    key=uuid.uuid4().hex)
 
@@ -210,7 +212,7 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
                  velocity: object = "raw", constraints: list[Constraint] | None = None,
                  fd_step=None, source: dict | None = None, objective=None,
                  design: dict[str, float] | None = None, variables: dict[str, list[str]] | None = None,
-                 fd_steps: dict[str, float] | None = None) -> Problem:
+                 fd_steps: dict[str, float] | None = None, filter: str | None = None) -> Problem:
     """The identification problem of a vehicle against reference traces (seed 001 Eq. 3.1).
 
     Parameters
@@ -255,6 +257,10 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     fd_steps : dict of str to float, optional
         Per kind, its relative FD step where it is not ``fd_step`` (an onset's is relative to
         62.5 mm or rad, :data:`.variables.ONSET_UNIT`).
+    filter : str, optional
+        The class of the objective's accelerations, model and reference alike: "CFC60" (seed
+        001's, the default), or "CFC30", "CFC20", "CFC10" for a real test whose ringing no rigid-body
+        model carries (the J211 filter design at a lower class). Ratings stay at CFC60.
 
     Returns
     -------
@@ -274,7 +280,7 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
         checked(c.upper, LIMIT, f"constraints[{i}].upper")
     given = {"groups": groups, "splits": splits, "mapping": mapping, "accelerometers": accelerometers,
              "weights": weights, "bounds": bounds, "velocity": velocity, "design": design, "variables": variables,
-             "fd_steps": fd_steps}
+             "fd_steps": fd_steps, "filter": filter}
     args = validate({k: v for k, v in given.items() if v is not None}, PROBLEM)
     splits = args.get("splits") or {}
     vehicle = split_groups(vehicle, splits) if splits else vehicle
@@ -289,7 +295,8 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     t_model = model_time(sc)
     mapping = dict(args.get("mapping") or {})
     names = _accelerometers(vehicle, reference, mapping, args.get("accelerometers"))
-    targets = {a: make_target(a, reference, mapping.get(a), t_model, sc.speed) for a in names}
+    cfc = int(str(args.get("filter", "CFC60")).removeprefix("CFC"))
+    targets = {a: make_target(a, reference, mapping.get(a), t_model, sc.speed, cfc) for a in names}
     w = _weights(names, args.get("weights") or {})
     cons = _constraints(_velocity_constraints(args.get("velocity"), names) + list(constraints or []), targets)
     step, noise, origin = fd_settings(fd_step, vehicle)

@@ -98,6 +98,7 @@ def tables(res, problem: Problem) -> str:
         lines.append(table_row([b["start"], f"{b['fun']:.5g}", f"{b['maxcv']:.2g}", *(f"{b['x'][k]:.4f}" for k in g)]))
     if len(res["basins"]) > 1:
         lines += ["", "More than one car fits almost equally well: the reference does not single one out."]
+    lines += _rating_lines(res)
     ident = res["identifiability"]
     lines += ["", "## Identifiability at the optimum", ""]
     if "error" in ident:
@@ -113,6 +114,23 @@ def tables(res, problem: Problem) -> str:
         lines += ["", "Groups the reference cannot determine: "
                   + (", ".join(ident["undeterminable groups"]) or "none")]
     return "\n".join(lines) + "\n"
+
+
+def _rating_lines(res) -> list[str]:
+    """The ISO/TS 18571 table: R initial → identified, the identified components, the attainable fit."""
+    if "ratings" not in res:
+        return []
+    lines = ["", "## ISO/TS 18571 ratings (CFC60 accelerations) and the attainable fit", "",
+             table_row(["accelerometer", "R initial", "R identified", "corridor", "phase", "magnitude", "slope",
+                        "objective's class", "ceiling R", "share of the CFC60 error above the class",
+                        "of the ceiling"]), table_row(["---"] * 11)]
+    for a, r in res["ratings"]["identified"].items():
+        c = res["attainable"][a]
+        lines.append(table_row([a, f"{res['ratings']['initial'][a]['overall R']:.3f}", f"{r['overall R']:.3f}",
+                                *(f"{r[k]:.3f}" for k in ("corridor", "phase", "magnitude", "slope")), c["class"],
+                                f"{c['ceiling']['overall R']:.3f}", f"{100 * c['share above the class']:.0f} %",
+                                f"{100 * c['of the ceiling']:.0f} %"]))
+    return lines
 
 
 def pyplot():

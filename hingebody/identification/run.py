@@ -21,6 +21,7 @@ from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
+from .ratings import attainable, ratings
 from .variables import outer
 
 
@@ -170,7 +171,10 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         ``starts`` (Table 7: one summary per start); ``iterations`` (Table 3 of the best start);
         ``identifiability`` (singular values, standard errors, undeterminable groups);
         ``fd_step``, ``noise``, ``fd_source``; ``subproblem``; ``options``; ``simulations``
-        (asked for, with the Jacobian, simulated, replayed); ``wall_time`` [s]; ``problem``.
+        (asked for, with the Jacobian, simulated, replayed); ``wall_time`` [s]; ``problem``; with
+        ``out`` and ``report``: ``ratings`` (ISO/TS 18571 per accelerometer, initial and identified,
+        CFC60) and ``attainable`` (the ceiling a model smooth at the objective's class can reach,
+        :mod:`.ratings`).
 
     Examples
     --------
@@ -236,6 +240,10 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                       simulations=counts, t_start=t_start)
         if phase is not None:
             res["global"] = phase
+        if details and all("result" in d for d in details):
+            res["ratings"] = {"initial": ratings(problem, details[0]["result"]),
+                              "identified": ratings(problem, details[1]["result"])}
+            res["attainable"] = attainable(problem, details[1]["result"], res["ratings"]["identified"])
         if folder is not None:
             from .report import write_report
             write_report(res, problem, folder, details, figures=report)  # then the folder takes its place

@@ -225,6 +225,7 @@ DESIGN = either(FACTOR, listof(number(), "[value, ...] in variable order"),
 BOUNDS = either(pair(FACTOR), mapping(pair(number()), "{VARIABLE = [low, high], ...}", least=1))
 VARIABLES = mapping(listof(choice(*VARIABLE_KINDS), "[KIND, ...]", unique=True, least=1),
                     "{GROUP = [KIND, ...], ...}", least=1)
+FILTER = choice("CFC10", "CFC20", "CFC30", "CFC60")  # the objective's accelerations
 FD_STEPS = mapping(number(1e-6, 0.5, below=True), "{KIND = relative step, ...}", choice(*VARIABLE_KINDS), least=1)
 FD_STEP = number(1e-6, 0.5, below=True)  # relative forward-difference step
 WORKERS = integer(1, 1024)
@@ -256,14 +257,15 @@ SPLIT = mapping(NAMES, "{NEW_GROUP = [HINGE, ...], ...}", least=1)
 WEIGHTS = mapping(NONNEGATIVE, "{ACCELEROMETER = weight, ...}", least=1)
 PROBLEM = Table({"groups": NAMES, "splits": SPLIT, "mapping": CHANNELS, "accelerometers": NAMES, "weights": WEIGHTS,
                  "bounds": BOUNDS, "velocity": VELOCITY, "design": mapping(FACTOR, "{GROUP = factor, ...}"),
-                 "variables": VARIABLES, "fd_steps": FD_STEPS})
+                 "variables": VARIABLES, "fd_steps": FD_STEPS, "filter": FILTER})
 IDENTIFY = Table({
     "vehicle": text, "reference": text, "scenario": text, "groups": NAMES, "accelerometers": NAMES, "x0": DESIGN,
     "designs": listof(DESIGN, "[x0-like design, ...]", least=0), "starts": integer(0, 10_000), "seed": SEED,
     "method": choice(*METHODS), "workers": WORKERS, "scheduler": address,
     "fd_step": either(FD_STEP, text), "bounds": BOUNDS, "out": text,
     "split": SPLIT, "map": CHANNELS, "weights": WEIGHTS, "constraints": CONSTRAINTS,
-    "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS})
+    "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS,
+    "filter": FILTER})
 
 DE = Table({"population": integer(5, 100_000), "CR": number(0, 1), "F": number(0, 2, above=True),
             "generations": integer(1, 100_000), "strategy": choice(*DE_STRATEGIES), "tol": POSITIVE, "seed": SEED,

@@ -17,6 +17,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     fd_step = 0.01                       # or a noise-study JSON (see problem.fd_settings)
     bounds = [0.1, 2.0]                  # of every force factor, or {variable = [lo, hi]} ("frame.onset" in m)
     fd_steps = {onset = 0.01}            # relative FD step per kind of variable (default fd_step)
+    filter = "CFC60"                     # the objective's accelerations; "CFC20" for a real test's ringing
     out = "out/identify"
     [variables]                          # per group its kinds (default ["force"]): force, onset, stretch, unloading
     frame = ["force", "onset"]           # labels: frame (the force factor), frame.onset [m or rad]
@@ -138,6 +139,7 @@ def problem_from_spec(spec: dict) -> tuple[Problem, dict, Options]:
             mapping=spec.get("map"), accelerometers=spec.get("accelerometers"), weights=spec.get("weights"),
             bounds=spec.get("bounds"), velocity=velocity, constraints=extra, fd_step=spec.get("fd_step"),
             objective=spec.get("objective"), variables=spec.get("variables"), fd_steps=spec.get("fd_steps"),
+            filter=spec.get("filter"),
             source={"vehicle path": spec["vehicle"], "reference path": spec["reference"]})
     except InputError as e:
         if e.file is not None or where is None:

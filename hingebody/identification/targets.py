@@ -18,6 +18,7 @@ from .. import signals
 from ..errors import InputError
 from ..metrics import pick_channel
 from ..trace import Trace
+from ..units import G0
 from ..vehicle import Scenario
 
 SMOOTHING = 0.02  # ε of the optimiser's rounded |r|: this fraction of the reference's RMS acceleration
@@ -27,7 +28,8 @@ CONSTRAINT_KINDS = ("velocity error", "displacement error", "peak acceleration [
 @dataclass(frozen=True)
 class Target:
     """One accelerometer's reference on the model grid: ``index`` selects the model samples of
-    the common window; ``acc`` [m/s²] CFC60, ``vel`` [m/s] and ``disp`` [m] CFC180."""
+    the common window; ``acc`` [m/s²] CFC60 (or the objective's ``cfc``), ``vel`` [m/s] and ``disp``
+    [m] CFC180."""
 
     accelerometer: str
     reference: str  # the reference channel (or channel prefix) it came from
@@ -36,6 +38,13 @@ class Target:
     vel: np.ndarray
     disp: np.ndarray
     derived: bool  # velocity and displacement integrated from the reference acceleration
+    cfc: int = 60  # the class of ``acc`` (the objective's; seed 001's CFC60 by default)
+    acc60: np.ndarray | None = None  # the reference at CFC60 where ``cfc`` is another class (for the ratings)
+
+    @property
+    def standard(self) -> np.ndarray:
+        """The reference acceleration at CFC60 [m/s²], as crash signals are rated."""
+        return self.acc if self.acc60 is None else self.acc60
 
     @property
     def smoothing(self) -> float:
@@ -78,11 +87,23 @@ def _find(traces: dict[str, Trace], names: list[str]) -> Trace | None:
 
 
 def _filtered(tr: Trace, cfc: int) -> Trace:
-    """SI, valid part, filtered with CFC ``cfc`` unless it carries a filter class already."""
+    """SI, valid part, filtered with CFC ``cfc`` unless it carries that class or a lower one already."""
     tr = tr.valid().to_si()
     if tr.filter_class is None and not (cfc == 180 and _is_hingebody_run(tr) and tr.quantity != "acceleration"):
         tr = tr.filtered(cfc)
+    elif tr.filter_class is not None and cfc < int(str(tr.filter_class).removeprefix("CFC")):
+        tr = tr.filtered(cfc)
     return tr
+
+
+def model_acceleration(result, target: Target) -> np.ndarray:
+    """The model's acceleration [m/s²] at the target's class on its samples: the CFC60 channel, or
+    the unfiltered one filtered at the class as a reference trace is (:meth:`.Trace.filtered`)."""
+    a = target.accelerometer
+    if target.cfc == 60:
+        return np.asarray(result[f"{a}: acceleration x CFC60 [g]"])[target.index] * G0
+    raw = np.asarray(result[f"{a}: acceleration x [g]"]) * G0
+    return signals.cfc_filter(raw, float(result.time[1] - result.time[0]), target.cfc)[target.index]
 
 
 def _derive(acc: Trace, v0: float) -> tuple[Trace, Trace]:
@@ -100,11 +121,12 @@ def _derive(acc: Trace, v0: float) -> tuple[Trace, Trace]:
 
 
 def make_target(accelerometer: str, reference: dict[str, Trace], channel: str | None, t_model: np.ndarray,
-                v0: float) -> Target:
+                v0: float, cfc: int = 60) -> Target:
     """The reference of one model accelerometer: by name (a simulate folder's ``NAME: acceleration x
     CFC60``, ``NAME: velocity x``, ``NAME: displacement x``) or, with ``channel``, one mapped
     acceleration channel (EV5 number, ISO-MME code or name) whose velocity and displacement are
-    integrated from ``v0`` (the reference's own impact speed when it records one)."""
+    integrated from ``v0`` (the reference's own impact speed when it records one). ``cfc``: the
+    class of the objective's accelerations (60, or a lower one for a real test)."""
     vel = disp = None
     if channel is None:
         acc = _find(reference, [f"{accelerometer}: acceleration x CFC60", f"{accelerometer}: acceleration x"])
@@ -123,6 +145,8 @@ def make_target(accelerometer: str, reference: dict[str, Trace], channel: str | 
     derived = vel is None or disp is None
     if vel is None or disp is None:
         vel, disp = _derive(acc, float(acc.source.get("impact speed [m/s]") or v0))
+    raw = _find(reference, [f"{accelerometer}: acceleration x"]) if channel is None else None
+    low = _filtered(raw or acc, cfc) if cfc != 60 else None  # the unfiltered channel where there is one
     acc, vel, disp = _filtered(acc, 60), _filtered(vel, 180), _filtered(disp, 180)
     start = max(t_model[0], acc.time[0], vel.time[0], disp.time[0])
     end = min(t_model[-1], acc.time[-1], vel.time[-1], disp.time[-1])
@@ -132,5 +156,7 @@ def make_target(accelerometer: str, reference: dict[str, Trace], channel: str | 
         raise InputError(f"model (0 to {t_model[-1]:g} s) and reference ({acc.time[0]:g} to {acc.time[-1]:g} s) "
                          "share fewer than 10 samples", key=accelerometer)
     t = t_model[index]
-    return Target(accelerometer, label, index, np.interp(t, acc.time, acc.values),
-                  np.interp(t, vel.time, vel.values), np.interp(t, disp.time, disp.values), derived)
+    a60 = np.interp(t, acc.time, acc.values)
+    return Target(accelerometer, label, index, a60 if low is None else np.interp(t, low.time, low.values),
+                  np.interp(t, vel.time, vel.values), np.interp(t, disp.time, disp.values), derived, cfc,
+                  None if low is None else a60)
