@@ -13,7 +13,10 @@ from numba import njit
 
 TIE_TOL = 1e-9  # relative force difference below which a state counts as on the envelope
 # rows of S
-K, F0P, F0N, FREE, ELASTIC, MDENS, XD, KD, FB, XB, C, WIDTH, RP, RN, CP = range(15)  # C, CP: dead space −, +
+K, F0P, F0N, FREE, ELASTIC, MDENS, XD, KD, FB, XB, C, WIDTH, RP, RN, CP, KR, WY = range(17)  # C, CP: dead space −, +
+# KR: a rebound law's unloading stiffness (0: the law unloads with K). Its state is not a plastic offset
+# but the knee: the deformation where the hinge last left its loading curve (0 while virgin). WY: the
+# virgin path's work up to x less the curve's area ∫₀ˣU (the elastic ramp's corner; constant past it).
 
 
 @njit(cache=True)
@@ -68,6 +71,40 @@ def _geometry(S, R, i, x):
 
 
 @njit(cache=True)
+def _area(u, f0, xs, dk):
+    """∫₀ᵘ of the curve (its ramps)."""
+    a = f0 * u
+    for j in range(xs.size):
+        if u > xs[j]:
+            a += 0.5 * dk[j] * (u - xs[j]) ** 2
+    return a
+
+
+@njit(cache=True)
+def _knee(S, R, i, xp):
+    """A rebound law's knee: its force on the curve and the unloading slope, KR but no softer than the
+    secant to the origin (a crushed member springs back at most to where it was uncrushed) and than
+    F²/2W (it gives back at most the work W that took it to the knee along its curve)."""
+    fk = _cap(xp, 0.0, _env(xp, S[F0P, i], R[0, i], R[1, i]), 0.0, S[RP, i], S[FB, i], S[WIDTH, i])[0]
+    work = _area(xp, S[F0P, i], R[0, i], R[1, i]) + S[WY, i]
+    return fk, max(S[KR, i], fk / xp, fk * fk / (2.0 * max(work, 1e-300)))
+
+
+@njit(cache=True)
+def _trial(S, R, i, xt, xp, over, side):
+    """(trial force, capped by the loading curve?). The present law: K·(xt − xp). A rebound law past
+    its knee xp: from the knee's force on the curve, the knee's slope back towards the origin
+    (uncapped: an unloaded hinge may carry more than the virgin curve at that deformation), K beyond."""
+    k = S[K, i]
+    if S[KR, i] == 0.0 or xp <= 0.0:
+        return k * (xt - xp) + over, True
+    fk, kr = _knee(S, R, i, xp)
+    if xt < xp or (xt == xp and side < 0.0):
+        return fk + kr * (xt - xp) + over, False
+    return fk + k * (xt - xp) + over, True
+
+
+@njit(cache=True)
 def _engaged(S, i, x):
     """Outside the dead space (−C to CP)."""
     return x > S[CP, i] or x < -S[C, i]
@@ -91,7 +128,10 @@ def _spring(S, R, i, x, xp, broken, over):
     if broken:
         return 0.0
     xe, lower, upper, xt = _geometry(S, R, i, x)
-    f = min(max(S[K, i] * (xt - xp) + over, lower), upper)
+    trial, capped = _trial(S, R, i, xt, xp, over, 1.0)
+    f = max(trial, lower)
+    if capped:
+        f = min(f, upper)
     f += S[KD, i] * max(xe - S[XD, i], 0.0)
     if S[MDENS, i]:
         f -= S[KD, i] * max(-xe - S[XD, i], 0.0)
@@ -117,7 +157,8 @@ def _piece(S, R, i, x, xp, broken, side, over):
     u = x if forward else -x
     outside = u > d or (u == d and d > 0.0 and (side > 0.0 if forward else side < 0.0)) or d == 0.0 or free
     xe, lower, upper, xt = _geometry(S, R, i, x)
-    trial = k * (xt - xp) + over
+    trial, capped = _trial(S, R, i, xt, xp, over, side)
+    line = k if capped else _knee(S, R, i, xp)[1]  # the slope of the elastic line on this side
     du = _cap(xe, side, _env(xe, S[F0P, i], R[0, i], R[1, i]), _env_slope(xe, side, R[0, i], R[1, i]),
               S[RP, i], fb, width)[1]
     dl = 0.0
@@ -125,10 +166,10 @@ def _piece(S, R, i, x, xp, broken, side, over):
         dl = _cap(-xe, -side, _env(-xe, S[F0N, i], R[2, i], R[3, i]), _env_slope(-xe, -side, R[2, i], R[3, i]),
                   S[RN, i], fb, width)[1]
     tie = TIE_TOL * (abs(trial) + 1.0)  # a state committed onto the envelope sits on it to round-off
-    on_upper = trial > upper + tie or (abs(trial - upper) <= tie and side * (k - du) > 0.0)
+    on_upper = capped and (trial > upper + tie or (abs(trial - upper) <= tie and side * (line - du) > 0.0))
     on_lower = (not on_upper and not elastic
-                and (trial < lower - tie or (abs(trial - lower) <= tie and side * (k - dl) < 0.0)))
-    slope = du if on_upper else (dl if on_lower else k)
+                and (trial < lower - tie or (abs(trial - lower) <= tie and side * (line - dl) < 0.0)))
+    slope = du if on_upper else (dl if on_lower else line)
     xd = S[XD, i]
     if (xe >= xd) if side > 0.0 else (xe > xd):
         slope += S[KD, i]
@@ -190,12 +231,16 @@ def commit(S, R, law, x, xp, broken, over):
         i = law[j]
         k = S[K, i]
         xe, lower, upper, xt = _geometry(S, R, i, x[j])
-        trial = k * (xt - xp[j]) + over[j]
+        trial, capped = _trial(S, R, i, xt, xp[j], over[j], 1.0)
         n = xp[j]
-        if trial > upper:
-            n = xt - (upper - over[j]) / k
-        if trial < lower and not S[FREE, i] and not S[ELASTIC, i]:
-            n = xt - (lower - over[j]) / k
+        if S[KR, i] > 0.0:  # a rebound law: the knee follows the hinge along its curve
+            if capped and trial > upper:
+                n = xt
+        else:
+            if trial > upper:
+                n = xt - (upper - over[j]) / k
+            if trial < lower and not S[FREE, i] and not S[ELASTIC, i]:
+                n = xt - (lower - over[j]) / k
         new_xp[j] = xp[j] if broken[j] else n
         let_go = xe >= S[RP, i] + S[WIDTH, i] or -xe >= S[RN, i] + S[WIDTH, i]
         new_broken[j] = broken[j] or let_go or abs(xe) >= S[XB, i]
@@ -212,8 +257,16 @@ def elastic_energy(S, R, law, x, xp, broken):
             continue
         xe, lower, upper, xt = _geometry(S, R, i, x[j])
         k, xd, kd = S[K, i], S[XD, i], S[KD, i]
-        f = min(max(k * (xt - xp[j]), lower), upper)
-        e = f * f / (2.0 * k) + 0.5 * kd * max(xe - xd, 0.0) ** 2
+        trial, capped = _trial(S, R, i, xt, xp[j], 0.0, 1.0)
+        f = max(trial, lower)
+        if capped:
+            f = min(f, upper)
+        if S[KR, i] == 0.0 or xp[j] <= 0.0:
+            e = f * f / (2.0 * k)
+        else:  # the knee's line back from it, the stiff one beyond it
+            fk, kr = _knee(S, R, i, xp[j])
+            e = f * f / (2.0 * kr) if xt <= xp[j] else fk * fk / (2.0 * kr) + (f * f - fk * fk) / (2.0 * k)
+        e += 0.5 * kd * max(xe - xd, 0.0) ** 2
         if S[MDENS, i]:
             e += 0.5 * kd * max(-xe - xd, 0.0) ** 2
         out[j] = e

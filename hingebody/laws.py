@@ -23,6 +23,16 @@ inside the clamp (a dashpot beside the elastic spring): it damps elastic
 ringing, never lifts the force above the loading curve and absorbs nothing
 while the hinge crushes on it. Both keep the law continuous in ``x`` and ``v``.
 
+**Rebound** (``rebound_stiffness`` k_r): real crushed structures give back more elastic energy than
+an unloading line as steep as the curve's steepest slope. A rebound law loads as above, but its
+state is the knee x_k, the deformation where it last left the loading curve (0 while virgin):
+back from the knee it unloads and reloads along k_r from the knee's force U(x_k), uncapped by the
+curve (an unloaded hinge may carry more than the virgin curve did at that deformation); beyond the
+knee it reloads with k, which the curve caps, and the knee follows it. k_r may lie below the
+curve's slopes, but no lower than the secant U(x_k)/x_k (a crushed member springs back at most to
+where it was uncrushed); the elastic energy at x < x_k is F²/2k_r. The negative side must be
+``"free"`` or ``"elastic"`` (no yield there, so one knee is the whole state).
+
 The negative side is ``"mirror"`` (same curve), ``"free"`` (carries nothing:
 the hinge opens a gap, e.g. a contact or a crushed tube pulled apart),
 ``"elastic"`` (unbounded unloading line) or a curve of its own.
@@ -92,6 +102,13 @@ class HingeLaw:
     damping: float = 0.0  # viscous coefficient [N·s/m or N·m·s/rad]
     damping_ratio: float = 0.0  # of critical, with the unloading stiffness
     structural_damping: float = 0.0  # of critical, on the elastic response only (capped by the envelope)
+    rebound_stiffness: float | None = None  # k_r of a rebound law (None: the law unloads with k)
+
+    def __post_init__(self) -> None:
+        if self.rebound_stiffness is not None and (self.rebound_stiffness <= 0 or self.negative not in ("free",
+                                                                                                     "elastic")):
+            raise ValueError(f"a rebound law needs rebound_stiffness > 0 (got {self.rebound_stiffness:g}) and a "
+                             f"negative side 'free' or 'elastic' (got {self.negative!r})")
 
     @property
     def negative_curve(self) -> Curve | None:
@@ -109,6 +126,29 @@ def _padded(ramps: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[np.ndarr
         xs[i, : len(x)] = x
         dk[i, : len(d)] = d
     return f0, xs, dk
+
+
+def _ramp_corner(law: HingeLaw) -> float:
+    """The virgin path's work less the curve's area, past the point x* where the elastic line k·x
+    first meets the curve: x*·U(x*)/2 − ∫₀^x* U (negative: the ramp cuts the corner)."""
+    c, k = law.curve, law.unloading_stiffness
+    if law.rebound_stiffness is None:
+        return 0.0
+    u = np.linspace(0.0, max(float(c.x[-1]), 1e-12), 20001)
+    above = np.flatnonzero(k * u >= c(u))
+    if above.size == 0:
+        return 0.0
+    j = int(above[0])
+    if j == 0:
+        return 0.0
+    lo, hi = u[j - 1], u[j]  # bisect k·x = U(x) in this interval
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if k * mid < float(c(mid)) else (lo, mid)
+    xs = 0.5 * (lo + hi)
+    f0, knots, dk = c.ramps()
+    area = f0 * xs + float(np.sum(0.5 * dk * np.maximum(xs - knots, 0.0) ** 2))
+    return 0.5 * xs * float(c(xs)) - area
 
 
 def _first_reach(curve: Curve | None, fb: float, k: float) -> float:
@@ -154,7 +194,8 @@ class LawBank:
             [w.densification[0] if w.densification else np.inf for w in laws],
             [w.densification[1] if w.densification else 0.0 for w in laws],
             f_break, [w.break_deformation if w.break_deformation else np.inf for w in laws],
-            self.clearance, f_break / self.k, reach_p, reach_n, [w.clearance + w.onset for w in laws]], dtype=float),
+            self.clearance, f_break / self.k, reach_p, reach_n, [w.clearance + w.onset for w in laws],
+            [w.rebound_stiffness or 0.0 for w in laws], [_ramp_corner(w) for w in laws]], dtype=float),
             np.ascontiguousarray(ramps))
         self._dofs = np.arange(len(laws))
 
@@ -233,7 +274,7 @@ class Variation:
     ``force`` multiplies the force (moment) axis, ``stretch`` the deformation axis (curves,
     clearances, densification and break deformation; the unloading line keeps its place on the
     stretched curve), ``onset`` [m or rad] moves the positive side of the stretched law along it
-    (more dead space), ``unloading`` multiplies the unloading stiffness."""
+    (more dead space), ``unloading`` multiplies the unloading stiffness (a rebound law's k_r)."""
 
     force: float = 1.0
     onset: float = 0.0
@@ -257,7 +298,8 @@ def varied(law: HingeLaw, v: Variation) -> HingeLaw:
         return law
     curve = law.curve.scaled(lam, 1.0)
     negative = law.negative.scaled(lam, 1.0) if isinstance(law.negative, Curve) else law.negative
-    k = law.unloading_stiffness * mu / lam
+    rebound = law.rebound_stiffness is not None  # its unloading is k_r, free of the curve's slopes
+    k = law.unloading_stiffness * (1.0 if rebound else mu) / lam
     for c in (curve, negative if isinstance(negative, Curve) else None):
         if c is not None and k < c.steepest * (1 - 1e-9):
             raise ValueError(f"unloading stiffness {k:.4g} (×{mu:g}, stretch {lam:g}) is below the steepest slope "
@@ -267,6 +309,7 @@ def varied(law: HingeLaw, v: Variation) -> HingeLaw:
         raise ValueError(f"onset {v.onset:g} takes more than the {clearance:g} of dead space the hinge has")
     dens = (law.densification[0] * lam, law.densification[1] / lam) if law.densification else None
     return replace(law, curve=curve, negative=negative, unloading_stiffness=k, densification=dens,
+                   rebound_stiffness=law.rebound_stiffness * mu / lam if rebound else None,
                    break_deformation=law.break_deformation * lam if law.break_deformation else None,
                    clearance=clearance, onset=onset)
 

@@ -41,7 +41,7 @@ SCENARIO_KEYS = {"speed", "duration", "sample_rate", "gravity", "gap", "cells", 
                  "cell_origin", "step"}
 LAW_FIELDS = {"curve", "curve_neg", "curve2", "unloading_stiffness", "densification",
               "densification_stiffness", "break_force", "break_deformation", "clearance",
-              "damping_ratio", "damping", "structural_damping"}
+              "damping_ratio", "damping", "structural_damping", "rebound_stiffness"}
 HINGE_FIELDS = {"name", "group", "kind", "parent", "child", "x", "y", "z", "ax", "ay", "az",
                 "upx", "upy", "upz"} | LAW_FIELDS
 CONTACT_FIELDS = {"name", "body", "x", "y", "z", "radius", "group"} | (LAW_FIELDS - {"curve_neg", "curve2"})
@@ -50,6 +50,7 @@ ACCEL_FIELDS = {"name", "body", "x", "y", "z"}
 # dimension of each law field, for translational and rotational DOFs
 _LAW_DIMS = {
     "unloading_stiffness": ("stiffness", "rotational stiffness"),
+    "rebound_stiffness": ("stiffness", "rotational stiffness"),
     "densification": ("length", "angle"),
     "densification_stiffness": ("stiffness", "rotational stiffness"),
     "break_force": ("force", "moment"),
@@ -339,7 +340,7 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     for key, dims in _LAW_DIMS.items():
         if key in row:
             vals[key] = _cell(where, row, units, key, dims[rotational], nonneg=True)
-    for key in ("unloading_stiffness", "densification_stiffness"):
+    for key in ("unloading_stiffness", "densification_stiffness", "rebound_stiffness"):
         if vals.get(key, 0.0) > RANGES["stiffness"][1]:
             raise where.error(key, f"{vals[key]:g} is out of range; allowed: {RANGES['stiffness'][2]}")
     if vals.get("break_force", 0.0) > RANGES["force"][1]:
@@ -364,6 +365,10 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
         if k < neg_curve.steepest * (1 - 1e-9):
             raise where.error("unloading_stiffness", f"below the steepest slope of curve '{negative}'")
         negative = neg_curve
+    if "rebound_stiffness" in vals and (not vals["rebound_stiffness"] > 0 or negative not in ("free", "elastic")):
+        raise where.error("rebound_stiffness", f"{vals['rebound_stiffness']:g} with a negative side "
+                                               f"{getattr(negative, 'name', negative)!r}; allowed: a stiffness > 0, "
+                                               "with curve_neg free or elastic (a rebound law yields on one side)")
     if ("densification" in vals) != ("densification_stiffness" in vals):
         raise where.error("densification", "give both densification and densification_stiffness")
     if "damping" in vals and "damping_ratio" in vals:
@@ -374,7 +379,8 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
                     break_deformation=vals.get("break_deformation") or None,
                     clearance=vals.get("clearance", 0.0), damping=vals.get("damping", 0.0),
                     damping_ratio=vals.get("damping_ratio", 0.0),
-                    structural_damping=vals.get("structural_damping", 0.0))
+                    structural_damping=vals.get("structural_damping", 0.0),
+                    rebound_stiffness=vals.get("rebound_stiffness"))
 
 
 def _direction(v) -> tuple[float, float, float] | None:

@@ -310,3 +310,25 @@ def test_a_stretch_is_the_same_crush_of_a_heavier_slower_mass(tube):
 def test_a_variation_that_makes_an_invalid_law_is_refused_before_the_run(tube):
     with pytest.raises(ValueError, match="hinge 'tube': .*steepest slope"):
         CrashModel(tube, "500kg_15ms").run({"tube": Variation(unloading=1e-3)})
+
+
+@pytest.mark.parametrize("engine", ["redundant", "tree"])
+def test_a_rebound_law_gives_back_its_stored_energy_as_rebound_speed(tmp_path, engine):
+    """Seed 000's one-element car with a rebound law on its front structure (k_r = 5 MN/m): all the
+    crush energy ½mv₀² is in the spring at the largest crush x_m, the law stores F(x_m)²/2k at the
+    knee (k = max(k_r, F/x_m, F²/2W), laws.py), and that energy comes back as ½m·v_r²: 4.23 m/s,
+    against 0.30 m/s of the present law."""
+    import shutil
+    car = shutil.copytree(VEHICLES / "one_element", tmp_path / "car")
+    rows = (car / "contacts.csv").read_text().splitlines()
+    (car / "contacts.csv").write_text("\n".join(r + (",rebound_stiffness [N/m]" if r.startswith("name,") else
+                                                     ",5e6" if r and not r.startswith("#") else "")
+                                                for r in rows) + "\n")
+    v = hb.load_vehicle(car)
+    run = CrashModel(v, engine=engine).run({})
+    law, m, v0 = v.contacts[0].law, v.mass, v.scenario("usncap").speed
+    x_m = run.hinges["front_structure"]["deformation [m]"].max()
+    f_m = float(law.curve(x_m))
+    k = max(law.rebound_stiffness, f_m / x_m, f_m ** 2 / (m * v0 ** 2))
+    assert -run["B_pillar: velocity x [m/s]"][-1] == pytest.approx(np.sqrt(f_m ** 2 / k / m), rel=1e-3)
+    assert run.summary["energy balance error [% of initial kinetic energy]"] < 0.01

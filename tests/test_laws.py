@@ -10,6 +10,8 @@ The elastic line k·x meets the first segment 20e3 + 4e6·x at x* = 20e3 / 6e6 =
 F* = 1e5/3 N.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -507,3 +509,41 @@ def test_a_variation_that_makes_an_invalid_law_is_refused_with_the_reason():
     assert varied(law(clearance=0.005), Variation(onset=-0.005)).onset == -0.005
     assert run_history(varied(law(clearance=0.005), Variation(onset=-0.005)), [0.0, 1e-3]).force[1] == pytest.approx(
         K * 1e-3)  # no dead space left on the positive side
+
+
+REBOUND = HingeLaw(Curve("flat", [0.0, 1.0], [100.0, 100.0]), unloading_stiffness=1e4, negative="free",
+                   rebound_stiffness=5e3)
+
+
+def test_a_rebound_law_unloads_along_its_own_slope_by_hand():
+    """Flat 100 N, k = 1e4, k_r = 5e3 N/m: the elastic ramp meets the curve at 10 mm; crushed to 50 mm
+    the knee is there; back at 40 mm F = 100 − 5e3·0.01 = 50 N, at 30 mm 0 (the contact opens);
+    reloaded past the knee the curve holds it at 100 N and the knee follows to 60 mm; at 45 mm
+    F = 100 − 5e3·0.015 = 25 N. The spring-back stored at the knee is 100²/(2·5e3) = 1 J, twice
+    the 0.5 J of the same law unloading with k."""
+    h = run_history(REBOUND, path(0.0, 0.05, 0.02, 0.06, 0.045))
+    assert h.force[at(h, 0.01)] == pytest.approx(100.0) and h.force[at(h, 0.04, 1)] == pytest.approx(50.0)
+    assert h.force[at(h, 0.03, 1)] == pytest.approx(0.0, abs=1e-9) and h.force[at(h, 0.05, 1)] == pytest.approx(100)
+    assert h.force[-1] == pytest.approx(25.0) and h.plastic_offset[-1] == pytest.approx(0.06)
+    assert h.elastic_energy[at(h, 0.05)] == pytest.approx(1.0)
+    plain = run_history(replace(REBOUND, rebound_stiffness=None), path(0.0, 0.05))
+    assert plain.elastic_energy[-1] == pytest.approx(0.5)
+    assert np.all(h.plastic_energy >= -1e-9)  # what the loop took and did not store was dissipated, none made
+    assert np.max(np.abs(np.diff(h.force))) <= 1e4 * 1e-3 + 1e-9  # continuous: no step larger than k·dx
+
+
+def test_a_rebound_law_never_gives_back_more_than_the_work_that_crushed_it():
+    """A linear curve 0 → 1 kN over 0.1 m (k = its slope, 1e4) with k_r = 1e3: F²/2W = 1e6/100 = 1e4
+    binds (the secant too), so the law unloads along 1e4 and returns exactly the 50 J it took."""
+    lin = HingeLaw(Curve("lin", [0.0, 0.1], [0.0, 1000.0]), unloading_stiffness=1e4, negative="free",
+                   rebound_stiffness=1e3)
+    h = run_history(lin, path(0.0, 0.1, 0.0))
+    assert h.work[at(h, 0.1)] == pytest.approx(50.0) and h.work[-1] == pytest.approx(0.0, abs=1e-9)
+    assert h.force[at(h, 0.05, 1)] == pytest.approx(500.0)
+
+
+def test_a_rebound_law_yields_on_one_side_only():
+    with pytest.raises(ValueError, match="free' or 'elastic'"):
+        HingeLaw(PEAK, unloading_stiffness=K, negative="mirror", rebound_stiffness=1e6)
+    assert varied(REBOUND, Variation(unloading=0.5)).rebound_stiffness == 2.5e3  # k_r, free of the slopes
+    assert varied(REBOUND, Variation(unloading=0.5)).unloading_stiffness == 1e4

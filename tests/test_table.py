@@ -519,3 +519,13 @@ def test_a_body_of_shape_and_density_with_its_own_cog_and_inertia_gets_its_mass_
     assert front.mass == pytest.approx(100.0, rel=1e-12)
     np.testing.assert_allclose(front.cog, [0.5, 0.0, 0.5])
     np.testing.assert_allclose(np.diag(front.inertia), [10.0, 10.0, 10.0])
+
+
+def test_a_rebound_stiffness_of_zero_is_refused_with_what_is_allowed(tmp_path):
+    import shutil
+    car = shutil.copytree(ROOT / "vehicles" / "tube_crush", tmp_path / "tube")
+    toml = car / "vehicle.toml"
+    toml.write_text(toml.read_text().replace('unloading_stiffness = "2e9 N/m"',
+                                             'unloading_stiffness = "2e9 N/m"\nrebound_stiffness = "0 N/m"'))
+    with pytest.raises(InputError, match="rebound_stiffness.*allowed: a stiffness > 0"):
+        load_vehicle(car)
