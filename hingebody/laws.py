@@ -298,8 +298,8 @@ def varied(law: HingeLaw, v: Variation) -> HingeLaw:
         return law
     curve = law.curve.scaled(lam, 1.0)
     negative = law.negative.scaled(lam, 1.0) if isinstance(law.negative, Curve) else law.negative
-    rebound = law.rebound_stiffness is not None  # its unloading is k_r, free of the curve's slopes
-    k = law.unloading_stiffness * (1.0 if rebound else mu) / lam
+    kr = law.rebound_stiffness  # a rebound law's unloading, free of the curve's slopes
+    k = law.unloading_stiffness * (1.0 if kr is not None else mu) / lam
     for c in (curve, negative if isinstance(negative, Curve) else None):
         if c is not None and k < c.steepest * (1 - 1e-9):
             raise ValueError(f"unloading stiffness {k:.4g} (×{mu:g}, stretch {lam:g}) is below the steepest slope "
@@ -309,7 +309,7 @@ def varied(law: HingeLaw, v: Variation) -> HingeLaw:
         raise ValueError(f"onset {v.onset:g} takes more than the {clearance:g} of dead space the hinge has")
     dens = (law.densification[0] * lam, law.densification[1] / lam) if law.densification else None
     return replace(law, curve=curve, negative=negative, unloading_stiffness=k, densification=dens,
-                   rebound_stiffness=law.rebound_stiffness * mu / lam if rebound else None,
+                   rebound_stiffness=None if kr is None else kr * mu / lam,
                    break_deformation=law.break_deformation * lam if law.break_deformation else None,
                    clearance=clearance, onset=onset)
 
