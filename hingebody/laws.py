@@ -274,7 +274,9 @@ class Variation:
     ``force`` multiplies the force (moment) axis, ``stretch`` the deformation axis (curves,
     clearances, densification and break deformation; the unloading line keeps its place on the
     stretched curve), ``onset`` [m or rad] moves the positive side of the stretched law along it
-    (more dead space), ``unloading`` multiplies the unloading stiffness (a rebound law's k_r)."""
+    (more dead space), ``unloading`` multiplies the unloading stiffness: a rebound law's k_r; below 1,
+    a law whose negative side is free or elastic becomes a rebound law with k_r = k·unloading (the
+    same law at 1, so the response is continuous in it), any other keeps k·unloading ≥ its slopes."""
 
     force: float = 1.0
     onset: float = 0.0
@@ -299,6 +301,8 @@ def varied(law: HingeLaw, v: Variation) -> HingeLaw:
     curve = law.curve.scaled(lam, 1.0)
     negative = law.negative.scaled(lam, 1.0) if isinstance(law.negative, Curve) else law.negative
     kr = law.rebound_stiffness  # a rebound law's unloading, free of the curve's slopes
+    if kr is None and mu < 1 and law.negative in ("free", "elastic"):
+        kr = law.unloading_stiffness  # a softer unloading makes it a rebound law: loading keeps k
     k = law.unloading_stiffness * (1.0 if kr is not None else mu) / lam
     for c in (curve, negative if isinstance(negative, Curve) else None):
         if c is not None and k < c.steepest * (1 - 1e-9):

@@ -485,13 +485,11 @@ def test_variables_and_their_bounds_are_checked_before_anything_runs(krash5, tmp
     reference = hb.read_run(ref)
     with pytest.raises(InputError, match=r"variables.frame\[0\]: 'shift' is not allowed; allowed: 'force', 'onset'"):
         make_problem(krash5, reference, variables={"frame": ["shift"]})
-    with pytest.raises(InputError, match="steepest slope") as e:  # the firewall's k is its curve's steepest slope
-        make_problem(krash5, reference, variables={"firewall": ["unloading"]}, bounds={"firewall.unloading": [0.5, 2]})
-    assert e.value.key == "bounds"
-    assert make_problem(krash5, reference, variables={"firewall": ["unloading"]}).lower[0] == 1.0  # so no lower
-    assert make_problem(krash5, reference, variables={"frame": ["unloading"]}).lower[0] == 0.5  # flat curves
-    with pytest.raises(InputError, match="dead space"):  # no clearance to take away
+    # the firewall's k is its curve's steepest slope, but a free-negative law unloads softer as a rebound law
+    assert make_problem(krash5, reference, variables={"firewall": ["unloading"]}).lower[0] == 0.5
+    with pytest.raises(InputError, match="dead space") as e:  # no clearance to take away
         make_problem(krash5, reference, variables={"frame": ["onset"]}, bounds={"frame.onset": [-0.01, 0.02]})
+    assert e.value.key == "bounds" and "frame.onset = -0.01" in e.value.message
     p = make_problem(krash5, reference, variables={"firewall": ["onset"]}, bounds={"firewall.onset": [-0.02, 0.02]})
     assert p.scales(p.vector({"firewall.onset": -0.015})) == {"firewall.onset": -0.015}  # 125 mm of clearance
     assert p.describe()["bounds"] == {"firewall.onset": [-0.02, 0.02]} and p.describe()["variables"] == {

@@ -547,3 +547,8 @@ def test_a_rebound_law_yields_on_one_side_only():
         HingeLaw(PEAK, unloading_stiffness=K, negative="mirror", rebound_stiffness=1e6)
     assert varied(REBOUND, Variation(unloading=0.5)).rebound_stiffness == 2.5e3  # k_r, free of the slopes
     assert varied(REBOUND, Variation(unloading=0.5)).unloading_stiffness == 1e4
+    plain = replace(REBOUND, rebound_stiffness=None)  # below 1 a free-negative law becomes a rebound law
+    assert varied(plain, Variation(unloading=0.5)).rebound_stiffness == 5e3
+    assert varied(plain, Variation(unloading=1.5)).rebound_stiffness is None
+    near = [run_history(varied(plain, Variation(unloading=u)), path(0.0, 0.05, 0.0)).force for u in (1 - 1e-9, 1.0)]
+    np.testing.assert_allclose(near[0], near[1], rtol=0, atol=1e-5)  # the same law at 1: continuous in it

@@ -73,12 +73,12 @@ def make_variables(vehicle: Vehicle, groups: list[str], kinds: dict[str, list[st
 
 def default_bounds(vehicle: Vehicle, v: Variable, stretch_lower: float = 1.0) -> tuple[float, float]:
     """The kind's default bounds, narrowed where the laws need it: an unloading factor no lower than
-    the group's steepest curve allows (the law needs k ≥ every slope; a rebound law's k_r does not),
+    the group's steepest curve allows (the law needs k ≥ every slope; one that can rebound does not),
     an onset no lower than the
     least dead space of the group's hinges (at the lowest stretch) takes."""
     lo, hi = DEFAULT_BOUNDS[v.kind]
     laws = [law for _, law, _ in group_laws(vehicle, v.group)]
-    plain = [law for law in laws if law.rebound_stiffness is None]  # a rebound law's k_r has no such bound
+    plain = [law for law in laws if law.rebound_stiffness is None and law.negative not in ("free", "elastic")]
     if v.kind == "unloading" and plain:
         need = max(max(c.steepest for c in (law.curve, law.negative_curve) if c is not None) / law.unloading_stiffness
                    for law in plain)
