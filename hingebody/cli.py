@@ -272,7 +272,7 @@ def _identify(args) -> int:
     check_out(spec["out"], marker=HISTORY, key="out" if args.out is None else "--out")  # now, not after the run
     problem, run, options = problem_from_spec(spec)
     print(f"finite-difference step {problem.fd_step:.3g} (relative; from {problem.fd_source}), "
-          f"{len(problem.groups)} groups: {', '.join(problem.groups)}")
+          f"{len(problem.groups)} variables: {', '.join(problem.groups)}")
     res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
     print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
