@@ -30,7 +30,7 @@ from hingebody.identification.ratings import attainable, ratings
 from hingebody.readers import traces_from_result
 from hingebody.runfolder import write_run
 
-from .conftest import ROOT, kill_after_lines
+from .conftest import ROOT, kill_after_lines, needs_10146
 
 sys.path.insert(0, str(ROOT / "scripts" / "fe_reference"))
 from derive import CONDITION_1  # noqa: E402  the stored FE trace the tube's crush curve comes from
@@ -533,3 +533,20 @@ def test_the_report_rates_every_accelerometer_initial_and_identified(krash5, tmp
     assert r["attainable"]["cg"]["ceiling"]["overall R"] == 1.0 and r["attainable"]["cg"]["class"] == "CFC60"
     assert res["attainable"]["cg"]["of the ceiling"] == pytest.approx(r["ratings"]["identified"]["cg"]["overall R"])
     assert "## ISO/TS 18571 ratings" in (tmp_path / "out" / "tables.md").read_text()
+
+
+@needs_10146
+def test_the_worked_case_against_test_10146_reads_as_its_comments_say():
+    """vehicles/gcm/identify_10146.toml: the three fitted channels, CFC20, the split groups with
+    their onsets and the rebound-capable unloading, the crossmembers' velocity bounds only."""
+    from hingebody.identification.spec import load_spec, problem_from_spec
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        problem, run, _ = problem_from_spec(load_spec(ROOT / "vehicles" / "gcm" / "identify_10146.toml"))
+    assert {a: t.reference for a, t in problem.targets.items()} == {
+        "crossmember_left": "093", "crossmember_right": "094", "engine_top": "095"}
+    assert {t.cfc for t in problem.targets.values()} == {20} and run["method"] == "local"
+    kinds = {v.label: v.kind for v in problem.variables}
+    assert kinds["rails.unloading"] == "unloading" and kinds["firewall.onset"] == "onset" and len(kinds) == 12
+    assert problem.scales(problem.lower)["firewall.onset"] == -0.03125  # 150 mm of clearance to take from
+    assert [c.accelerometer for c in problem.constraints] == ["crossmember_left", "crossmember_right"]
