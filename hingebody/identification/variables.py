@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..laws import HingeLaw, Variation, varied
-from ..vehicle import Vehicle
+from ..vehicle import RANGES, Vehicle
 
 ONSET_UNIT = 0.0625  # [m or rad]: u = 1 + δ/ONSET_UNIT
 DEFAULT_BOUNDS = {"force": (0.1, 2.0), "stretch": (0.5, 2.0), "unloading": (0.5, 4.0), "onset": (-0.03125, 0.05)}
@@ -108,7 +108,12 @@ def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float]
             var = Variation(**{variables[i].kind: c for i, c in zip(idx, corner)})
             for hinge, law, _ in group_laws(vehicle, g):
                 try:
-                    varied(law, var)
+                    new = varied(law, var)
+                    top = RANGES["stiffness"]
+                    for what, k in (("unloading", new.unloading_stiffness), ("rebound", new.rebound_stiffness or 0.0),
+                                    ("densification", new.densification[1] if new.densification else 0.0)):
+                        if k > top[1]:
+                            raise ValueError(f"its {what} stiffness {k:.3g} is out of range ({top[2]})")
                 except ValueError as e:
                     labels = ", ".join(f"{variables[i].label} = {c:g}" for i, c in zip(idx, corner))
                     raise InputError(f"at {labels} hinge {hinge!r} is not a valid law: {e}; narrow the bounds",
