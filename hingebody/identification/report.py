@@ -192,15 +192,20 @@ def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | 
 
 
 def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path: Path) -> Path:
-    """Seed 001 Fig. 6/10/12: acceleration, velocity, displacement — reference, initial, optimal."""
+    """Seed 001 Fig. 6/10/12: acceleration, velocity, displacement — reference, initial, optimal
+    (accelerations CFC60, and the reference at the objective's class where that is another)."""
     plt = pyplot()
     t = np.asarray(optimal.time)[target.index] * 1e3
     fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
-    rows = (("acceleration x CFC60 [g]", target.acc / G0, "acceleration CFC60 [g]"),
+    rows = (("acceleration x CFC60 [g]", target.standard / G0, "acceleration CFC60 [g]"),
             ("velocity x [m/s]", target.vel, "velocity CFC180 [m/s]"),
             ("displacement x [m]", target.disp, "displacement CFC180 [m]"))
+    if target.cfc != 60:
+        axes[0].plot(t, target.acc / G0, "k--", lw=1.0, label=f"reference {target.reference} CFC{target.cfc} "
+                                                               "(the objective's)")
     for ax, (channel, ref, label) in zip(axes, rows):
-        ax.plot(t, ref, "k", lw=1.6, label=f"reference {target.reference}")
+        ax.plot(t, ref, "k", lw=1.6 if target.cfc == 60 or ax is not axes[0] else 0.8,
+                label=f"reference {target.reference}")
         ax.plot(t, np.asarray(initial[f"{a}: {channel}"])[target.index], "C0", lw=1.0, label="initial model")
         ax.plot(t, np.asarray(optimal[f"{a}: {channel}"])[target.index], "C3", lw=1.2, label="identified model")
         ax.set_ylabel(label)
