@@ -285,6 +285,11 @@ def test_global_with_a_coarse_phase_finds_the_far_car(far, tmp_path):
         assert sum(1 for _ in fh) - 1 == 13  # x₀ = 1 (the raw model too) and 12 screen points
     with open(out / "history.csv") as fh:
         assert sum(1 for _ in fh) - 1 == res.simulations["simulated"]
+    again = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2, coarse=2),
+                     workers=2, out=out, resume=True, report=False)  # both histories replay: nothing is run again
+    assert again.x == res.x and again.simulations["simulated"] == 0
+    with open(out / "phase" / "history.csv") as fh:
+        assert sum(1 for _ in fh) - 1 == 13
 
 
 def test_a_coarse_phase_of_another_objective_is_refused_before_anything_is_written(far, krash5, tmp_path):
