@@ -308,8 +308,8 @@ def test_a_stretch_is_the_same_crush_of_a_heavier_slower_mass(tube):
 
 
 def test_a_variation_that_makes_an_invalid_law_is_refused_before_the_run(tube):
-    with pytest.raises(ValueError, match="hinge 'tube': .*steepest slope"):
-        CrashModel(tube, "500kg_15ms").run({"tube": Variation(unloading=1e-3)})
+    with pytest.raises(ValueError, match="hinge 'tube': .*dead space"):  # the tube has no clearance to give up
+        CrashModel(tube, "500kg_15ms").run({"tube": Variation(onset=-0.01)})
 
 
 @pytest.mark.parametrize("engine", ["redundant", "tree"])
