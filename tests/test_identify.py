@@ -550,7 +550,8 @@ def test_the_worked_case_against_test_10146_reads_as_its_comments_say():
         problem, run, _ = problem_from_spec(load_spec(ROOT / "vehicles" / "gcm" / "identify_10146.toml"))
     assert {a: t.reference for a, t in problem.targets.items()} == {
         "crossmember_left": "093", "crossmember_right": "094", "engine_top": "095"}
-    assert {t.cfc for t in problem.targets.values()} == {20} and run["method"] == "local"
+    assert {t.cfc for t in problem.targets.values()} == {20} and run["method"] == "global"
+    assert run["search"].strategy == "de" and run["search"].rounds == 1
     kinds = {v.label: v.kind for v in problem.variables}
     assert kinds["rails.unloading"] == "unloading" and kinds["firewall.onset"] == "onset" and len(kinds) == 12
     assert problem.scales(problem.lower)["firewall.onset"] == -0.03125  # 150 mm of clearance to take from
