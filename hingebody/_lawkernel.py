@@ -92,16 +92,17 @@ def _knee(S, R, i, xp):
 
 @njit(cache=True)
 def _trial(S, R, i, xt, xp, over, side):
-    """(trial force, capped by the loading curve?). The present law: K·(xt − xp). A rebound law past
-    its knee xp: from the knee's force on the curve, the knee's slope back towards the origin
-    (uncapped: an unloaded hinge may carry more than the virgin curve at that deformation), K beyond."""
+    """(trial force, capped by the loading curve?, the elastic line's slope). The present law:
+    K·(xt − xp). A rebound law past its knee xp: from the knee's force on the curve, the knee's slope
+    back towards the origin (uncapped: an unloaded hinge may carry more than the virgin curve at that
+    deformation), K beyond."""
     k = S[K, i]
     if S[KR, i] == 0.0 or xp <= 0.0:
-        return k * (xt - xp) + over, True
+        return k * (xt - xp) + over, True, k
     fk, kr = _knee(S, R, i, xp)
     if xt < xp or (xt == xp and side < 0.0):
-        return fk + kr * (xt - xp) + over, False
-    return fk + k * (xt - xp) + over, True
+        return fk + kr * (xt - xp) + over, False, kr
+    return fk + k * (xt - xp) + over, True, k
 
 
 @njit(cache=True)
@@ -128,7 +129,7 @@ def _spring(S, R, i, x, xp, broken, over):
     if broken:
         return 0.0
     xe, lower, upper, xt = _geometry(S, R, i, x)
-    trial, capped = _trial(S, R, i, xt, xp, over, 1.0)
+    trial, capped, _ = _trial(S, R, i, xt, xp, over, 1.0)
     f = max(trial, lower)
     if capped:
         f = min(f, upper)
@@ -150,15 +151,14 @@ def _total(S, R, i, x, v, xp, broken, scale, damping, cs):
 @njit(cache=True)
 def _piece(S, R, i, x, xp, broken, side, over):
     """Slope of the spring force's piece at ``x`` on side ``side``; is it the elastic line?"""
-    k, fb, width = S[K, i], S[FB, i], S[WIDTH, i]
+    fb, width = S[FB, i], S[WIDTH, i]
     free, elastic = S[FREE, i] != 0.0, S[ELASTIC, i] != 0.0
     forward = x > 0.0 or (x == 0.0 and side > 0.0)  # the side of the dead space that counts
     d = S[CP, i] if forward else S[C, i]
     u = x if forward else -x
     outside = u > d or (u == d and d > 0.0 and (side > 0.0 if forward else side < 0.0)) or d == 0.0 or free
     xe, lower, upper, xt = _geometry(S, R, i, x)
-    trial, capped = _trial(S, R, i, xt, xp, over, side)
-    line = k if capped else _knee(S, R, i, xp)[1]  # the slope of the elastic line on this side
+    trial, capped, line = _trial(S, R, i, xt, xp, over, side)  # line: the elastic line's slope on this side
     du = _cap(xe, side, _env(xe, S[F0P, i], R[0, i], R[1, i]), _env_slope(xe, side, R[0, i], R[1, i]),
               S[RP, i], fb, width)[1]
     dl = 0.0
@@ -231,7 +231,7 @@ def commit(S, R, law, x, xp, broken, over):
         i = law[j]
         k = S[K, i]
         xe, lower, upper, xt = _geometry(S, R, i, x[j])
-        trial, capped = _trial(S, R, i, xt, xp[j], over[j], 1.0)
+        trial, capped, _ = _trial(S, R, i, xt, xp[j], over[j], 1.0)
         n = xp[j]
         if S[KR, i] > 0.0:  # a rebound law: the knee follows the hinge along its curve
             if capped and trial > upper:
@@ -257,15 +257,15 @@ def elastic_energy(S, R, law, x, xp, broken):
             continue
         xe, lower, upper, xt = _geometry(S, R, i, x[j])
         k, xd, kd = S[K, i], S[XD, i], S[KD, i]
-        trial, capped = _trial(S, R, i, xt, xp[j], 0.0, 1.0)
+        trial, capped, line = _trial(S, R, i, xt, xp[j], 0.0, -1.0)  # at the knee: its own line's side
         f = max(trial, lower)
         if capped:
             f = min(f, upper)
-        if S[KR, i] == 0.0 or xp[j] <= 0.0:
-            e = f * f / (2.0 * k)
-        else:  # the knee's line back from it, the stiff one beyond it
+        if capped and S[KR, i] > 0.0 and xp[j] > 0.0:  # beyond the knee: its line up to it, the stiff one on
             fk, kr = _knee(S, R, i, xp[j])
-            e = f * f / (2.0 * kr) if xt <= xp[j] else fk * fk / (2.0 * kr) + (f * f - fk * fk) / (2.0 * k)
+            e = fk * fk / (2.0 * kr) + (f * f - fk * fk) / (2.0 * k)
+        else:
+            e = f * f / (2.0 * line)
         e += 0.5 * kd * max(xe - xd, 0.0) ** 2
         if S[MDENS, i]:
             e += 0.5 * kd * max(-xe - xd, 0.0) ** 2

@@ -30,7 +30,8 @@ back from the knee it unloads and reloads along k_r from the knee's force U(x_k)
 curve (an unloaded hinge may carry more than the virgin curve did at that deformation); beyond the
 knee it reloads with k, which the curve caps, and the knee follows it. k_r may lie below the
 curve's slopes, but no lower than the secant U(x_k)/x_k (a crushed member springs back at most to
-where it was uncrushed); the elastic energy at x < x_k is F²/2k_r. The negative side must be
+where it was uncrushed) nor than U(x_k)²/2W (it gives back at most the work W that crushed it to
+the knee); the elastic energy at x < x_k is F²/2k_r. The negative side must be
 ``"free"`` or ``"elastic"`` (no yield there, so one knee is the whole state).
 
 The negative side is ``"mirror"`` (same curve), ``"free"`` (carries nothing:
@@ -129,23 +130,18 @@ def _padded(ramps: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[np.ndarr
 
 
 def _ramp_corner(law: HingeLaw) -> float:
-    """The virgin path's work less the curve's area, past the point x* where the elastic line k·x
-    first meets the curve: x*·U(x*)/2 − ∫₀^x* U (negative: the ramp cuts the corner)."""
-    c, k = law.curve, law.unloading_stiffness
+    """A rebound law's virgin path's work less the curve's area, past the point x* where the elastic
+    line k·x first meets the curve: x*·U(x*)/2 − ∫₀^x* U (negative: the ramp cuts the corner). With
+    k ≥ every slope, k·x − U(x) only grows, so x* is the first root, found segment by segment."""
     if law.rebound_stiffness is None:
         return 0.0
-    u = np.linspace(0.0, max(float(c.x[-1]), 1e-12), 20001)
-    above = np.flatnonzero(k * u >= c(u))
-    if above.size == 0:
-        return 0.0
-    j = int(above[0])
-    if j == 0:
-        return 0.0
-    lo, hi = u[j - 1], u[j]  # bisect k·x = U(x) in this interval
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if k * mid < float(c(mid)) else (lo, mid)
-    xs = 0.5 * (lo + hi)
+    c, k = law.curve, law.unloading_stiffness
+    xs = float(c.f[-1]) / k  # past the last point the curve is constant
+    for x0, x1, f0, f1 in zip(c.x[:-1], c.x[1:], c.f[:-1], c.f[1:]):
+        if k * x1 >= f1:
+            slope = (f1 - f0) / (x1 - x0)
+            xs = float(max(x0, (f0 - slope * x0) / (k - slope))) if k > slope else float(x0)
+            break
     f0, knots, dk = c.ramps()
     area = f0 * xs + float(np.sum(0.5 * dk * np.maximum(xs - knots, 0.0) ** 2))
     return 0.5 * xs * float(c(xs)) - area
@@ -176,7 +172,8 @@ class LawBank:
         self.k = np.array([w.unloading_stiffness for w in laws], dtype=float)
         self.free = np.array([w.negative == "free" for w in laws], dtype=bool)
         self.clearance = np.array([w.clearance for w in laws], dtype=float)
-        self.dead = (self.clearance > 0) | (np.array([w.clearance + w.onset for w in laws]) > 0)  # any dead space
+        ahead = np.array([w.clearance + w.onset for w in laws], dtype=float)  # dead space on the positive side
+        self.dead = (self.clearance > 0) | (ahead > 0)
         pos = _padded([w.curve.ramps() for w in laws])
         neg = _padded([w.negative_curve.ramps() if w.negative_curve else zero for w in laws])
         f_break = np.array([w.break_force if w.break_force else np.inf for w in laws])
@@ -194,7 +191,7 @@ class LawBank:
             [w.densification[0] if w.densification else np.inf for w in laws],
             [w.densification[1] if w.densification else 0.0 for w in laws],
             f_break, [w.break_deformation if w.break_deformation else np.inf for w in laws],
-            self.clearance, f_break / self.k, reach_p, reach_n, [w.clearance + w.onset for w in laws],
+            self.clearance, f_break / self.k, reach_p, reach_n, ahead,
             [w.rebound_stiffness or 0.0 for w in laws], [_ramp_corner(w) for w in laws]], dtype=float),
             np.ascontiguousarray(ramps))
         self._dofs = np.arange(len(laws))

@@ -107,6 +107,11 @@ def prepare(model: Trace, reference: Trace, cfc: int | None = 60) -> tuple[Trace
     return out[0], out[1]
 
 
+def uniform_grid(start: float, end: float, dt: float = ISO_DT) -> np.ndarray:
+    """``start``, ``start + dt``, … up to ``end`` (to round-off)."""
+    return start + dt * np.arange(int(np.floor((end - start) / dt * (1 + 1e-12))) + 1)
+
+
 def on_common_grid(model: Trace, reference: Trace, dt: float = ISO_DT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(t, model, reference)`` on one uniform grid over the common window."""
     start = max(model.time[0], reference.time[0])
@@ -115,7 +120,7 @@ def on_common_grid(model: Trace, reference: Trace, dt: float = ISO_DT) -> tuple[
         raise InputError(f"model ({model.time[0]:g} to {model.time[-1]:g} s) and reference "
                          f"({reference.time[0]:g} to {reference.time[-1]:g} s) overlap by less than "
                          f"{10 * dt:g} s", key=f"{model.name} = {reference.name}")
-    t = start + dt * np.arange(int(np.floor((end - start) / dt * (1 + 1e-12))) + 1)
+    t = uniform_grid(start, end, dt)
     return t, np.interp(t, model.time, model.values), np.interp(t, reference.time, reference.values)
 
 

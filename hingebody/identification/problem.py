@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, expect
+from ..laws import Variation
 from ..trace import Trace
 from ..vehicle import Scenario, Vehicle
 from .hybrid import make_criterion
@@ -86,8 +87,8 @@ class Problem:
             if unknown:
                 raise InputError(f"unknown group(s) {', '.join(unknown)}; design groups: {', '.join(self.groups)}",
                                  key=what)
-            neutral = {"force": 1.0, "stretch": 1.0, "unloading": 1.0, "onset": 0.0}
-            x = inner(self.variables, [float(design.get(v.label, neutral[v.kind])) for v in self.variables])
+            neutral = Variation()  # the raw model's value of every kind
+            x = inner(self.variables, [float(design.get(v.label, getattr(neutral, v.kind))) for v in self.variables])
         else:
             x = np.atleast_1d(np.asarray(design, dtype=float))
             if x.size == 1:
@@ -134,10 +135,10 @@ def coarsened(problem: Problem, factor: int) -> Problem:
         coarse = replace(sc, step=step, sample_rate=1.0 / spacing)
     except ValueError as e:
         raise InputError(f"the scenario at {factor}× its step: {e}", key="search.coarse") from None
-    n_grid = model_time(coarse).size
+    n_grid, fine = model_time(coarse).size, model_time(sc)
     targets = {}
     for a, t in problem.targets.items():
-        time = model_time(sc)[t.index]
+        time = fine[t.index]
         k = np.round(time / spacing)
         on = (np.abs(time - k * spacing) < 1e-3 * sc.step) & (k < n_grid)
         if on.sum() < 10:

@@ -19,27 +19,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..metrics import ISO_DT, iso18571
-from ..units import G0
+from ..metrics import iso18571, uniform_grid
 from .problem import Problem, model_time
-from .targets import Target
+from .targets import model_acceleration
 
 
 def _rate(t: np.ndarray, reference: np.ndarray, model: np.ndarray) -> dict[str, float]:
     """ISO 18571 on the 10 kHz grid over ``t`` (the samples interpolated when the model's grid is another)."""
-    grid = t[0] + ISO_DT * np.arange(int(np.floor((t[-1] - t[0]) / ISO_DT * (1 + 1e-12))) + 1)
+    grid = uniform_grid(t[0], t[-1])
     return iso18571(grid, np.interp(grid, t, reference), np.interp(grid, t, model))
-
-
-def _model60(result, target: Target) -> np.ndarray:
-    return np.asarray(result[f"{target.accelerometer}: acceleration x CFC60 [g]"])[target.index] * G0
 
 
 def ratings(problem: Problem, result) -> dict[str, dict[str, float]]:
     """Per accelerometer the ISO/TS 18571 rating (corridor, phase, magnitude, slope, overall R)
     of the run's CFC60 acceleration against the reference's."""
     t = model_time(problem.scenario)
-    return {a: _rate(t[tg.index], tg.standard, _model60(result, tg)) for a, tg in problem.targets.items()}
+    return {a: _rate(t[tg.index], tg.standard, model_acceleration(result, tg, 60)) for a, tg in problem.targets.items()}
 
 
 def attainable(problem: Problem, result, identified: dict[str, dict[str, float]]) -> dict[str, dict]:
@@ -50,7 +45,7 @@ def attainable(problem: Problem, result, identified: dict[str, dict[str, float]]
     for a, tg in problem.targets.items():
         ceiling = ({"corridor": 1.0, "phase": 1.0, "magnitude": 1.0, "slope": 1.0, "overall R": 1.0}
                    if tg.acc60 is None else _rate(t[tg.index], tg.standard, tg.acc))
-        error = float(np.sum(np.abs(tg.standard - _model60(result, tg))))
+        error = float(np.sum(np.abs(tg.standard - model_acceleration(result, tg, 60))))
         above = float(np.sum(np.abs(tg.standard - tg.acc)))
         out[a] = {"class": f"CFC{tg.cfc}", "ceiling": ceiling,
                   "share above the class": above / error if error > 0 else 0.0,

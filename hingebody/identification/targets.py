@@ -96,14 +96,15 @@ def _filtered(tr: Trace, cfc: int) -> Trace:
     return tr
 
 
-def model_acceleration(result, target: Target) -> np.ndarray:
-    """The model's acceleration [m/s²] at the target's class on its samples: the CFC60 channel, or
-    the unfiltered one filtered at the class as a reference trace is (:meth:`.Trace.filtered`)."""
-    a = target.accelerometer
-    if target.cfc == 60:
+def model_acceleration(result, target: Target, cfc: int | None = None) -> np.ndarray:
+    """The model's acceleration [m/s²] at class ``cfc`` (default the target's) on its samples: the
+    CFC60 channel, or the unfiltered one filtered at the class as a reference trace is
+    (:meth:`.Trace.filtered`)."""
+    a, cfc = target.accelerometer, cfc or target.cfc
+    if cfc == 60:
         return np.asarray(result[f"{a}: acceleration x CFC60 [g]"])[target.index] * G0
     raw = np.asarray(result[f"{a}: acceleration x [g]"]) * G0
-    return signals.cfc_filter(raw, float(result.time[1] - result.time[0]), target.cfc)[target.index]
+    return signals.cfc_filter(raw, float(result.time[1] - result.time[0]), cfc)[target.index]
 
 
 def _derive(acc: Trace, v0: float) -> tuple[Trace, Trace]:
