@@ -96,11 +96,12 @@ def _same_quantity(model: Trace, reference: Trace) -> None:
 
 
 def prepare(model: Trace, reference: Trace, cfc: int | None = 60) -> tuple[Trace, Trace]:
-    """Both traces in SI, cut to their valid parts, accelerations CFC filtered when not yet filtered."""
+    """Both traces in SI and in the model's frame (:meth:`.Trace.in_model_frame`), cut to their valid
+    parts, accelerations CFC filtered when not yet filtered."""
     _same_quantity(model, reference)
     out = []
     for tr in (model, reference):
-        tr = tr.valid().to_si()
+        tr = tr.valid().to_si().in_model_frame()
         if cfc and tr.quantity == "acceleration" and tr.filter_class is None:
             tr = tr.filtered(cfc)
         out.append(tr)
@@ -154,6 +155,8 @@ def compare_traces(model: Trace, reference: Trace, *, v0: float | None = None, c
         speed_r = _first(v0, _speed(reference), speed_m) or 0.0  # never None: speed_m is not
         out["impact speed [m/s]"] = {"model": float(speed_m), "reference": float(speed_r)}
         out["pulse"] = pulse_side_by_side(m, r, float(speed_m), float(speed_r))
+    if r.source.get("frame") != reference.source.get("frame"):
+        out["reference sign"] = "negated from SAE J211 (y right, z down) into the model's frame (y left, z up)"
     if r.time[-1] < m.time[-1] - 1e-9:
         out["note"] = (f"reference ends at {r.time[-1] * 1e3:.1f} ms, before the model ({m.time[-1] * 1e3:.1f} ms): "
                        f"compared up to {t[-1] * 1e3:.1f} ms only")
@@ -321,7 +324,8 @@ def plot_overlay(model: Trace, reference: Trace, path: str | Path, *, cfc: int |
     m, r = prepare(model, reference, cfc)
     scale, unit = (1 / signals.G, "g") if m.quantity == "acceleration" else (1.0, m.unit)
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.plot(r.time * 1e3, r.values * scale, "k", lw=1.5, label=f"reference {reference.name}")
+    turned = " (sign into the model's y left, z up)" if r.source.get("frame") != reference.source.get("frame") else ""
+    ax.plot(r.time * 1e3, r.values * scale, "k", lw=1.5, label=f"reference {reference.name}{turned}")
     ax.plot(m.time * 1e3, m.values * scale, "C3", lw=1.2, label=f"model {model.name}")
     if reference.valid_until is not None:
         ax.axvline(reference.valid_until * 1e3, color="0.5", ls=":", label="reference valid until")

@@ -1,9 +1,11 @@
 """One time history: the :class:`Trace` type, its units and sample checks. The readers of
 :mod:`hingebody.readers` build Traces; this module knows no file format.
 
-Sign convention (as in NHTSA and ISO-MME data and in :class:`~hingebody.result.CrashResult`):
-vehicle X points forward, so the deceleration of a frontal impact is negative; time zero
-is first contact.
+Sign convention: vehicle X points forward, so the deceleration of a frontal impact is negative;
+time zero is first contact. A model (:class:`~hingebody.result.CrashResult`) has y left and z up;
+NHTSA and ISO-MME data follow SAE J211 (y right, z down). The readers keep the recorded values and
+mark their frame; :meth:`Trace.in_model_frame` turns a y or z channel into the model's frame, as
+every comparison does.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ QUANTITIES = {
     "time": ("time", "s"), "ratio": ("ratio", "1"),
 }
 _BY_DIMENSION = {dim: q for q, (dim, _) in QUANTITIES.items()}
+SAE_J211 = "SAE J211 (x forward, y right, z down)"  # ``source["frame"]`` of NHTSA and ISO-MME channels
+MODEL_FRAME = "hingebody (x forward, y left, z up)"
 _CFC = re.compile(r"\bCFC\s*(\d+)\b", re.IGNORECASE)
 
 
@@ -130,6 +134,13 @@ class Trace:
             raise InputError(f"fewer than 2 samples between {start} s and {end} s (trace spans "
                              f"{self.time[0]:g} to {self.time[-1]:g} s)", file=self.source.get("file"), key=self.name)
         return replace(self, time=self.time[keep], values=self.values[keep])
+
+    def in_model_frame(self) -> Trace:
+        """In the model's frame (x forward, y left, z up): a channel recorded in SAE J211 along (or
+        about) y or z negated, as the two frames differ by half a turn about x; any other unchanged."""
+        if self.source.get("frame") != SAE_J211 or self.source.get("direction") not in ("Y", "Z"):
+            return self
+        return replace(self, values=-self.values, source={**self.source, "frame": MODEL_FRAME})
 
     def valid(self) -> Trace:
         """The trace up to ``valid_until`` (all of it if that is None)."""

@@ -8,6 +8,10 @@ of the identified one: the fitted 093/094/095, and the channels the identificati
 096 (engine bottom X, valid until 67 ms; the model's engine is one rigid body, so its engine_top
 X), 097/098 (crossmember Z), 099/100 (the redundant crossmember X sensors) — then the pulse
 figures of the crossmembers (Δv, t(v=0), dynamic crush, rebound) for the test, raw and identified.
+Beside each, how far the rating itself can be trusted: the raw model's R with every curve at 0.98
+and at 1.02 (a rating that jumps there does not measure the model), and the R of a model that
+predicts nothing (a zero signal). Y and Z channels are compared in the model's frame (z up; the
+test's SAE J211 z points down).
 """
 
 from __future__ import annotations
@@ -16,8 +20,11 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 import hingebody as hb
 from hingebody.metrics import compare
+from hingebody.trace import Trace
 
 ROOT = Path(__file__).resolve().parents[1]
 CHANNELS = [  # (test channel, model channel, fitted)
@@ -37,19 +44,25 @@ def main() -> None:
     folder = Path(sys.argv[1])
     test_folder = Path(sys.argv[2]) if len(sys.argv) > 2 else ROOT.parent / "shared" / "reference" / "nhtsa-10146"
     test = hb.read_reference(test_folder)
-    raw = hb.simulate(hb.load_vehicle(ROOT / "vehicles" / "gcm"), "nhtsa_10146")
-    best = hb.read_run(folder / "best")
+    vehicle = hb.load_vehicle(ROOT / "vehicles" / "gcm")
+    runs = {"raw": hb.simulate(vehicle, "nhtsa_10146"), "identified": hb.read_run(folder / "best")}
+    for s in (0.98, 1.02):
+        runs[f"raw x{s}"] = hb.simulate(vehicle, "nhtsa_10146", scales=dict.fromkeys(vehicle.groups, s))
     rows = {}
-    for ch, model, fitted in CHANNELS:
-        rows[ch] = {name: compare(m, test, {model: ch})[model] for name, m in (("raw", raw), ("identified", best))}
+    for ch, model, _ in CHANNELS:
+        rows[ch] = {name: compare(m, test, {model: ch})[model] for name, m in runs.items()}
+        t = runs["raw"].time
+        zero = Trace(model, "acceleration", "g", t, np.zeros_like(t), source={"impact speed [m/s]": 0.0})
+        rows[ch]["zero"] = compare({model: zero}, test, {model: ch})[model]
     print("| channel | model channel | fitted | R raw | R identified | corridor / phase / magnitude / slope "
-          "(identified) |")
-    print("|---|---|---|---|---|---|")
+          "(identified) | R raw, curves x0.98 / x1.02 | R of a zero signal |")
+    print("|---|---|---|---|---|---|---|---|")
     for ch, model, fitted in CHANNELS:
         r, i = (rows[ch][k]["ISO 18571"] for k in ("raw", "identified"))
         parts = " / ".join(f"{i[k]:.2f}" for k in ("corridor", "phase", "magnitude", "slope"))
+        spread = " / ".join(f"{rows[ch][f'raw x{s}']['ISO 18571']['overall R']:.3f}" for s in (0.98, 1.02))
         print(f"| {ch} | {model} | {'yes' if fitted else 'no'} | {r['overall R']:.3f} | {i['overall R']:.3f} "
-              f"| {parts} |")
+              f"| {parts} | {spread} | {rows[ch]['zero']['ISO 18571']['overall R']:.3f} |")
     print()
     print("| crossmember X | " + " | ".join(f"{ch} test / raw / identified" for ch in ("093", "094")) + " |")
     print("|---|---|---|")

@@ -41,6 +41,20 @@ def _header_row(prefix: str) -> int:
 
 
 # ---------------------------------------------------------------- NHTSA EV5
+def test_ev5_and_isomme_channels_carry_their_sae_axis_and_turn_into_the_model_frame():
+    # SAE J211 (y right, z down) and the model's frame (y left, z up) differ by half a turn about x:
+    # an X channel is the same in both, a Y channel (here an angular velocity about y) changes sign
+    traces, _ = _ev5()
+    sill, head = traces["001"], traces["002"]
+    assert (sill.source["direction"], head.source["direction"], traces["004"].source["direction"]) == ("X", "Y", None)
+    assert sill.in_model_frame() is sill and traces["004"].in_model_frame() is traces["004"]
+    np.testing.assert_array_equal(head.in_model_frame().values, -head.values)
+    assert head.in_model_frame().in_model_frame().values[1] == -head.values[1]  # once turned, left alone
+    mme = read_isomme(DATA / "isomme_utf-8")
+    assert mme["11HEAD0000H3AVYP"].source["direction"] == "Y" and mme["10SILLLE0000ACXP"].source["direction"] == "X"
+    np.testing.assert_array_equal(mme["11HEAD0000H3AVZP"].in_model_frame().values, -mme["11HEAD0000H3AVZP"].values)
+
+
 def test_ev5_whole_export_reads_every_known_unit_and_skips_the_rest_with_warnings():
     traces, warned = _ev5()
     assert list(traces) == ["001", "002", "003", "004", "005", "006"]

@@ -20,7 +20,7 @@ from hingebody.metrics import (
     plot_overlays,
 )
 from hingebody.readers import read_ev5
-from hingebody.trace import Trace
+from hingebody.trace import SAE_J211, Trace
 
 from .conftest import REFERENCE_10146 as REF
 from .conftest import needs_10146
@@ -96,6 +96,19 @@ def test_compare_identical_traces():
         assert fig["difference"] == pytest.approx(0.0, abs=1e-12)
     assert c["pulse"]["peak [g]"]["model"] == pytest.approx(-40.0, abs=0.01)
     assert "m" in format_table({"m": c})
+
+
+def test_compare_turns_an_sae_z_channel_into_the_model_frame():
+    # one vertical motion: the model's z points up, the test's (SAE J211) down, so the recorded
+    # values are opposite; compared in one frame they are the same signal
+    up = 12.0 * np.sin(2 * np.pi * T / 0.05) * (T > 0)
+    sae = {"frame": SAE_J211, "direction": "Z", "impact speed [m/s]": 15.0}
+    test = Trace(name="r", quantity="acceleration", unit="g", time=T, values=-up, filter_class="CFC60", source=sae)
+    c = compare({"m": trace(up, "m")}, {"r": test}, {"m": "r"})["m"]
+    assert c["ISO 18571"]["overall R"] == 1.0 and c["seed 001 error (Eq. 2.1)"] == 0.0
+    assert "negated from SAE J211" in c["reference sign"]
+    same = compare({"m": trace(up, "m")}, {"r": trace(up, "r")}, {"m": "r"})["m"]  # no frame: as recorded
+    assert same["ISO 18571"]["overall R"] == 1.0 and "reference sign" not in same
 
 
 def test_compare_window_and_units():

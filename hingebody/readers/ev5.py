@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..trace import Trace, TraceSet, check_samples, make_trace, number, unit_info
+from ..trace import SAE_J211, Trace, TraceSet, check_samples, make_trace, number, unit_info
 from ..units import unit_factor
 from .common import Files, Skipper, lines, parent, test_folder
 
@@ -244,7 +244,9 @@ def _ev5_channel(files: Files, name: str, rec: dict) -> Trace:
         valid_until = (float(m.group(1)) * (1e-3 if m.group(2).lower() == "ms" else 1.0)) if m.group(1) \
             else float(t[0])
     source = {k: rec[k] for k in EV5_FIELDS if k != "description"}
-    source.update(format="NHTSA EV5", header=rec["header"], **{"header row": rec["row"]},
+    axis = rec["axis"][:1].upper()
+    source.update(format="NHTSA EV5", header=rec["header"], **{"header row": rec["row"]}, frame=SAE_J211,
+                  direction=axis if axis in ("X", "Y", "Z") else None,
                   test=rec["test"].get("title", ""), **{"test date": rec["test"].get("date", "")})
     speed = _speed(rec)
     if speed is not None:

@@ -19,7 +19,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 
 from ..errors import InputError
-from ..trace import Trace, TraceSet, make_trace, number, unit_info
+from ..trace import SAE_J211, Trace, TraceSet, make_trace, number, unit_info
 from ..units import unit_factor
 from .common import Files, Skipper, lines, parent, test_folder
 
@@ -192,7 +192,10 @@ def _channel(file: str, code: str, info: dict, data: list[str], start: int, text
                              "'Reference channel :explicit' with a time channel", file=file, key=code) from None
         t = t0 + step * np.arange(len(y))
     cfc = _value(info, "Channel frequency class") or ""
-    return make_trace(code, unit, t, y, file=file, source={**source, "channel code": code},
+    direction = listed[14:15].upper()  # the code's 15th character: X, Y, Z (or 0 for none)
+    source = {**source, "channel code": code, "frame": SAE_J211,
+              "direction": direction if direction in ("X", "Y", "Z") else None}
+    return make_trace(code, unit, t, y, file=file, source=source,
                       first_row=start + 1, description=_value(info, "Name of the channel") or text or code,
                       filter_class=f"CFC{cfc}" if cfc.isdigit() else None)
 
