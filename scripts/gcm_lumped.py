@@ -1,4 +1,4 @@
-"""Derive the lumped-mass substitute of the GCM (vehicles/gcm_lumped, seed 000 §3) from the GCM's own data.
+"""Derive the lumped-mass substitutes of the GCM (seed 000 §3) from the GCM's own data.
 
     python scripts/gcm_lumped.py [--check]
 
@@ -7,8 +7,15 @@ between the same two nodes, so its force-deformation curve is the sum of theirs:
 ``ELEMENTS`` names, per element, the GCM curve and how many GCM hinges or contacts carry
 it (both rails, both crash boxes, the five bumper contacts, ...). Each node's mass is the
 sum of the GCM bodies it lumps (``NODES``); the rear body takes everything behind the
-firewall. Writes ``vehicles/gcm_lumped/curves/*.csv``; ``--check`` only verifies that the
-shipped curves and masses are these sums (exit 1 if not).
+firewall. Writes ``vehicles/gcm_lumped/curves/*.csv``.
+
+It also writes ``vehicles/gcm_lumped_component``: the same nodes, elements and tables, but with
+each crush element's curve as a component test reports it. That is a plateau at the member's mean
+crush force over its stroke (the same energy), reached after ``RISE`` of elastic rise. The first
+peaks and the hardening are not in it (the rise is no steeper than the element's unloading
+stiffness, as the table requires); ``KEPT`` elements (the rigid lower link, the tyres, the
+breakable engine mounts) keep their curves. ``--check`` only verifies that the shipped files
+are these (exit 1 if not).
 """
 
 from __future__ import annotations
@@ -24,6 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 GCM = ROOT / "vehicles" / "gcm"
 OUT = ROOT / "vehicles" / "gcm_lumped"
+COMPONENT = ROOT / "vehicles" / "gcm_lumped_component"
+KEPT = ("lower_front", "tyres", "engine_mounts_rails", "engine_mount_subframe")
+RISE = 5.0  # [mm] least elastic rise to the plateau of a component-data curve
 
 # substitute curve: (GCM curve, the GCM hinges/contacts that carry it in parallel)
 ELEMENTS = {
@@ -77,6 +87,45 @@ def derived() -> dict[str, tuple[list[str], list[list[float]]]]:
     return out
 
 
+def component(curves: dict[str, tuple[list[str], list[list[float]]]]) -> dict[str, tuple[list[str], list[list[float]]]]:
+    """Each crush element's curve as a plateau at its mean force over its stroke (same energy)."""
+    sub = hb.load_vehicle(OUT)
+    unloading = {j.name: j.laws[0].unloading_stiffness for j in sub.joints} | {
+        c.name: c.law.unloading_stiffness for c in sub.contacts}
+    out = {}
+    for name, (head, rows) in curves.items():
+        if name in KEPT:
+            out[name] = (head, rows)
+            continue
+        x = [r[0] for r in rows]
+        f = [r[1] for r in rows]
+        energy = sum((x[i + 1] - x[i]) * (f[i + 1] + f[i]) / 2 for i in range(len(x) - 1))
+        mean = round(energy / (x[-1] - x[0]), 1)  # [kN]
+        rise = max(RISE, float(f"{1e6 * mean / unloading[name]:.3g}"))  # [mm]: slope ≤ unloading stiffness
+        out[name] = (head, [[0.0, 0.0], [rise, mean], [x[-1], mean]])
+    return out
+
+
+def component_toml() -> str:
+    """The substitute's vehicle.toml with the component curves and the shared tables."""
+    text = (OUT / "vehicle.toml").read_text()
+    head, _, rest = text.partition("[vehicle]")
+    rest = rest.replace('name = "gcm-lumped"', 'name = "gcm-lumped-component"', 1)
+    rest = rest.replace('hinges = "hinges.csv"', 'hinges = "../gcm_lumped/hinges.csv"', 1)
+    rest = rest.replace('contacts = "contacts.csv"', 'contacts = "../gcm_lumped/contacts.csv"', 1)
+    rest = rest.replace('description = "Lumped-mass', 'description = "Component-data lumped-mass', 1)
+    return ("# Written by scripts/gcm_lumped.py: vehicles/gcm_lumped with each crush element's curve from component\n"
+            "# data (a plateau at its mean crush force), not the GCM's shape; see README.md. Do not edit.\n"
+            "[vehicle]" + rest)
+
+
+def _write_curve(path: Path, head: list[str], rows: list[list[float]]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(head)
+        w.writerows([[f"{x:g}", f"{f:g}"] for x, f in rows])
+
+
 def masses() -> dict[str, float]:
     gcm = hb.load_vehicle(GCM)
     out = {node: sum(gcm.body(b).mass for b in bodies) for node, bodies in NODES.items()}
@@ -93,17 +142,19 @@ def main() -> int:
     args = ap.parse_args()
     curves = derived()
     bad = []
-    for name, (head, rows) in curves.items():
-        path = OUT / "curves" / f"{name}.csv"
-        if args.check:
-            have = gcm_curve_rows_at(path)
-            if have != (head, rows):
-                bad.append(name)
-        else:
-            with open(path, "w", newline="") as fh:
-                w = csv.writer(fh, lineterminator="\n")
-                w.writerow(head)
-                w.writerows([[f"{x:g}", f"{f:g}"] for x, f in rows])
+    for folder, table in ((OUT, curves), (COMPONENT, component(curves))):
+        for name, (head, rows) in table.items():
+            path = folder / "curves" / f"{name}.csv"
+            if not args.check:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                _write_curve(path, head, rows)
+            elif not path.is_file() or gcm_curve_rows_at(path) != (head, rows):
+                bad.append(f"{folder.name}/curves/{name}.csv")
+    toml = COMPONENT / "vehicle.toml"
+    if not args.check:
+        toml.write_text(component_toml())
+    elif not toml.is_file() or toml.read_text() != component_toml():
+        bad.append(f"{COMPONENT.name}/vehicle.toml")
     sub = hb.load_vehicle(OUT)
     for node, m in masses().items():
         if abs(sub.body(node).mass - m) > 1e-9:

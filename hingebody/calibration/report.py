@@ -18,6 +18,7 @@ from ..identification.report import (plot_accelerometer, plot_curves, pyplot, sa
 
 LABELS = ("uncalibrated", "single", "multi")
 TARGET_KINDS = (PEAK, ZERO_VELOCITY, INTRUSION)
+BOOTSTRAP = 2000  # resamples of the variants for the R² intervals
 
 
 def _target_keys(problem) -> list[str]:
@@ -45,22 +46,51 @@ def r_squared(reference, predicted) -> float:
     return 1.0 - float(np.sum((y - f) ** 2)) / ss_tot if ss_tot > 0 else float("nan")
 
 
-def r2_table(rows: list[dict], which: str = "validation") -> dict:
-    """R² (and the squared correlation r², the 'relative prediction') per target and calibration."""
+def _r2_rows(y: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """R² of each row of resampled (reference, prediction) arrays; NaN where the references are all equal."""
+    ss_tot = np.sum((y - y.mean(axis=1, keepdims=True)) ** 2, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(ss_tot > 0, 1.0 - np.sum((y - f) ** 2, axis=1) / ss_tot, np.nan)
+
+
+def r2_table(rows: list[dict], which: str = "validation", resamples: int = BOOTSTRAP) -> dict:
+    """R² (and the squared correlation r², the 'relative prediction') per target and calibration,
+    with a 95 % bootstrap interval over the variants (resampled with replacement, the same draws
+    for every calibration, seeded); per target also ``"multi - single"``: the paired difference of
+    R², its interval and the share of draws in which the multi-model calibration rates higher."""
     out: dict[str, dict] = {}
     for target in dict.fromkeys(r["target"] for r in rows):
+        sel = [r for r in rows if r["target"] == target and r["set"] == which]
+        variants = list(dict.fromkeys(r["variant"] for r in sel))
+        by = {(r["variant"], r["calibration"]): r for r in sel}
+        ref = np.array([by[v, LABELS[0]]["reference"] for v in variants], dtype=float)
+        pred = {lab: np.array([by[v, lab]["predicted"] for v in variants], dtype=float) for lab in LABELS}
+        ok = np.isfinite(ref) & np.all([np.isfinite(p) for p in pred.values()], axis=0)
+        draws = np.random.default_rng(0).integers(0, max(int(ok.sum()), 1), (resamples, int(ok.sum())))
+        y = ref[ok]
+        boot = {lab: _r2_rows(y[draws], pred[lab][ok][draws]) for lab in LABELS} if y.size > 1 else {}
         out[target] = {}
-        for label in LABELS:
-            sel = [r for r in rows if r["target"] == target and r["calibration"] == label and r["set"] == which]
-            ref = np.array([r["reference"] for r in sel], dtype=float)
-            pred = np.array([r["predicted"] for r in sel], dtype=float)
-            ok = np.isfinite(ref) & np.isfinite(pred)
-            y, f = ref[ok], pred[ok]
+        for lab in LABELS:
+            f = pred[lab][ok]
             corr = float(np.corrcoef(y, f)[0, 1] ** 2) if y.size > 2 and np.std(f) > 0 else float("nan")
-            out[target][label] = {"R2": r_squared(y, f) if y.size > 1 else float("nan"), "r2 (correlation)": corr,
-                                  "n": int(y.size),
-                                  "RMS error": float(np.sqrt(np.mean((y - f) ** 2))) if y.size else None}
+            out[target][lab] = {"R2": r_squared(y, f) if y.size > 1 else float("nan"), "r2 (correlation)": corr,
+                                "n": int(y.size), "R2 95 % interval": _interval(boot.get(lab)),
+                                "RMS error": float(np.sqrt(np.mean((y - f) ** 2))) if y.size else None}
+        diff = boot["multi"] - boot["single"] if boot else None
+        out[target]["multi - single"] = {
+            "R2 difference": out[target]["multi"]["R2"] - out[target]["single"]["R2"],
+            "95 % interval": _interval(diff),
+            "share of draws multi > single": float(np.mean(diff[np.isfinite(diff)] > 0)) if diff is not None
+            and np.isfinite(diff).any() else float("nan")}
     return out
+
+
+def _interval(samples: np.ndarray | None) -> list[float]:
+    """The 2.5 and 97.5 percentiles of the finite samples (NaN, NaN if none)."""
+    if samples is None or not np.isfinite(samples).any():
+        return [float("nan"), float("nan")]
+    lo, hi = np.percentile(samples[np.isfinite(samples)], [2.5, 97.5])
+    return [float(lo), float(hi)]
 
 
 def variant_errors(cal: Calibration, problems: dict, measures: dict[str, dict]) -> dict:
@@ -116,11 +146,16 @@ def tables(res, cal: Calibration) -> str:
              table_row(["multi-model", *(f"{res['x'][k]:.4f}" for k in g)]),
              table_row(["single-model", *(f"{res['single']['x'][k]:.4f}" for k in g)]), "",
              "## R² of the predicted target values, validation set (seed 000 Fig. 15)", "",
-             table_row(["target", *(f"R² {lab}" for lab in LABELS), *(f"r² {lab}" for lab in LABELS), "n"]),
-             table_row(["---"] * 8)]
+             "R² [95 % bootstrap interval over the validation variants]; the last column is R² multi − single "
+             "with its paired interval.", "",
+             table_row(["target", *(f"R² {lab}" for lab in LABELS), *(f"r² {lab}" for lab in LABELS), "n",
+                        "multi − single"]),
+             table_row(["---"] * 9)]
     for target, d in res["r2"].items():
-        lines.append(table_row([target, *(f"{d[lab]['R2']:.3f}" for lab in LABELS),
-                           *(f"{d[lab]['r2 (correlation)']:.3f}" for lab in LABELS), d["multi"]["n"]]))
+        diff = d["multi - single"]
+        lines.append(table_row([target, *(_with_interval(d[lab]["R2"], d[lab]["R2 95 % interval"]) for lab in LABELS),
+                                *(f"{d[lab]['r2 (correlation)']:.3f}" for lab in LABELS), d["multi"]["n"],
+                                _with_interval(diff["R2 difference"], diff["95 % interval"])]))
     lines += ["", "## Per-variant errors: objective (Φ, Ψ)", "",
               table_row(["variant", "set", *(f"{lab}" for lab in LABELS)]), table_row(["---"] * 5)]
     for v, d in res["errors"].items():
@@ -138,14 +173,19 @@ def tables(res, cal: Calibration) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _with_interval(value: float, interval: list[float]) -> str:
+    return f"{value:.3f} [{interval[0]:.2f}, {interval[1]:.2f}]"
+
+
 def plot_scatter(res, path: Path) -> Path:
-    """Seed 000 Fig. 15: predicted against reference target values, single- and multi-model;
-    validation points filled (R² from them only), calibration points hollow."""
+    """Seed 000 Fig. 15: predicted against reference target values, uncalibrated, single- and
+    multi-model; validation points filled (R² and its bootstrap interval from them only),
+    calibration points hollow."""
     plt = pyplot()
     targets = list(res["r2"])
-    fig, axes = plt.subplots(len(targets), 2, figsize=(9, 4 * len(targets)), squeeze=False)
+    fig, axes = plt.subplots(len(targets), len(LABELS), figsize=(4.5 * len(LABELS), 4 * len(targets)), squeeze=False)
     for i, t in enumerate(targets):
-        for j, lab in enumerate(("single", "multi")):
+        for j, lab in enumerate(LABELS):
             ax = axes[i][j]
             rows = [r for r in res["predictions"] if r["target"] == t and r["calibration"] == lab]
             for s, style in (("calibration", dict(facecolors="none", edgecolors="C0")),
@@ -157,8 +197,10 @@ def plot_scatter(res, path: Path) -> Path:
                 lo, hi = min(vals), max(vals)
                 pad = 0.05 * (hi - lo or abs(hi) or 1)
                 ax.plot([lo - pad, hi + pad], [lo - pad, hi + pad], "k:", lw=1)
-            r2 = res["r2"][t][lab]["R2"]
-            ax.set_title(f"{lab}-model: R² = {r2:.2f} (validation)", fontsize=9)
+            d = res["r2"][t][lab]
+            lo, hi = d["R2 95 % interval"]
+            name = lab if lab == "uncalibrated" else f"{lab}-model"
+            ax.set_title(f"{name}: R² = {d['R2']:.2f} [{lo:.2f}, {hi:.2f}] (validation)", fontsize=9)
             ax.set_xlabel(f"reference {t}")
             ax.set_ylabel(f"substitute {t}")
             ax.grid(alpha=0.3)

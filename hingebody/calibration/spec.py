@@ -8,6 +8,7 @@
     accelerometers = ["B_pillar_bot", "FW_center"]
     single = "nominal"                       # the variant of the single-model calibration
     fd_step = 1e-3                           # the SQP polish's relative forward-difference step
+    reference_intrusion = {wheel = "wheel_pillar_L"}  # the reference vehicle's hinge where its name differs
     workers = 2
     out = "out/calibrate"
     [objective]                              # identify.hybrid: kind "hybrid" or "normalised"
@@ -29,6 +30,7 @@
     seed = 1
     factors = {frame = [0.8, 1.25], subframe = [0.8, 1.25], bumper = [0.8, 1.25]}
     mass = [1500.0, 1900.0]
+    scenarios = ["us_ncap", "ece_r33"]       # load cases in turn (default: the top-level scenario)
     [de]                                     # identify.optimisers.DEOptions
     population = 48
     CR = 0.9
@@ -87,7 +89,8 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
                 for v in data.get("variant", [])]
     if lhs:
         variants += latin_hypercube(lhs["n"], {g: tuple(r) for g, r in lhs.get("factors", {}).items()},
-                                    lhs.get("mass"), lhs.get("calibration", 0), lhs.get("seed", 0))
+                                    lhs.get("mass"), lhs.get("calibration", 0), lhs.get("seed", 0),
+                                    lhs.get("scenarios"))
     groups = data.get("groups") or list(substitute.meta.get("design_groups") or substitute.groups)
     _check_names(substitute, reference, data, groups, where)
     de = DEOptions(**{DE_KEYS[k]: v for k, v in data.get("de", {}).items()})
@@ -97,7 +100,8 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
                           data.get("accelerometers"), data.get("objective", "hybrid"), data.get("velocity", False),
                           str(data.get("single", variants[0].name)),
                           source={"spec": where, "substitute path": base / data["substitute"]},
-                          fd_step=float(data.get("fd_step", 1e-3)))
+                          fd_step=float(data.get("fd_step", 1e-3)),
+                          reference_intrusion=dict(data.get("reference_intrusion") or {}))
     except InputError as e:
         raise InputError(str(e), file=where) from None
     run = {k: data[k] for k in ("workers", "scheduler") if data.get(k) is not None}
@@ -116,6 +120,7 @@ def _check_names(substitute, reference, data: dict, groups: list[str], where: st
     named = [("scenario", data.get("scenario"), cars(any_simulated))]
     named += [(f"variant[{i}].scenario", v.get("scenario"), cars(not v.get("reference")))
               for i, v in enumerate(variants)]
+    named += [(f"latin_hypercube.scenarios[{i}]", sc, cars(True)) for i, sc in enumerate(lhs.get("scenarios") or [])]
     for key, sc, among in named:
         for car in among:
             try:

@@ -75,15 +75,17 @@ def with_mass(vehicle: Vehicle, mass: float | None) -> Vehicle:
 
 
 def latin_hypercube(n: int, factors: dict[str, tuple[float, float]], mass: tuple[float, float] | None,
-                    calibration: int, seed: int = 0) -> list[Variant]:
-    """``n`` variants drawn by Latin hypercube; the first ``calibration`` calibrate, the rest validate."""
+                    calibration: int, seed: int = 0, scenarios: list[str] | None = None) -> list[Variant]:
+    """``n`` variants drawn by Latin hypercube; the first ``calibration`` calibrate, the rest validate.
+    ``scenarios``: load cases taken in turn (variant i gets scenarios[i mod k]), so each set has them all."""
     names = list(factors) + (["mass"] if mass else [])
     u = qmc.LatinHypercube(d=len(names), seed=seed).random(n)
     out = []
     for i, p in enumerate(u):
         f = {g: float(lo + p[k] * (hi - lo)) for k, (g, (lo, hi)) in enumerate(factors.items())}
         m = float(mass[0] + p[-1] * (mass[1] - mass[0])) if mass else None
-        out.append(Variant(f"lhs{i + 1:02d}", f, m, "calibration" if i < calibration else "validation"))
+        sc = scenarios[(i if i < calibration else i - calibration) % len(scenarios)] if scenarios else None
+        out.append(Variant(f"lhs{i + 1:02d}", f, m, "calibration" if i < calibration else "validation", scenario=sc))
     return out
 
 
@@ -184,6 +186,7 @@ class Calibration:
     single: str = "nominal"
     source: dict = field(default_factory=dict)
     fd_step: float = 1e-3  # the polish's relative forward-difference step (a lumped substitute is smooth)
+    reference_intrusion: dict[str, str] = field(default_factory=dict)  # point -> the reference vehicle's hinge
 
     def __post_init__(self) -> None:
         spec = {"kind": self.objective} if isinstance(self.objective, str) else dict(self.objective or {})
@@ -203,6 +206,10 @@ class Calibration:
                                  "to simulate", key="reference_vehicle")
         if not [v for v in self.variants if v.set == "calibration"]:
             raise InputError("no variant in the calibration set", key="variants")
+        extra = sorted(set(self.reference_intrusion) - set(spec.get("intrusion") or {}))
+        if extra:
+            raise InputError(f"reference_intrusion names {', '.join(extra)}, which objective.intrusion does not "
+                             f"({', '.join(spec.get('intrusion') or {}) or 'none'})", key="reference_intrusion")
         if self.single not in names:
             raise InputError(f"single-model variant {self.single!r} is not a variant ({', '.join(names)})",
                              key="single")
@@ -215,6 +222,7 @@ class Calibration:
                 "scenario": self.scenario, "groups": list(self.groups), "bounds": self.bounds,
                 "accelerometers": self.accelerometers, "objective": self.objective, "velocity": self.velocity,
                 "single": self.single, "fd step (relative)": self.fd_step,
+                "reference intrusion hinges": dict(self.reference_intrusion),
                 "variants": {v.name: v.describe() for v in self.variants},
                 **{k: str(v) for k, v in self.source.items()}}
 
@@ -262,10 +270,11 @@ def references(cal: Calibration, folder: Path, executor, progress=None) -> dict[
     from ..readers import read_reference, read_run
     from ..runfolder import write_run
     spec = cal.objective if isinstance(cal.objective, dict) else {}
-    hinges = dict(spec.get("intrusion") or {})
+    hinges = dict(spec.get("intrusion") or {}) | cal.reference_intrusion  # the reference vehicle's names
     out: dict[str, tuple[dict, dict[str, float]]] = {}
     todo = []
-    stamp = {"vehicle": fingerprint(cal.reference_vehicle), "scenario": cal.scenario} if cal.reference_vehicle else {}
+    stamp = ({"vehicle": fingerprint(cal.reference_vehicle), "scenario": cal.scenario, "intrusion hinges": hinges}
+             if cal.reference_vehicle else {})
     for v in cal.variants:
         if v.reference is not None:
             out[v.name] = (read_reference(v.reference), {})

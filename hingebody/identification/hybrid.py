@@ -7,7 +7,9 @@ velocities: max|yᵢ|). ``hybrid``: Φ* = √(β Φ² + (1 − β) Ψ²) (Eq. 28
 Ψ = √(Σ γₖ ψₖ²) (Eq. 29), ψ₀ the relative error of the peak CFC60 acceleration at one
 accelerometer (Eq. 30) and ψₖ that of the final intrusion at named points (Eq. 31),
 an intrusion being the final deformation of a named hinge (the GCM's and its
-substitute's firewall: ``dash``). Over several models (:mod:`.variants`) the values
+substitute's firewall: ``dash``). With ``intrusion_floor`` [m], Eq. 31 divides by the larger of
+the reference intrusion and the floor, so that a variant whose firewall barely moves does not
+turn millimetres into a relative error of hundreds of per cent. Over several models (:mod:`.variants`) the values
 combine as √(Σⱼ Φ*ⱼ²).
 
 Eq. 24 as printed, ∫Δy² dt / (T f_norm), carries the unit of y, so β would trade m/s²
@@ -99,6 +101,7 @@ class NormalisedCriterion:
     gamma: dict[str, float] = field(default_factory=dict)  # "peak" and intrusion names (Eq. 29)
     reference: dict[str, float] = field(default_factory=dict)  # target values of the reference
     f_norm: dict[str, float] = field(default_factory=dict)
+    intrusion_floor: float = 0.0  # [m] Eq. 31's divisor is at least this
     traced = False
     fine = True
 
@@ -142,7 +145,8 @@ class NormalisedCriterion:
             out["peak"] = (self.reference[k] - m[k]) / self.reference[k]
         for name in self.intrusion:
             k = f"{INTRUSION}: {name}"
-            out[name] = (self.reference[k] - m[k]) / self.reference[k]
+            ref = self.reference[k]
+            out[name] = (ref - m[k]) / (max(abs(ref), self.intrusion_floor) * (1.0 if ref >= 0 else -1.0))
         return out
 
     def psi(self, m: dict[str, float]) -> float:
@@ -161,7 +165,8 @@ class NormalisedCriterion:
 
     def describe(self) -> dict:
         return {"kind": self.kind, "beta": self.beta, "omega": dict(self.omega), "peak": self.peak,
-                "intrusion": dict(self.intrusion), "gamma": dict(self.gamma), "reference": dict(self.reference)}
+                "intrusion": dict(self.intrusion), "gamma": dict(self.gamma), "reference": dict(self.reference),
+                "intrusion floor [m]": self.intrusion_floor}
 
 
 def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model: np.ndarray,
@@ -169,9 +174,9 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
     """The criterion of an objective spec: seed 001's Eq. 3.1 by default, or one of seed 000's.
 
     ``spec``: a kind, or ``{kind, beta, omega = {quantity = ω}, peak = accelerometer,
-    intrusion = {name = hinge}, gamma = {peak = γ₀, name = γₖ}, reference = {"peak CFC60 [g]:
-    A" = value, "intrusion [m]: name" = value}}``. The peak and the time to zero velocity of
-    the reference come from its own window unless given; intrusions must be given (a
+    intrusion = {name = hinge}, gamma = {peak = γ₀, name = γₖ}, intrusion_floor = "50 mm",
+    reference = {"peak CFC60 [g]: A" = value, "intrusion [m]: name" = value}}``. The peak and the
+    time to zero velocity of the reference come from its own window unless given; intrusions must be given (a
     simulated reference's hinge deformation, :mod:`.variants`).
     """
     if spec is None:
@@ -206,8 +211,12 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
         if missing:
             raise InputError(f"no reference intrusion for {', '.join(missing)}: give objective.reference."
                              f"\"{INTRUSION}: NAME\" or simulate the reference", key="objective.reference")
+        floor = float(spec.get("intrusion_floor", 0.0))
         for k, v in reference.items():
-            if k.startswith((PEAK, INTRUSION)) and not abs(v) > 0:
-                raise InputError(f"reference {k} is {v:g}; Eq. 30/31 divide by it", key="objective.reference")
+            if k.startswith(PEAK if floor else (PEAK, INTRUSION)) and not abs(v) > 0:
+                raise InputError(f"reference {k} is {v:g}; Eq. 30/31 divide by it"
+                                 + ("" if k.startswith(PEAK) else "; give objective.intrusion_floor"),
+                                 key="objective.reference")
     return NormalisedCriterion(kind, targets, np.asarray(t_model, dtype=float), dict(weights), omega, beta, peak,
-                               intrusion, gamma, reference, normalisers(targets))
+                               intrusion, gamma, reference, normalisers(targets),
+                               float(spec.get("intrusion_floor", 0.0)))

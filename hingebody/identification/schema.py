@@ -69,6 +69,18 @@ def number(lo: float = -math.inf, hi: float = math.inf, *, above: bool = False, 
     return check
 
 
+def length(v: object) -> float:
+    """A positive length [m]: ``0.05`` or ``"50 mm"``."""
+    from ..units import quantity
+    try:
+        f = quantity(v, "length")
+    except ValueError as e:
+        raise Bad(f"{e}; allowed: a length such as \"50 mm\"") from None
+    if not (math.isfinite(f) and f > 0):
+        raise Bad(f"{_show(v)} is out of range; allowed: a length > 0 such as \"50 mm\"")
+    return f
+
+
 def flag(v: object) -> bool:
     if not isinstance(v, bool):
         raise Bad(f"{_show(v)} is not true or false; allowed: true, false")
@@ -246,7 +258,7 @@ OBJECTIVE = either(choice(*OBJECTIVE_KINDS), Table({
     "kind": choice(*OBJECTIVE_KINDS), "beta": number(0, 1),
     "omega": mapping(NONNEGATIVE, "{QUANTITY = weight, ...}", choice("acceleration", "velocity", "displacement")),
     "peak": name, "intrusion": mapping(name, '{POINT = "HINGE", ...}'),
-    "gamma": mapping(NONNEGATIVE, "{peak = weight, POINT = weight, ...}"),
+    "gamma": mapping(NONNEGATIVE, "{peak = weight, POINT = weight, ...}"), "intrusion_floor": length,
     "reference": mapping(number(), '{"MEASURE: NAME" = value, ...}', text)}))
 SEARCH = Table({"global": flag, "strategy": choice(*SEARCH_STRATEGIES), "points": integer(1, 100_000),
                 "polish": integer(1, 1000), "distance": number(0, 1, above=True, below=True),
@@ -275,9 +287,11 @@ VARIANT = Table({"name": name, "set": choice("calibration", "validation"),
                  "scenario": text, "map": CHANNELS}, required=("name",))
 LATIN_HYPERCUBE = Table({"n": integer(1, 10_000), "calibration": integer(0, 10_000), "seed": SEED,
                          "factors": mapping(pair(FACTOR), "{GROUP = [low, high], ...}"),
-                         "mass": pair(number(1, 1e6))})
+                         "mass": pair(number(1, 1e6)),
+                         "scenarios": listof(text, "[SCENARIO, ...]", unique=True, least=1)})
 CALIBRATE = Table({
     "substitute": text, "reference_vehicle": text, "scenario": text, "groups": NAMES, "bounds": BOUNDS,
     "accelerometers": NAMES, "objective": OBJECTIVE, "velocity": VELOCITY, "single": text, "fd_step": FD_STEP,
     "workers": WORKERS, "scheduler": address, "out": text, "variant": listof(VARIANT, "[[variant]] tables", least=0),
-    "latin_hypercube": LATIN_HYPERCUBE, "de": DE, "options": OPTIONS}, required=("substitute",))
+    "latin_hypercube": LATIN_HYPERCUBE, "de": DE, "options": OPTIONS,
+    "reference_intrusion": mapping(name, '{POINT = "HINGE", ...}', least=1)}, required=("substitute",))
