@@ -3,6 +3,7 @@
     python scripts/bench_calibrate.py substitute [--repeat 5]
     python scripts/bench_calibrate.py de [--population 16] [--generations 3] [--out out/bench_calibrate]
     python scripts/bench_calibrate.py r2 [--out out/calibrate_gcm]
+    python scripts/bench_calibrate.py array [--out out/calibrate_array]
 
 ``substitute``: CPU time of one crash of vehicles/gcm_lumped against vehicles/gcm (US NCAP),
 the median of ``--repeat`` runs after a warm-up run. ``de``: the shipped worked case
@@ -10,7 +11,11 @@ the median of ``--repeat`` runs after a warm-up run. ``de``: the shipped worked 
 serial and on the 2-process pool: simulations and wall time of each, and whether they agree.
 ``r2``: runs the shipped worked case in full (or resumes it in ``--out``) and prints the
 validation R² of the multi- and single-model calibrations (DE against the SQP on the GCM's
-far starts: scripts/bench_global.py). CPU and wall times are those of a shared machine: read them as such.
+far starts: scripts/bench_global.py). ``array``: runs (or resumes, or reads when finished) seed
+000's comparison on the wide array (vehicles/gcm_lumped/calibrate_array.toml) and prints the
+validation R² of the uncalibrated, single-model and multi-model substitutes with their bootstrap
+intervals beside seed 000's, then each DE's convergence, generation by generation. CPU and wall
+times are those of a shared machine: read them as such.
 """
 
 from __future__ import annotations
@@ -101,6 +106,44 @@ def r2(args) -> None:
     print("x single = " + ", ".join(f"{g} {v:.4f}" for g, v in res.single["x"].items()))
 
 
+SEED000 = {"peak CFC60 [g]": {"single": 0.37, "multi": 0.74}}  # seed 000 §4.7, validation points only
+
+
+def array(args) -> None:
+    import json
+    spec = ROOT / "vehicles" / "gcm_lumped" / "calibrate_array.toml"
+    out = Path(args.out)
+    if (out / "result.json").is_file() and not args.rerun:
+        res = json.loads((out / "result.json").read_text())
+    else:
+        cal, de_opts, options, run = load_calibration(spec)
+        res = dict(calibrate(cal, de=de_opts, options=options, workers=run.get("workers"), out=out,
+                             resume=(out / "problem.json").is_file(), progress=sys.stderr.isatty()))
+    print(f"{out}: multi-model Φ* {res['fun0']:.4g} -> {res['fun']:.4g}; single-model "
+          f"{res['single']['fun0']:.4g} -> {res['single']['fun']:.4g}; {res['simulations']['simulated']} "
+          f"simulations, {res['wall_time'] / 60:.1f} min wall")
+    print("| validation R² [95 % bootstrap interval] | uncalibrated | single-model | multi-model | "
+          "multi − single | seed 000 single / multi |")
+    print("|---|---|---|---|---|---|")
+    for t, d in res["r2"].items():
+        cells = [f"{d[k]['R2']:.3f} [{d[k]['R2 95 % interval'][0]:.2f}, {d[k]['R2 95 % interval'][1]:.2f}]"
+                 for k in ("uncalibrated", "single", "multi")]
+        diff = d["multi - single"]
+        seed = SEED000.get(t.split(":")[0])
+        seed_cell = f"{seed['single']:.2f} / {seed['multi']:.2f}" if seed else "–"
+        lo, hi = diff["95 % interval"]
+        print(f"| {t} (n = {d['multi']['n']}) | " + " | ".join(cells)
+              + f" | {diff['R2 difference']:+.3f} [{lo:+.2f}, {hi:+.2f}] | {seed_cell} |")
+    print("x multi  = " + ", ".join(f"{g} {v:.4f}" for g, v in res["x"].items()))
+    print("x single = " + ", ".join(f"{g} {v:.4f}" for g, v in res["single"]["x"].items()))
+    for label, part in (("multi", res), ("single", res["single"])):
+        de_run = part["de"]
+        rows = res["iterations"][f"{label} DE"]
+        print(f"{label}-model DE: {de_run['generations']} generations, {de_run['points']} points, "
+              f"{de_run['message']}; polish: {(part.get('polish') or {}).get('message', 'none')}")
+        print("  generation: best Φ* " + ", ".join(f"{r['iteration']}: {r['f']:.4f}" for r in rows))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -112,6 +155,10 @@ def main() -> None:
     p.add_argument("--generations", type=int, default=3)
     p.add_argument("--out", default="out/bench_calibrate")
     p.set_defaults(func=de)
+    p = sub.add_parser("array")
+    p.add_argument("--out", default="out/calibrate_array")
+    p.add_argument("--rerun", action="store_true", help="run again even where a finished result.json is")
+    p.set_defaults(func=array)
     p = sub.add_parser("r2")
     p.add_argument("--out", default="out/calibrate_gcm")
     p.set_defaults(func=r2)

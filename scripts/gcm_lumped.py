@@ -11,7 +11,7 @@ firewall. Writes ``vehicles/gcm_lumped/curves/*.csv``.
 
 It also writes ``vehicles/gcm_lumped_component``: the same nodes, elements and tables, but with
 each crush element's curve as a component test reports it. That is a plateau at the member's mean
-crush force over its stroke (the same energy), reached after ``RISE`` of elastic rise. The first
+crush force over its stroke (energy / stroke), reached after ``RISE`` of elastic rise. The first
 peaks and the hardening are not in it (the rise is no steeper than the element's unloading
 stiffness, as the table requires); ``KEPT`` elements (the rigid lower link, the tyres, the
 breakable engine mounts) keep their curves. ``--check`` only verifies that the shipped files
@@ -88,7 +88,7 @@ def derived() -> dict[str, tuple[list[str], list[list[float]]]]:
 
 
 def component(curves: dict[str, tuple[list[str], list[list[float]]]]) -> dict[str, tuple[list[str], list[list[float]]]]:
-    """Each crush element's curve as a plateau at its mean force over its stroke (same energy)."""
+    """Each crush element's curve as a plateau at its mean force over its stroke (energy / stroke)."""
     sub = hb.load_vehicle(OUT)
     unloading = {j.name: j.laws[0].unloading_stiffness for j in sub.joints} | {
         c.name: c.law.unloading_stiffness for c in sub.contacts}

@@ -22,8 +22,10 @@ import pytest
 
 import hingebody as hb
 from hingebody.errors import InputError
+from hingebody.files import json_ready
 from hingebody.calibration import load_calibration
 from hingebody.identification import DEOptions, evolve
+from hingebody.calibration.report import r2_table
 from hingebody.calibration.run import calibrate
 from hingebody.identification.hybrid import make_criterion
 from hingebody.identification.problem import Target
@@ -99,6 +101,42 @@ def test_normalised_error_and_hybrid_objective_by_hand():
     assert arr.value(merged) == pytest.approx(np.sqrt(2.0) * c.value(m), rel=1e-12)
 
 
+def test_intrusion_floor_keeps_a_small_intrusion_from_dominating():
+    # the model ends at 12 mm; a reference of 4.5 mm gives Eq. 31 as printed (4.5 - 12) / 4.5 = -1.67,
+    # with a 50 mm floor (4.5 - 12) / 50 = -0.15; a reference of 0 is refused without the floor and
+    # rates -12 / 50 with it; a reference above the floor is Eq. 31 unchanged
+    t, _, targets, result = _case()
+    for ref, floor, expected in ((0.0045, None, (0.0045 - 0.012) / 0.0045), (0.0045, "50 mm", -0.0075 / 0.05),
+                                 (0.0, 0.05, -0.012 / 0.05), (0.08, "50 mm", (0.08 - 0.012) / 0.08)):
+        spec = {"kind": "hybrid", "peak": "A", "intrusion": {"firewall": "dash"},
+                "reference": {"intrusion [m]: firewall": ref}} | ({"intrusion_floor": floor} if floor else {})
+        c = make_criterion(spec, targets, t, {})
+        assert c.psi_terms(c.measures(result))["firewall"] == pytest.approx(expected, rel=1e-12)
+    with pytest.raises(InputError, match="intrusion_floor"):
+        make_criterion({"kind": "hybrid", "peak": "A", "intrusion": {"firewall": "dash"},
+                        "reference": {"intrusion [m]: firewall": 0.0}}, targets, t, {})
+    with pytest.raises(InputError, match="length"):
+        make_criterion({"kind": "hybrid", "intrusion_floor": "50 kg"}, targets, t, {})
+
+
+def test_r2_bootstrap_intervals_by_construction():
+    # 20 variants: the multi-model predictions are exact, the single-model ones off by ±3 in turn;
+    # R² by hand, the exact one's interval is [1, 1], and multi beats single in every draw
+    y = np.linspace(20.0, 60.0, 20)
+    rows = [{"variant": f"v{i}", "set": "validation", "calibration": lab, "target": "peak", "reference": y[i],
+             "predicted": y[i] + {"multi": 0.0, "single": 3.0 * (-1) ** i, "uncalibrated": 5.0}[lab]}
+            for i in range(20) for lab in ("uncalibrated", "single", "multi")]
+    r2 = r2_table(rows)["peak"]
+    expected = 1.0 - 20 * 9.0 / np.sum((y - y.mean()) ** 2)
+    assert r2["single"]["R2"] == pytest.approx(expected, rel=1e-12) and r2["multi"]["R2"] == 1.0
+    assert r2["multi"]["R2 95 % interval"] == [1.0, 1.0]
+    lo, hi = r2["single"]["R2 95 % interval"]
+    assert lo < expected < hi < 1.0
+    diff = r2["multi - single"]
+    assert diff["R2 difference"] == pytest.approx(1.0 - expected) and diff["95 % interval"][0] > 0
+    assert diff["share of draws multi > single"] == 1.0
+
+
 def _problem_with(criterion):
     class P:
         pass
@@ -157,6 +195,27 @@ def test_lumped_gcm_is_built_from_the_gcm_data():
                                        "subframe": ("subframe_crush", 1), "dash": ("dash", 1)}.items():
         np.testing.assert_allclose(scurve[element].f, members * gcurve[source].f, rtol=1e-12)
         np.testing.assert_allclose(scurve[element].x, gcurve[source].x, rtol=1e-12)
+
+
+def test_component_substitute_has_the_mean_crush_forces_not_the_shapes():
+    # vehicles/gcm_lumped_component: each crush element a plateau at the GCM-sum curve's mean force
+    # over its stroke (trapezoidal energy / stroke, computed here), the rise no steeper than its
+    # unloading stiffness; the same nodes, masses and tables as gcm_lumped
+    summed = hb.load_vehicle(ROOT / "vehicles" / "gcm_lumped")
+    comp = hb.load_vehicle(ROOT / "vehicles" / "gcm_lumped_component")
+    assert [(b.name, b.mass) for b in comp.bodies] == [(b.name, b.mass) for b in summed.bodies]
+    laws = {j.name: j.laws[0] for j in comp.joints} | {c.name: c.law for c in comp.contacts}
+    for name, law in ({j.name: j.laws[0] for j in summed.joints} | {c.name: c.law for c in summed.contacts}).items():
+        mine = laws[name]
+        if name in ("lower_front", "tyres", "engine_mounts_rails", "engine_mount_subframe"):
+            np.testing.assert_array_equal(mine.curve.f, law.curve.f)  # stiffnesses and break forces kept
+            continue
+        mean = np.trapezoid(law.curve.f, law.curve.x) / (law.curve.x[-1] - law.curve.x[0])
+        assert mine.curve.f[-1] == pytest.approx(mean, abs=50.0)  # rounded to 0.1 kN
+        assert mine.curve.f[-1] == mine.curve.f[1] and mine.curve.f[0] == 0.0 and mine.curve.x[-1] == law.curve.x[-1]
+        assert mine.curve.f[1] / mine.curve.x[1] <= mine.unloading_stiffness * (1 + 1e-9)
+        if name in ("rails", "crash_boxes"):
+            assert max(law.curve.f) > 1.3 * mean  # the first peak is what the plateau leaves out
 
 
 def test_test_mass_goes_to_the_rear_body():
@@ -276,6 +335,19 @@ def test_validation_predictions_and_r2(calibrated):
     assert max(abs(float(r["error [%]"])) for r in multi) < 1.0
     uncal = [r for r in rows if r["calibration"] == "uncalibrated"]
     assert max(abs(float(r["error [%]"])) for r in uncal) > 3.0  # the calibration had something to do
+
+
+def test_a_seeded_calibration_gives_the_same_numbers_serial_and_on_the_pool(tmp_path):
+    # what could leak into a result: the order in which the pool's runs finish, a budget counted
+    # in completions; the same spec, one worker against two, must give every number bit for bit
+    spec = _vehicles(tmp_path)
+    small = SPEC.replace("population = 8\ngenerations = 5", "population = 6\ngenerations = 2")
+    spec.write_text(small.replace("MaxFunEvals = 20", "MaxFunEvals = 8").replace("n = 3\n", "n = 2\n"))
+    cal, de, options, _ = load_calibration(spec)
+    runs = [calibrate(cal, de=de, options=options, workers=w, out=tmp_path / f"w{w}", report=False) for w in (1, 2)]
+    for key in ("x", "fun", "nfev", "predictions", "r2", "errors"):
+        assert json.dumps(json_ready(runs[0][key])) == json.dumps(json_ready(runs[1][key])), key
+    assert runs[0].single["x"] == runs[1].single["x"] and runs[0].x != runs[0].x0  # and it moved
 
 
 def test_resume_after_sigkill_ends_with_the_uninterrupted_x(calibrated, tmp_path):
