@@ -9,8 +9,8 @@ accelerometer (Eq. 30) and ψₖ that of the final intrusion at named points (Eq
 an intrusion being the final deformation of a named hinge (the GCM's and its
 substitute's firewall: ``dash``). With ``intrusion_floor`` [m], Eq. 31 divides by the larger of
 the reference intrusion and the floor, so that a variant whose firewall barely moves does not
-turn millimetres into a relative error of hundreds of per cent. Over several models (:mod:`.variants`) the values
-combine as √(Σⱼ Φ*ⱼ²).
+turn millimetres into a relative error of hundreds of per cent. Over several models
+(:mod:`.variants`) the values combine as √(Σⱼ Φ*ⱼ²).
 
 Eq. 24 as printed, ∫Δy² dt / (T f_norm), carries the unit of y, so β would trade m/s²
 against relative errors; §4.3 says eᵢ lies within ±1 for deviations below 100 %, which
@@ -21,6 +21,7 @@ printed form.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -146,7 +147,7 @@ class NormalisedCriterion:
         for name in self.intrusion:
             k = f"{INTRUSION}: {name}"
             ref = self.reference[k]
-            out[name] = (ref - m[k]) / (max(abs(ref), self.intrusion_floor) * (1.0 if ref >= 0 else -1.0))
+            out[name] = (ref - m[k]) / math.copysign(max(abs(ref), self.intrusion_floor), ref)
         return out
 
     def psi(self, m: dict[str, float]) -> float:
@@ -176,8 +177,8 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
     ``spec``: a kind, or ``{kind, beta, omega = {quantity = ω}, peak = accelerometer,
     intrusion = {name = hinge}, gamma = {peak = γ₀, name = γₖ}, intrusion_floor = "50 mm",
     reference = {"peak CFC60 [g]: A" = value, "intrusion [m]: name" = value}}``. The peak and the
-    time to zero velocity of the reference come from its own window unless given; intrusions must be given (a
-    simulated reference's hinge deformation, :mod:`.variants`).
+    time to zero velocity of the reference come from its own window unless given; intrusions must
+    be given (a simulated reference's hinge deformation, :mod:`.variants`).
     """
     if spec is None:
         return L1Acceleration(targets, dict(weights))
@@ -203,6 +204,7 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
         raise InputError(f"gamma for {', '.join(bad)}, which is neither 'peak' nor an intrusion point",
                          key="objective.gamma")
     reference = dict(spec.get("reference") or {})
+    floor = float(spec.get("intrusion_floor", 0.0))
     if peak is not None:
         t = targets[peak]
         reference.setdefault(f"{PEAK}: {peak}", peak_g(t.acc))
@@ -211,12 +213,10 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
         if missing:
             raise InputError(f"no reference intrusion for {', '.join(missing)}: give objective.reference."
                              f"\"{INTRUSION}: NAME\" or simulate the reference", key="objective.reference")
-        floor = float(spec.get("intrusion_floor", 0.0))
         for k, v in reference.items():
             if k.startswith(PEAK if floor else (PEAK, INTRUSION)) and not abs(v) > 0:
                 raise InputError(f"reference {k} is {v:g}; Eq. 30/31 divide by it"
                                  + ("" if k.startswith(PEAK) else "; give objective.intrusion_floor"),
                                  key="objective.reference")
     return NormalisedCriterion(kind, targets, np.asarray(t_model, dtype=float), dict(weights), omega, beta, peak,
-                               intrusion, gamma, reference, normalisers(targets),
-                               float(spec.get("intrusion_floor", 0.0)))
+                               intrusion, gamma, reference, normalisers(targets), floor)

@@ -87,7 +87,8 @@ def _find(traces: dict[str, Trace], names: list[str]) -> Trace | None:
 
 
 def _filtered(tr: Trace, cfc: int) -> Trace:
-    """SI, model frame, valid part, filtered with CFC ``cfc`` unless it carries that class or a lower one already."""
+    """SI, model frame, valid part, filtered with CFC ``cfc`` unless it carries that class or a lower
+    one already."""
     tr = tr.valid().to_si().in_model_frame()
     if tr.filter_class is None and not (cfc == 180 and _is_hingebody_run(tr) and tr.quantity != "acceleration"):
         tr = tr.filtered(cfc)
