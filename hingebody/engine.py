@@ -205,19 +205,28 @@ class CrashModel:
         kin.append((0, ground, self._bodies[c.body], p0, p1, np.array([1.0, 0.0, 0.0]), 1.0))
 
     def _build_tree(self) -> None:
-        """The same model on minimal coordinates: one exudyn ``ObjectKinematicTree`` whose joint
-        coordinates are the hinge DOFs (a root of 6 coordinates, or 1 for a body guided along
-        x, per connected group of bodies), a cut joint per closed loop closing it with one
-        6-equation constraint, and every spring force (hinges, spring joints, wall contacts)
-        as the generalized forces of one compiled user function."""
+        """The same model on minimal coordinates: one tree whose joint coordinates are the hinge
+        DOFs (a root of 6 coordinates, or 1 for a body guided along x, per connected group of
+        bodies), a cut joint per closed loop closing it with one 6-equation constraint. In general
+        an ``ObjectGenericODE2`` whose mass matrix, inertia and spring forces (hinges, spring
+        joints, wall contacts) are compiled user functions; where every spring acts on one
+        coordinate or the difference of two, exudyn's coordinate springs on a constant mass
+        matrix (slides only) or on exudyn's ``ObjectKinematicTree`` (a tree that rotates)."""
         v, sc = self.vehicle, self.scenario
         self._sc = exu.SystemContainer()
         mbs = self.mbs = self._sc.AddSystem()
         weakref.finalize(self, _release, self._sc, mbs)
         plan = self._plan = _TreePlan(v, sc.speed)
         g = [0.0, 0.0, -9.81] if sc.gravity else [0.0, 0.0, 0.0]
-        self._tree_object = TREE_OBJECT
-        if TREE_OBJECT == "kinematic tree":  # exudyn's ObjectKinematicTree (measured slower, see docs/benchmarks.md)
+        self.wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
+        plan.add_contacts(v, self.wall_x)
+        pairs = plan.coordinate_springs() if TREE_OBJECT == "generic" else None
+        slides = all(t >= _PRISMATIC_X for t in plan.jtype)
+        # a tree whose springs all act on coordinates but that rotates (a bending test): exudyn's
+        # own tree computes its mass matrix and inertia forces, so no Python runs inside the solve
+        native = TREE_OBJECT == "kinematic tree" or (pairs is not None and not slides)
+        self._tree_object = "kinematic tree" if native else "generic"
+        if self._tree_object == "kinematic tree":
             links = [TreeLink(linkInertia=RigidBodyInertia(mass=m, inertiaTensor=j, com=c.tolist(),
                                                            inertiaTensorAtCOM=True),
                               jointType=_JOINT_TYPES[t], parent=p,
@@ -232,8 +241,6 @@ class CrashModel:
                                                initialCoordinates_t=plan.qt0, numberOfODE2Coordinates=n))
             self._tree = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=np.zeros((n, n))))
         self.dofs = plan.dofs
-        self.wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
-        plan.add_contacts(v, self.wall_x)
         self.bank = LawBank([d.law for d in self.dofs])
         self._bodies = {b.name: k for k, b in enumerate(v.bodies)}
         self._crosses = [(None, m) for m in plan.cross_mass]
@@ -248,11 +255,10 @@ class CrashModel:
             mbs.AddObject(CoordinateVectorConstraint(
                 markerNumbers=[m_tree, m_none], scalingMarker0=np.zeros((6, 1)), constraintUserFunction=c.equations,
                 jacobianUserFunction=c.jacobian))
-        pairs = plan.coordinate_springs() if TREE_OBJECT == "generic" else None
         self._linear = pairs is not None
         if pairs is not None:  # every spring acts on one coordinate or two: exudyn's connectors, no Python per call
-            self._build_linear_tree(node, n_steps, kin, pairs)
-        elif TREE_OBJECT == "kinematic tree":
+            self._build_linear_tree(node, n_steps, kin, pairs, constant_mass=slides)
+        elif self._tree_object == "kinematic tree":
             st = self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, kin)
             mbs.SetObjectParameter(self._tree, "forceUserFunction", st.forces)
         else:
@@ -264,7 +270,7 @@ class CrashModel:
         self._settings = self._solver_settings()
 
     def _build_linear_tree(self, node: int, n_steps: int, kin: _TreeKinematics,
-                           pairs: list[tuple[int, int, float]]) -> None:
+                           pairs: list[tuple[int, int, float]], constant_mass: bool) -> None:
         """A tree of slides only (bodies guided along x, joined by spring joints and slides): its
         mass matrix and gravity forces are constant and every spring's deformation is one
         coordinate, or the difference of two, plus a constant. Then the springs are exudyn's
@@ -272,11 +278,12 @@ class CrashModel:
         constant goes into the piece's offset), and no Python runs inside the solve."""
         mbs, plan = self.mbs, self._plan
         n = len(plan.jtype)
-        zero = np.zeros(n)
-        h = _tree.inertial_forces(zero, zero, zero, kin.tree, kin.body_inertia, kin.gravity, kin.work,
-                                  kin.scratch, np.zeros(n))
-        mbs.SetObjectParameter(self._tree, "massMatrix", _tree.packed_mass(zero, *kin.packed).copy())
-        mbs.SetObjectParameter(self._tree, "forceVector", (-h).tolist())
+        if constant_mass:
+            zero = np.zeros(n)
+            h = _tree.inertial_forces(zero, zero, zero, kin.tree, kin.body_inertia, kin.gravity, kin.work,
+                                      kin.scratch, np.zeros(n))
+            mbs.SetObjectParameter(self._tree, "massMatrix", _tree.packed_mass(zero, *kin.packed).copy())
+            mbs.SetObjectParameter(self._tree, "forceVector", (-h).tolist())
         m_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
         coordinate = [mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=i)) for i in range(n)]
         springs, self._ufs = [], []
@@ -768,7 +775,7 @@ class _TreePlan:
         """Where every DOF is one tree coordinate or the difference of two plus a constant (a tree
         of slides without loops): per DOF the coordinates (first, second; -1 for none) whose
         difference ``q[second] - q[first]`` the DOF's deformation is, less the constant; else None."""
-        if self.closures or any(t < _PRISMATIC_X for t in self.jtype):
+        if self.closures:
             return None
         out = []
         for d, j in enumerate(self.coord):
@@ -781,6 +788,8 @@ class _TreePlan:
             for link, side in ((l1, 1.0), (l0, -1.0)):
                 k = link
                 while k >= 0:
+                    if self.jtype[k] < _PRISMATIC_X:  # behind a rotation: not a coordinate difference
+                        return None
                     g[k] = g.get(k, 0.0) + side * sign * float(a0 @ self.Rref[k][:, self.jtype[k] % 3])
                     k = self.parent[k]
             g = {k: x for k, x in g.items() if abs(x) > 1e-12}

@@ -196,6 +196,7 @@ def test_user_functions_see_the_coordinates_exudyn_hands_them(gcm):
 
 def test_engine_is_chosen_by_argument_or_environment(monkeypatch):
     v = hb.load_vehicle(ROOT / "vehicles" / "one_element")
+    monkeypatch.delenv("HINGEBODY_ENGINE", raising=False)  # the suite may run with it set
     assert CrashModel(v).engine == "redundant"
     monkeypatch.setenv("HINGEBODY_ENGINE", "tree")
     assert CrashModel(v).engine == "tree"

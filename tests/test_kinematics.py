@@ -129,7 +129,7 @@ def test_engine_reads_every_gcm_spring_as_exudyn_does():
     """At the end of a GCM crash (bodies turned, rails crushed, contacts closed) the engine's
     one-call read equals exudyn's per-connector Displacement and Velocity for all 53 springs,
     bitwise."""
-    model = hb.CrashModel(hb.load_vehicle(VEHICLES / "gcm"), "ece_r33")
+    model = hb.CrashModel(hb.load_vehicle(VEHICLES / "gcm"), "ece_r33", engine="redundant")  # its connectors
     model.run()
     x, v = model._kin.read()
     mbs = model.mbs
