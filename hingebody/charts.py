@@ -87,17 +87,23 @@ _SHEET_STYLE: dict[Any, Any] = {"xtick.labelsize": 7, "ytick.labelsize": 7, "axe
                 "axes.grid": True, "grid.alpha": 0.3}  # set once, not per axes: each call rebuilds the ticks
 
 
-def hinge_paths(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: int = 30) -> list[Path]:
-    """Force–deformation path of every hinge DOF over its (scaled) loading curves."""
+def hinge_paths(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: int = 30,
+                sheets: list[int] | None = None) -> list[Path]:
+    """Force–deformation path of every hinge DOF over its (scaled) loading curves, ``per_sheet``
+    to a sheet: ``path`` itself, or ``NAME_1.png``, ``NAME_2.png``, … where one sheet is not enough.
+    ``sheets`` draws only those (0-based)."""
     with rc_context(_SHEET_STYLE):
-        return _hinge_sheets(result, vehicle, path, per_sheet)
+        return _hinge_sheets(result, vehicle, path, per_sheet, sheets)
 
 
-def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: int) -> list[Path]:
+def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: int,
+                  only: list[int] | None) -> list[Path]:
     laws = {j.name: j.laws for j in vehicle.joints} | {c.name: (c.law,) for c in vehicle.contacts}
     names = list(result.hinges)
     sheets = []
     for s in range(0, len(names), per_sheet):
+        if only is not None and s // per_sheet not in only:
+            continue
         chunk = names[s: s + per_sheet]
         cols = min(5, len(chunk))
         rows = math.ceil(len(chunk) / cols)

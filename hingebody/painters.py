@@ -15,23 +15,79 @@ from .result import CrashResult
 from .vehicle import Vehicle
 
 
-def _hinge_sheets(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
+def _hinge_sheet(k: int, last: bool) -> Callable:
+    """Hinge sheet ``k``; the last one also draws any sheet beyond it."""
+    def draw(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
+        from . import charts
+        n = -(-len(result.hinges) // SHEET_PANELS)
+        charts.hinge_paths(result, vehicle, folder / "hinges.png", per_sheet=SHEET_PANELS,
+                           sheets=list(range(k, n)) if last else [k])
+    return draw
+
+
+def _pulses(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
     from . import charts
-    charts.hinge_paths(result, vehicle, folder / "hinges.png")
-
-
-def _the_rest(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import charts, drawings
     charts.pulses(result, folder / "pulses.png")
+
+
+def _energies(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
+    from . import charts
     charts.energies(result, folder / "energy.png")
+
+
+def _load_paths(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
+    from . import drawings
     drawings.load_paths(result, folder / "load_paths.png")
+
+
+def _sequence(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
+    from . import drawings
+    drawings.deformation_sequence(result, vehicle, frames_ms, folder / "sequence.png")
+
+
+def _animation(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
+    from . import drawings
+    drawings.animation(result, vehicle, folder / "animation.gif")
+
+
+SHEET_PANELS = 30  # hinge DOFs per sheet (matplotlib is not imported here: the painters load it)
+# drawing time [s] of each picture on 2 GHz-class cores (GCM: hinge sheets 0.034 s a panel, the
+# sequence 0.2 s a frame), only to share the pictures out evenly
+PANEL, FRAME = 0.034, 0.2
+COST: dict[Callable, float] = {_pulses: 0.3, _energies: 0.2, _load_paths: 0.4, _animation: 10.0}
+
+
+def hinge_panels(vehicle: Vehicle) -> int:
+    """The hinge DOFs a run reports (``CrashResult.hinges``): one per joint law, a wall contact each."""
+    return sum(1 if len(j.laws) == 1 else len(j.dofs) for j in vehicle.joints) + len(vehicle.contacts)
+
+
+def split(vehicle: Vehicle, frames_ms, gif: bool, parts: int = 2) -> list[list[Callable]]:
+    """Every picture of a run, shared out into ``parts`` lists of about equal drawing time (the
+    longest first, each to the least loaded part); a hinge sheet is a picture of its own."""
+    panels = hinge_panels(vehicle)
+    n = max(1, -(-panels // SHEET_PANELS))
+    jobs = [(_hinge_sheet(k, k == n - 1), PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
+    jobs += [(f, COST[f]) for f in (_pulses, _energies, _load_paths)]
     if frames_ms:
-        drawings.deformation_sequence(result, vehicle, frames_ms, folder / "sequence.png")
+        jobs.append((_sequence, FRAME * (1 + len(frames_ms))))
     if gif:
-        drawings.animation(result, vehicle, folder / "animation.gif")
+        jobs.append((_animation, COST[_animation]))
+    out: list[list[Callable]] = [[] for _ in range(parts)]
+    load = [0.0] * parts
+    for job, cost in sorted(jobs, key=lambda jc: -jc[1]):
+        i = load.index(min(load))
+        out[i].append(job)
+        load[i] += cost
+    return out
 
 
-PARTS: tuple[Callable, ...] = (_hinge_sheets, _the_rest)  # about equal shares of the drawing
+def _draw_part(part: list[Callable], result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms,
+               gif: bool) -> None:
+    for job in part:
+        job(result, vehicle, folder, frames_ms, gif)
+
+
 TIMEOUT = 300.0  # [s] a painter that takes longer is killed and its part drawn here
 
 
@@ -40,7 +96,8 @@ class Painters:
 
     def __init__(self, vehicle: Vehicle, frames_ms: list[float] | None = None, gif: bool = False):
         self.vehicle, self.frames_ms, self.gif = vehicle, frames_ms, gif
-        self._jobs = _fork_all(vehicle, frames_ms, gif)
+        self._parts = split(vehicle, frames_ms, gif)
+        self._jobs = _fork_all(self._parts, vehicle, frames_ms, gif)
 
     def draw(self, result: CrashResult, folder: Path) -> None:
         """Every picture of ``result`` into ``folder``; a painter's error is raised from this process."""
@@ -52,12 +109,12 @@ class Painters:
                 sent.append(True)
             except OSError:  # it died before it was given its part
                 sent.append(False)
-        done = [ok and _joined(proc) for ok, (proc, _) in zip(sent, jobs)] if jobs else [False] * len(PARTS)
+        done = [ok and _joined(proc) for ok, (proc, _) in zip(sent, jobs)] if jobs else [False] * len(self._parts)
         for conn in (c for _, c in jobs):
             conn.close()
-        for part, ok in zip(PARTS, done):
+        for part, ok in zip(self._parts, done):
             if not ok:
-                part(result, self.vehicle, folder, self.frames_ms, self.gif)
+                _draw_part(part, result, self.vehicle, folder, self.frames_ms, self.gif)
 
     def close(self) -> None:
         """End painters that were never given a run."""
@@ -73,7 +130,7 @@ class Painters:
         self.close()
 
 
-def _fork_all(vehicle: Vehicle, frames_ms, gif: bool) -> list:
+def _fork_all(parts: list[list[Callable]], vehicle: Vehicle, frames_ms, gif: bool) -> list:
     """A painter process per part, with its pipe end, or none at all. The painters share this process's
     memory as it was at the fork (the vehicle is not pickled); only the result goes through the pipe."""
     import multiprocessing
@@ -89,7 +146,7 @@ def _fork_all(vehicle: Vehicle, frames_ms, gif: bool) -> list:
         return []
     ctx = multiprocessing.get_context("fork")
     jobs: list[tuple] = []
-    for part in PARTS:
+    for part in parts:
         ours, theirs = ctx.Pipe()
         parent_ends = [ours] + [c for _, c in jobs]  # closed in the child: else its recv() never sees EOF
         proc = ctx.Process(target=_paint, args=(theirs, parent_ends, part, vehicle, frames_ms, gif), daemon=True)
@@ -105,7 +162,7 @@ def _fork_all(vehicle: Vehicle, frames_ms, gif: bool) -> list:
     return jobs
 
 
-def _paint(conn, parent_ends: list, part: Callable, vehicle: Vehicle, frames_ms, gif: bool) -> None:
+def _paint(conn, parent_ends: list, part: list[Callable], vehicle: Vehicle, frames_ms, gif: bool) -> None:
     """A painter: load matplotlib, wait for a run, draw its part; die with the parent (Linux)."""
     import ctypes
     import signal
@@ -121,7 +178,7 @@ def _paint(conn, parent_ends: list, part: Callable, vehicle: Vehicle, frames_ms,
         result, folder = conn.recv()
     except EOFError:  # closed unused
         return
-    part(result, vehicle, Path(folder), frames_ms, gif)
+    _draw_part(part, result, vehicle, Path(folder), frames_ms, gif)
 
 
 def _joined(proc, timeout: float = TIMEOUT) -> bool:

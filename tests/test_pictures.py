@@ -144,3 +144,27 @@ def test_unused_painters_end(frame3d):
     with painters_.Painters(frame3d[0]) as p:
         procs = [proc for proc, _ in p._jobs]
     assert all(not proc.is_alive() and proc.exitcode == 0 for proc in procs)
+
+
+def test_a_hinge_sheet_drawn_alone_is_the_sheet_of_the_whole_set(frame3d, tmp_path):
+    """The painters draw hinge sheets apart: sheet 2 alone is, byte for byte, sheet 2 of all."""
+    from hingebody import charts
+    vehicle, result = frame3d
+    (tmp_path / "all").mkdir()
+    (tmp_path / "one").mkdir()
+    every = charts.hinge_paths(result, vehicle, tmp_path / "all" / "hinges.png", per_sheet=6)
+    alone = charts.hinge_paths(result, vehicle, tmp_path / "one" / "hinges.png", per_sheet=6, sheets=[1])
+    assert [p.name for p in every] == ["hinges_1.png", "hinges_2.png", "hinges_3.png"]  # 15 DOFs
+    assert [p.name for p in alone] == ["hinges_2.png"]
+    assert alone[0].read_bytes() == every[1].read_bytes()
+
+
+def test_pictures_are_shared_out_once_each_and_sheets_counted_as_the_engine_counts(vehicles_dir):
+    from hingebody.painters import hinge_panels, split
+    for path in sorted(vehicles_dir.glob("*/vehicle.toml")):
+        v = hb.load_vehicle(path)
+        assert hinge_panels(v) == len(hb.CrashModel(v).dofs), path  # the result's hinges are the model's DOFs
+    gcm = hb.load_vehicle(vehicles_dir / "gcm")
+    parts = split(gcm, [0.0, 50.0], gif=True)
+    jobs = [job for part in parts for job in part]
+    assert len(parts) == 2 and all(parts) and len(jobs) == len(set(jobs)) == 2 + 5  # 53 DOFs: two sheets
