@@ -17,7 +17,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .charts import _save, figure
 from .result import CrashResult
-from .vehicle import Joint, Vehicle
+from .vehicle import Vehicle
 
 VIEWS = (("side view", 2, "z [m]"), ("top view", 1, "y [m]"))  # (title, vertical axis, label); x across
 KIND_STYLE = {"revolute": ("o", "tab:blue"), "universal": ("s", "tab:orange"), "torsion": ("D", "tab:green"),
@@ -63,10 +63,6 @@ def _wall(ax, wall_x: float, hi_x: float) -> None:
     ax.axvline(wall_x, color="k", lw=3.5, zorder=3.5, label="rigid wall")
 
 
-def _dof_names(joint: Joint) -> list[str]:
-    return [joint.name] if len(joint.laws) == 1 else [f"{joint.name}:{d}" for d in joint.dofs]
-
-
 class _Motion:
     """Body hull vertices, hinge locations and hinge energies at every recorded pose."""
 
@@ -79,7 +75,7 @@ class _Motion:
         self.time = result.poses["time [s]"]
         self.pos, self.rot = result.poses["position [m]"], result.poses["rotation"]
         self.energy = np.array([np.interp(self.time, result.time,
-                                          sum(result.hinges[n]["work [J]"] for n in _dof_names(j)))
+                                          sum(result.hinges[n]["work [J]"] for n in j.hinge_names))
                                 for j in self.hinges]).reshape(len(self.hinges), len(self.time)) / 1e3  # [kJ]
         self.wall_x = float(result.summary["wall x [m]"])
         pts = np.vstack([v for k in range(len(self.time)) for v in self.bodies(k)])

@@ -180,7 +180,7 @@ class CrashModel:
         p0, p1 = (j.location - parent.cog).tolist(), (j.location - child.cog).tolist()
         mred = parent.mass * child.mass / (parent.mass + child.mass)
         axes = [j.frame[:, 1], j.frame[:, 2]] if j.kind == "universal" else [j.frame[:, 0]]
-        for law, axis, dof, (b0, b1) in zip(j.laws, axes, j.dofs, pairs):
+        for law, axis, dof, name, (b0, b1) in zip(j.laws, axes, j.dofs, j.hinge_names, pairs):
             rot = dof.startswith("r")
             if rot:
                 mk = mbs.AddMarker(MarkerBodiesRelativeRotationCoordinate(bodyNumbers=[b0, b1], axis0=axis.tolist()))
@@ -190,7 +190,6 @@ class CrashModel:
                 mk = mbs.AddMarker(MarkerBodiesRelativeTranslationCoordinate(
                     bodyNumbers=[b0, b1], localPosition0=p0, localPosition1=p1, axis0=axis.tolist()))
                 kin.append((0, b0, b1, p0, p1, axis, -1.0))
-            name = j.name if len(j.laws) == 1 else f"{j.name}:{dof}"
             self.dofs.append(Dof(name, j.group, law, rot, False, jred if rot else mred))
             markers.append((mk, m_ground) if not rot else (m_ground, mk))  # crush positive
 
@@ -271,11 +270,12 @@ class CrashModel:
 
     def _build_linear_tree(self, node: int, n_steps: int, kin: _TreeKinematics,
                            pairs: list[tuple[int, int, float]], constant_mass: bool) -> None:
-        """A tree of slides only (bodies guided along x, joined by spring joints and slides): its
-        mass matrix and gravity forces are constant and every spring's deformation is one
-        coordinate, or the difference of two, plus a constant. Then the springs are exudyn's
-        coordinate springs with the linear-piece user function, as on the redundant engine (the
-        constant goes into the piece's offset), and no Python runs inside the solve."""
+        """A tree where every spring's deformation is one coordinate, or the difference of two,
+        plus a constant: the springs are exudyn's coordinate springs with the linear-piece user
+        function, as on the redundant engine (the constant goes into the piece's offset), and no
+        Python runs inside the solve. With ``constant_mass`` (slides only: bodies guided along x,
+        joined by spring joints and slides) the mass matrix and gravity forces are set once; else
+        exudyn's ``ObjectKinematicTree`` computes them."""
         mbs, plan = self.mbs, self._plan
         n = len(plan.jtype)
         if constant_mass:
@@ -719,9 +719,8 @@ class _TreePlan:
             axes = [j.frame[:, 1], j.frame[:, 2]] if j.kind == "universal" else [j.frame[:, 0]]
             pairs = [(index[j.parent], cross), (cross, index[j.child])] if cross >= 0 else \
                 [(index[j.parent], index[j.child])]
-            for i, (law, axis, dof, (b0, b1)) in enumerate(zip(j.laws, axes, j.dofs, pairs)):
+            for i, (law, axis, dof, name, (b0, b1)) in enumerate(zip(j.laws, axes, j.dofs, j.hinge_names, pairs)):
                 rot = dof.startswith("r")
-                name = j.name if len(j.laws) == 1 else f"{j.name}:{dof}"
                 red = _rotational_mass(v, j.parent, j.child, axis, j.location) if rot else mred
                 self.dofs.append(Dof(name, j.group, law, rot, False, red))
                 if rot:

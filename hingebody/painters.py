@@ -59,7 +59,7 @@ COST: dict[Callable, float] = {_pulses: 0.3, _energies: 0.2, _load_paths: 0.4, _
 
 def hinge_panels(vehicle: Vehicle) -> int:
     """The hinge DOFs a run reports (``CrashResult.hinges``): one per joint law, a wall contact each."""
-    return sum(1 if len(j.laws) == 1 else len(j.dofs) for j in vehicle.joints) + len(vehicle.contacts)
+    return sum(len(j.hinge_names) for j in vehicle.joints) + len(vehicle.contacts)
 
 
 def split(vehicle: Vehicle, frames_ms, gif: bool, parts: int = 2) -> list[list[Callable]]:

@@ -65,6 +65,11 @@ class Joint:
         return {"revolute": ("rx",), "torsion": ("rx",), "prismatic": ("ux",), "spring": ("ux",),
                 "universal": ("ry", "rz"), "rigid": ()}[self.kind]
 
+    @property
+    def hinge_names(self) -> tuple[str, ...]:
+        """Its hinge DOFs as a run reports them: the joint's name for one law, else ``NAME:DOF`` per law."""
+        return (self.name,) if len(self.laws) == 1 else tuple(f"{self.name}:{d}" for d in self.dofs[:len(self.laws)])
+
 
 @dataclass(frozen=True, eq=False)
 class Contact:
