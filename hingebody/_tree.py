@@ -504,15 +504,16 @@ def _gradient(R, o, w, v, jtype, parent, u, link, local, axis, sign, s, g, idx):
 
 
 @njit(cache=True)
-def generalized_forces(q, qt, b, a_, c, tree, body, gravity, springs, coord, csign, spring_of, work, scratch, out):
-    """The right-hand side ``Q - h`` of the equations of motion ``M·q̈ = Q - h`` on the tree
-    coordinates: the DOFs' linear pieces ``f = b·x + a + c·ẋ`` as ``Q = -f·∂x/∂q``, minus the
-    inertia forces at zero joint accelerations and gravity's."""
+def generalized_forces(q, qt, qtt, b, a_, c, tree, body, gravity, springs, coord, csign, spring_of, work, scratch,
+                       out):
+    """``Q - M(q)·q̈ - h`` on the tree coordinates (the equations of motion are ``M·q̈ + h = Q``):
+    the DOFs' linear pieces ``f = b·x + a + c·ẋ`` as ``Q = -f·∂x/∂q``, minus the inertia forces at
+    the joint accelerations ``qtt`` and gravity's."""
     jtype, parent, RJ, pJ = tree
     link, local, axis, sign = springs
     R, o, w, v, al, a, u = work
     n = q.size
-    inertial_forces(q, qt, scratch[0], tree, body, gravity, work, scratch, out)  # leaves the frames in work
+    inertial_forces(q, qt, qtt, tree, body, gravity, work, scratch, out)  # leaves the frames in work
     for i in range(n):
         out[i] = -out[i]
     g, idx = scratch[8], scratch[9]
@@ -567,7 +568,7 @@ FLOAT_FIELDS = (("RJ", 3), ("pJ", 2), ("mass", 1), ("com", 2), ("inertia", 3), (
                 ("axis", 2), ("sign", 1), ("csign", 1), ("closure_pos", 3), ("closure_rot", 4),
                 ("R", 3), ("o", 2), ("w", 2), ("v", 2), ("al", 2), ("a", 2), ("u", 2),
                 ("zero", 1), ("mc", 1), ("s1", 2), ("th", 3), ("F", 2), ("N", 2), ("pc", 1), ("Jg", 2),
-                ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 2))
+                ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 2), ("M0", 2))
 
 
 def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -670,6 +671,7 @@ def _views(ib, fb):
     xt, k = _f1(ib, fb, h + 32, k)
     C, k = _f2(ib, fb, h + 33, k)
     CJ, k = _f2(ib, fb, h + 34, k)
+    M0, k = _f2(ib, fb, h + 35, k)
     tree = (jtype, parent, RJ, pJ)
     body = (mass, com, inertia)
     springs = (link, local, axis, sign)
@@ -677,15 +679,25 @@ def _views(ib, fb):
     work = (R, o, w, v, al, a, u)
     scratch = (zero, mc, s1, th, Fs, Ns, pc, Jg, g, idx)
     closures = (cl_link, cl_pos, cl_rot)
-    return tree, body, gravity, springs, dof_map, work, scratch, closures, (M, J, out, x, xt, C, CJ)
+    return tree, body, gravity, springs, dof_map, work, scratch, closures, (M, J, out, x, xt, C, CJ, M0)
 
 
 @njit(cache=True)
-def packed_forces(q, qt, coef, ib, fb):
-    """:func:`generalized_forces` on the packed model."""
+def packed_forces(q, qt, qtt, coef, ib, fb):
+    """The generic object's right-hand side on the packed model: :func:`generalized_forces` plus
+    ``M0·q̈``, for an object whose mass matrix is the constant ``M0`` (the solver's residual
+    ``M0·q̈ - rhs`` is then ``M(q)·q̈ + h - Q``, with no mass matrix handed over per evaluation)."""
     tree, body, gravity, springs, (coord, csign, spring_of), work, scratch, _, res = _views(ib, fb)
-    return generalized_forces(q, qt, coef[0], coef[1], coef[2], tree, body, gravity, springs, coord, csign,
-                              spring_of, work, scratch, res[2])
+    out = generalized_forces(q, qt, qtt, coef[0], coef[1], coef[2], tree, body, gravity, springs, coord, csign,
+                             spring_of, work, scratch, res[2])
+    M0 = res[7]
+    n = q.size
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += M0[i, j] * qtt[j]
+        out[i] += s
+    return out
 
 
 @njit(cache=True)
@@ -696,11 +708,26 @@ def packed_mass(q, ib, fb):
 
 
 @njit(cache=True)
-def packed_jacobian(q, qt, coef, fq, fqt, ib, fb):
-    """:func:`force_jacobian` on the packed model."""
-    tree, _, _, springs, (coord, csign, spring_of), work, scratch, _, res = _views(ib, fb)
-    return force_jacobian(q, qt, coef[0], coef[2], fq, fqt, tree, springs, coord, csign, spring_of, work, scratch,
-                          res[1])
+def packed_reference_mass(q, ib, fb):
+    """The mass matrix at ``q`` as the packed model's ``M0`` (see :func:`packed_forces`); a copy."""
+    tree, body, _, _, _, work, scratch, _, res = _views(ib, fb)
+    res[7][:, :] = mass_matrix(q, tree, body, work, scratch, res[0])
+    return res[7].copy()
+
+
+@njit(cache=True)
+def packed_jacobian(q, qt, coef, fq, fqt, fm, ib, fb):
+    """:func:`force_jacobian` on the packed model plus ``fm·(M(q) - M0)``: with ``fm`` the solver's
+    factor of the mass matrix, the Newton matrix holds ``M(q)`` as if the object's mass matrix
+    were ``M(q)`` (see :func:`packed_forces`)."""
+    tree, body, _, springs, (coord, csign, spring_of), work, scratch, _, res = _views(ib, fb)
+    J = force_jacobian(q, qt, coef[0], coef[2], fq, fqt, tree, springs, coord, csign, spring_of, work, scratch,
+                       res[1])
+    M, M0 = mass_matrix(q, tree, body, work, scratch, res[0]), res[7]
+    for i in range(q.size):
+        for j in range(q.size):
+            J[i, j] += fm * (M[i, j] - M0[i, j])
+    return J
 
 
 @njit(cache=True)

@@ -51,6 +51,10 @@ CONSISTENCY_TOL = 1e-9  # relative force mismatch between a hinge's linear piece
 PIECE_ROUNDOFF = 1e-13  # relative change of a piece's coefficient that is not handed to exudyn
 CROSS_MASS_FRACTION = 1e-3  # mass of a universal joint's cross, of the lighter body it joins
 PIECE_NAMES = ("stiffness", "offset", "damping")  # connector parameters of a linear piece b, a, c
+SPECTRAL_RADIUS = 0.8  # of the generalized-alpha integrator
+# its factor of the mass matrix in the Newton matrix (exudyn scales the ODE2 rows by beta·h²):
+# (1 - alpha_m) / (1 - alpha_f) with alpha_m = (2ρ - 1)/(ρ + 1), alpha_f = ρ/(ρ + 1)
+MASS_FACTOR = (1 - (2 * SPECTRAL_RADIUS - 1) / (SPECTRAL_RADIUS + 1)) / (1 - SPECTRAL_RADIUS / (SPECTRAL_RADIUS + 1))
 ENGINES = ("redundant", "tree")  # rigid bodies and joint constraints; minimal (joint) coordinates
 ENGINE_VARIABLE = "HINGEBODY_ENGINE"  # the environment's choice of engine where none is given
 TREE_OBJECT = "generic"  # the tree engine's exudyn object: "generic" (ObjectGenericODE2) or "kinematic tree"
@@ -262,8 +266,11 @@ class CrashModel:
             mbs.SetObjectParameter(self._tree, "forceUserFunction", st.forces)
         else:
             st = self._stepper = _TreeStepper(mbs, list(range(len(self.dofs))), self.bank, n_steps, sc.step, kin)
-            for name, uf in (("forceUserFunction", st.generalized), ("massMatrixUserFunction", st.mass),
-                             ("jacobianUserFunction", st.jacobian)):
+            # a constant mass matrix, the initial one: the inertia forces at the iterate's
+            # accelerations are in the force function, the rest of M(q) in the Jacobian
+            mbs.SetObjectParameter(self._tree, "massMatrix", _tree.packed_reference_mass(
+                np.zeros(len(plan.jtype)), *kin.packed))
+            for name, uf in (("forceUserFunction", st.generalized), ("jacobianUserFunction", st.jacobian)):
                 mbs.SetObjectParameter(self._tree, name, uf)
         mbs.Assemble()
         self._settings = self._solver_settings()
@@ -504,11 +511,12 @@ class CrashModel:
 
 
 def _settings(n_steps: int, step: float) -> exu.SimulationSettings:
-    """Implicit generalized-alpha (spectral radius 0.8), fixed step, one thread (deterministic)."""
+    """Implicit generalized-alpha (spectral radius :data:`SPECTRAL_RADIUS`), fixed step, one thread
+    (deterministic)."""
     s = exu.SimulationSettings()
     ti = s.timeIntegration
     ti.numberOfSteps, ti.endTime = n_steps, n_steps * step
-    ti.generalizedAlpha.spectralRadius = 0.8
+    ti.generalizedAlpha.spectralRadius = SPECTRAL_RADIUS
     ti.newton.useModifiedNewton = True
     ti.newton.absoluteTolerance = 1e-2  # [N]: residual forces of a crash model are 1e4-1e6 N
     ti.newton.relativeTolerance = 1e-7
@@ -847,8 +855,7 @@ class _TreeKinematics:
         self.body_inertia = (np.array(masses, dtype=float), np.array(coms, dtype=float).reshape(-1, 3),
                              np.array(inertias, dtype=float).reshape(-1, 3, 3))
         self.gravity = np.array(gravity, dtype=float)
-        self.M, self.J = np.zeros((n, n)), np.zeros((n, n))
-        self._state: tuple[np.ndarray, np.ndarray] | None = None
+        self._state: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         nd = len(plan.coord)
         sp = plan.springs
         self.packed = _tree.pack({
@@ -866,7 +873,8 @@ class _TreeKinematics:
             **{k: np.zeros((n, 3)) for k in ("o", "w", "v", "al", "a", "u", "s1", "F", "N")},
             "R": np.zeros((n, 3, 3)), "th": np.zeros((n, 3, 3)), "zero": np.zeros(n), "mc": np.zeros(n),
             "pc": np.zeros(3), "Jg": np.zeros((3, 3)), "g": np.zeros(n), "M": np.zeros((n, n)), "J": np.zeros((n, n)),
-            "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((6, 1)), "CJ": np.zeros((6, n))})
+            "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((6, 1)), "CJ": np.zeros((6, n)),
+            "M0": np.zeros((n, n))})
         # zeros, then composite masses, first moments, inertias, subtree forces, moments, a CoG, an
         # inertia tensor, a gradient (kept zero between uses) and its entries
         self.scratch = (np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3)),
@@ -899,13 +907,16 @@ class _TreeKinematics:
         size = (n_steps + 1, n)
         self.q, self.qt, self.qtt, self.t = np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(n_steps + 1)
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """The system's current coordinates and rates, as the user functions are given them (exudyn
-        hands them over as lists, 1.5 µs each to convert): views onto exudyn's vectors, taken at
-        the first call after :meth:`forget` (tests/test_engine_tree.py checks them against the
-        lists through a whole crash)."""
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The system's current coordinates, rates and accelerations, as the user functions are
+        given them (exudyn hands the first two over as lists, 1.5 µs each to convert; the Newton
+        iterate's accelerations are the ones its residual multiplies by the mass matrix): views
+        onto exudyn's vectors, taken at the first call after :meth:`forget`
+        (tests/test_engine_tree.py checks them against the lists through a whole crash)."""
         if self._state is None:
-            self._state = (self.data.GetODE2Coordinates(copy=False), self.data.GetODE2Coordinates_t(copy=False))
+            d = self.data
+            self._state = (d.GetODE2Coordinates(copy=False), d.GetODE2Coordinates_t(copy=False),
+                           d.GetODE2Coordinates_tt(copy=False))
         return self._state
 
     def forget(self) -> None:
@@ -920,17 +931,6 @@ class _TreeKinematics:
     def forces(self, q, qt, coef: np.ndarray) -> np.ndarray:
         return _tree.forces(q, qt, coef[0], coef[1], coef[2], self.tree, self.springs, *self.dof_map, self.work,
                             self.out)
-
-    def generalized(self, q, qt, coef: np.ndarray) -> np.ndarray:
-        return _tree.generalized_forces(q, qt, coef[0], coef[1], coef[2], self.tree, self.body_inertia, self.gravity,
-                                        self.springs, *self.dof_map, self.work, self.scratch, self.out)
-
-    def mass_matrix(self, q) -> np.ndarray:
-        return _tree.mass_matrix(q, self.tree, self.body_inertia, self.work, self.scratch, self.M)
-
-    def jacobian(self, q, qt, coef: np.ndarray, fq: float, fqt: float) -> np.ndarray:
-        return _tree.force_jacobian(q, qt, coef[0], coef[2], fq, fqt, self.tree, self.springs, *self.dof_map,
-                                    self.work, self.scratch, self.J)
 
     def record(self, k: int, t: float) -> None:
         d = self.data
@@ -1135,18 +1135,14 @@ class _TreeStepper(_Stepper):
         return self.kin.forces(np.asarray(q), np.asarray(q_t), self.coef)
 
     def generalized(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
-        """The generic object's ``forceUserFunction``: spring forces minus inertia and gravity forces."""
-        q, q_t = self.kin.state()
-        return _tree.packed_forces(q, q_t, self.coef, *self.kin.packed)
-
-    def mass(self, mbs, t: float, itemNumber, q, q_t) -> np.ndarray:
-        """The generic object's ``massMatrixUserFunction``."""
-        return _tree.packed_mass(self.kin.state()[0], *self.kin.packed)
+        """The generic object's ``forceUserFunction``: spring forces minus inertia and gravity
+        forces, plus the constant mass matrix's share of the inertia forces."""
+        return _tree.packed_forces(*self.kin.state(), self.coef, *self.kin.packed)
 
     def jacobian(self, mbs, t: float, itemNumber, q, q_t, fODE2: float, fODE2_t: float) -> np.ndarray:
         """The generic object's ``jacobianUserFunction``."""
-        q, q_t = self.kin.state()
-        return _tree.packed_jacobian(q, q_t, self.coef, fODE2, fODE2_t, *self.kin.packed)
+        q, q_t, _ = self.kin.state()
+        return _tree.packed_jacobian(q, q_t, self.coef, fODE2, fODE2_t, MASS_FACTOR, *self.kin.packed)
 
 
 class _LinearTreeStepper(_Stepper):

@@ -176,6 +176,52 @@ def test_mass_matrix_and_inertia_forces_are_exudyns_kinematic_tree(gcm):
     assert np.abs(h + rhs).max() < 1e-9 * max(np.abs(rhs).max(), 1.0)
 
 
+def test_newton_residual_and_matrix_are_exudyns_kinematic_tree(gcm):
+    """The generic tree hands exudyn a constant mass matrix (the initial one) and puts the rest of
+    the inertia into its user functions: at a deformed, accelerating state, exudyn's own
+    Newton residual and Newton matrix of it equal those of exudyn's ObjectKinematicTree (mass
+    matrix and inertia computed by exudyn) with the springs off."""
+    import exudyn as exu
+
+    from hingebody import engine
+    model = CrashModel(gcm, "ece_r33", engine="tree")
+    old, engine.TREE_OBJECT = engine.TREE_OBJECT, "kinematic tree"
+    try:
+        ktree = CrashModel(gcm, "ece_r33", engine="tree")
+    finally:
+        engine.TREE_OBJECT = old
+    ktree.mbs.SetObjectParameter(ktree._tree, "forceUserFunction", 0)
+    model._stepper.coef = np.zeros_like(model._stepper.coef)
+    n = len(model._plan.jtype)
+    rng = np.random.default_rng(2)
+    # at rest: our Newton matrix leaves out the derivatives of the velocity terms, which exudyn's
+    # numerical Jacobian of its own tree includes
+    q, qt, qtt = rng.normal(scale=0.1, size=n), np.zeros(n), rng.normal(scale=100.0, size=n)
+    out = []
+    for m in (model, ktree):
+        mbs, solver = m.mbs, exu.MainSolverImplicitSecondOrder()
+        solver.InitializeSolver(mbs, m._settings)
+        solver.it.currentStepSize = m.scenario.step
+        m._kin.forget()
+        d = mbs.systemData
+        d.SetODE2Coordinates(q)
+        d.SetODE2Coordinates_t(qt)
+        d.SetODE2Coordinates_tt(qtt)
+        d.SetAECoordinates(np.zeros(len(d.GetAECoordinates())))
+        solver.ComputeNewtonResidual(mbs, m._settings)
+        residual = solver.GetSystemResidual()[:n].copy()
+        solver.ComputeNewtonJacobian(mbs, m._settings)
+        out.append((residual, solver.GetSystemJacobian()[:n, :n].copy(), (1 - solver.alphaM) / (1 - solver.alphaF)))
+        solver.FinalizeSolver(mbs, m._settings)
+    (r, J, factor), (r_kt, J_kt, _) = out
+    assert engine.MASS_FACTOR == pytest.approx(factor, rel=1e-14)
+    assert np.abs(r - r_kt).max() < 1e-9 * np.abs(r_kt).max()
+    assert np.abs(J - J_kt).max() < 1e-8 * np.abs(J_kt).max()
+    # the initial mass matrix alone would be a different Newton matrix
+    M0 = _tree.packed_mass(np.zeros(n), *model._kin.packed)
+    assert np.abs(factor * M0 - J_kt).max() > 1e-3 * np.abs(J_kt).max()
+
+
 def test_user_functions_see_the_coordinates_exudyn_hands_them(gcm):
     """The user functions read the coordinates through views onto exudyn's vectors instead of
     the lists exudyn passes: through a crash they are the same numbers."""
@@ -186,7 +232,7 @@ def test_user_functions_see_the_coordinates_exudyn_hands_them(gcm):
     generalized = st.generalized
 
     def spy(mbs, t, item, q, q_t):
-        view, view_t = model._kin.state()
+        view, view_t, _ = model._kin.state()
         seen.append(np.array_equal(view, q) and np.array_equal(view_t, q_t))
         return generalized(mbs, t, item, q, q_t)
     model.mbs.SetObjectParameter(model._tree, "forceUserFunction", spy)
