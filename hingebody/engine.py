@@ -360,9 +360,10 @@ class CrashModel:
                 # the compiled Jacobian is cheap: a fresh one every step takes 2.5 Newton iterations
                 # a step instead of 7 (the modified Newton's contraction on an old one)
                 s.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
-            # a few dozen coordinates: the dense solver assembles the object's matrices without
-            # sparse triplets (0.83 against 0.89-0.92 s CPU per GCM crash)
-            s.linearSolver.solverType = exu.LinearSolverType.EXUdense
+            # a few dozen coordinates: a dense solver assembles the object's matrices without
+            # sparse triplets, and Eigen's LU factorizes in a fraction of the time exudyn's own
+            # dense inverse takes (GCM crash 0.51 against 0.59 s CPU; 0.59 s on sparse triplets)
+            s.linearSolver.solverType = exu.LinearSolverType.EigenDense
         return s
 
     def mobility(self) -> dict[str, int]:
