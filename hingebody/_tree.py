@@ -289,33 +289,26 @@ _PAIRS = ((1, 2), (2, 0), (0, 1))  # the orientation equations: column i of fram
 
 
 @njit(cache=True)
-def closure(q, tree, link, pos, rot, work, jacobian, zero, C, J):
+def closure(R, o, w, v, u, jtype, parent, link, pos, rot, C, J):
     """A loop closure locking the frame ``rot[0]`` at ``pos[0]`` of link ``link[0]`` to the frame
-    ``rot[1]`` at ``pos[1]`` of ``link[1]``: the 6 equations (position difference, then
-    ``f0[:, 1]·f1[:, 2]``, ``f0[:, 2]·f1[:, 0]``, ``f0[:, 0]·f1[:, 1]``) or, with ``jacobian``,
-    their exact derivative (6, coordinates), into ``C`` (6, 1) or ``J`` (6, coordinates);
-    ``zero``: zeros, one per coordinate."""
-    jtype, parent, RJ, pJ = tree
-    R, o, w, v, al, a, u = work
-    frames(q, zero, zero[:0], jtype, parent, RJ, pJ, R, o, w, v, al, a, u)
+    ``rot[1]`` at ``pos[1]`` of ``link[1]``, at the link frames ``R``, ``o`` (velocities ``w``,
+    ``v``) and joint axes ``u`` of :func:`frames`: its 6 equations (position difference, then ``f0[:, 1]·f1[:, 2]``,
+    ``f0[:, 2]·f1[:, 0]``, ``f0[:, 0]·f1[:, 1]``) into ``C`` (6,) and their exact derivative into
+    ``J`` (6, coordinates)."""
     F0, F1 = np.empty((3, 3)), np.empty((3, 3))
     _frame_of(R, link[0], rot[0], F0)
     _frame_of(R, link[1], rot[1], F1)
     p0, _ = _point(R, o, w, v, link[0], pos[0])
     p1, _ = _point(R, o, w, v, link[1], pos[1])
-    if not jacobian:
-        for x in range(3):
-            C[x, 0] = p0[x] - p1[x]
-        for e in range(3):
-            i, k = _PAIRS[e]
-            C[3 + e, 0] = F0[0, i] * F1[0, k] + F0[1, i] * F1[1, k] + F0[2, i] * F1[2, k]
-        return C
-    J[:, :] = 0.0
+    for x in range(3):
+        C[x] = p0[x] - p1[x]
     ab = np.empty((3, 3))
     for e in range(3):
         i, k = _PAIRS[e]
+        C[3 + e] = F0[0, i] * F1[0, k] + F0[1, i] * F1[1, k] + F0[2, i] * F1[2, k]
         m = _cross((F0[0, i], F0[1, i], F0[2, i]), (F1[0, k], F1[1, k], F1[2, k]))
         ab[e, 0], ab[e, 1], ab[e, 2] = m[0], m[1], m[2]
+    J[:, :] = 0.0
     for side in range(2):
         s = 1.0 if side == 0 else -1.0
         p = p0 if side == 0 else p1
@@ -332,7 +325,6 @@ def closure(q, tree, link, pos, rot, work, jacobian, zero, C, J):
                 for e in range(3):
                     J[3 + e, k] += s * (ab[e, 0] * uk[0] + ab[e, 1] * uk[1] + ab[e, 2] * uk[2])
             k = parent[k]
-    return J
 
 
 @njit(cache=True)
@@ -568,110 +560,88 @@ FLOAT_FIELDS = (("RJ", 3), ("pJ", 2), ("mass", 1), ("com", 2), ("inertia", 3), (
                 ("axis", 2), ("sign", 1), ("csign", 1), ("closure_pos", 3), ("closure_rot", 4),
                 ("R", 3), ("o", 2), ("w", 2), ("v", 2), ("al", 2), ("a", 2), ("u", 2),
                 ("zero", 1), ("mc", 1), ("s1", 2), ("th", 3), ("F", 2), ("N", 2), ("pc", 1), ("Jg", 2),
-                ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 2), ("M0", 2))
+                ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 3), ("M0", 2), ("qc", 1))
 
 
 def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
     """The buffers ``ib`` and ``fb`` of the named arrays (every field of INT_FIELDS and FLOAT_FIELDS):
-    a header of each field's shape (4 entries), then the data."""
+    a header of 5 entries per field (where its data start in ``ib`` or ``fb``, its shape padded to
+    4 with ones), then the int data."""
     head: list[int] = []
     ints: list[np.ndarray] = []
     floats: list[np.ndarray] = []
-    for fields, dtype, data in ((INT_FIELDS, np.int64, ints), (FLOAT_FIELDS, np.float64, floats)):
+    start = [5 * (len(INT_FIELDS) + len(FLOAT_FIELDS)), 0]
+    for side, (fields, dtype, data) in enumerate(((INT_FIELDS, np.int64, ints), (FLOAT_FIELDS, np.float64, floats))):
         for name, ndim in fields:
             a = np.ascontiguousarray(arrays[name], dtype=dtype)
             if a.ndim != ndim:
                 raise ValueError(f"{name}: {a.ndim} dimensions, expected {ndim}")
-            head.extend(list(a.shape) + [1] * (4 - ndim))
+            head.extend([start[side]] + list(a.shape) + [1] * (4 - ndim))
+            start[side] += a.size
             data.append(a.ravel())
-    ib = np.concatenate([np.array([len(head) + 1] + head, dtype=np.int64), *ints])
+    ib = np.concatenate([np.array(head, dtype=np.int64), *ints])
     return ib, np.concatenate(floats)
 
 
 @njit(cache=True)
-def _i1(ib, h, k):
-    s = ib[1 + 4 * h]
-    return ib[k:k + s], k + s
+def _i1(ib, h):
+    k, s = ib[5 * h], ib[5 * h + 1]
+    return ib[k:k + s]
 
 
 @njit(cache=True)
-def _i2(ib, h, k):
-    s0, s1 = ib[1 + 4 * h], ib[2 + 4 * h]
-    return ib[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
+def _i2(ib, h):
+    k, s0, s1 = ib[5 * h], ib[5 * h + 1], ib[5 * h + 2]
+    return ib[k:k + s0 * s1].reshape((s0, s1))
 
 
 @njit(cache=True)
-def _f1(ib, fb, h, k):
-    s = ib[1 + 4 * h]
-    return fb[k:k + s], k + s
+def _f1(ib, fb, h):
+    k, s = ib[5 * h], ib[5 * h + 1]
+    return fb[k:k + s]
 
 
 @njit(cache=True)
-def _f2(ib, fb, h, k):
-    s0, s1 = ib[1 + 4 * h], ib[2 + 4 * h]
-    return fb[k:k + s0 * s1].reshape((s0, s1)), k + s0 * s1
+def _f2(ib, fb, h):
+    k, s0, s1 = ib[5 * h], ib[5 * h + 1], ib[5 * h + 2]
+    return fb[k:k + s0 * s1].reshape((s0, s1))
 
 
 @njit(cache=True)
-def _f3(ib, fb, h, k):
-    s0, s1, s2 = ib[1 + 4 * h], ib[2 + 4 * h], ib[3 + 4 * h]
-    return fb[k:k + s0 * s1 * s2].reshape((s0, s1, s2)), k + s0 * s1 * s2
+def _f3(ib, fb, h):
+    k, s0, s1, s2 = ib[5 * h], ib[5 * h + 1], ib[5 * h + 2], ib[5 * h + 3]
+    return fb[k:k + s0 * s1 * s2].reshape((s0, s1, s2))
 
 
 @njit(cache=True)
-def _f4(ib, fb, h, k):
-    s0, s1, s2, s3 = ib[1 + 4 * h], ib[2 + 4 * h], ib[3 + 4 * h], ib[4 + 4 * h]
-    return fb[k:k + s0 * s1 * s2 * s3].reshape((s0, s1, s2, s3)), k + s0 * s1 * s2 * s3
+def _f4(ib, fb, h):
+    k, s0, s1, s2, s3 = ib[5 * h], ib[5 * h + 1], ib[5 * h + 2], ib[5 * h + 3], ib[5 * h + 4]
+    return fb[k:k + s0 * s1 * s2 * s3].reshape((s0, s1, s2, s3))
+
+
+_F = len(INT_FIELDS)  # the header index of the first float field
+_C, _CJ, _QC = (_F + [n for n, _ in FLOAT_FIELDS].index(f) for f in ("C", "CJ", "qc"))
 
 
 @njit(cache=True)
 def _views(ib, fb):
     """The model's arrays in the buffers, as (ints, floats, work, scratch) tuples."""
-    k = ib[0]
-    jtype, k = _i1(ib, 0, k)
-    parent, k = _i1(ib, 1, k)
-    link, k = _i2(ib, 2, k)
-    coord, k = _i1(ib, 3, k)
-    spring_of, k = _i1(ib, 4, k)
-    idx, k = _i1(ib, 5, k)
-    cl_link, k = _i2(ib, 6, k)
-    h, k = 7, 0
-    RJ, k = _f3(ib, fb, h, k)
-    pJ, k = _f2(ib, fb, h + 1, k)
-    mass, k = _f1(ib, fb, h + 2, k)
-    com, k = _f2(ib, fb, h + 3, k)
-    inertia, k = _f3(ib, fb, h + 4, k)
-    gravity, k = _f1(ib, fb, h + 5, k)
-    local, k = _f3(ib, fb, h + 6, k)
-    axis, k = _f2(ib, fb, h + 7, k)
-    sign, k = _f1(ib, fb, h + 8, k)
-    csign, k = _f1(ib, fb, h + 9, k)
-    cl_pos, k = _f3(ib, fb, h + 10, k)
-    cl_rot, k = _f4(ib, fb, h + 11, k)
-    R, k = _f3(ib, fb, h + 12, k)
-    o, k = _f2(ib, fb, h + 13, k)
-    w, k = _f2(ib, fb, h + 14, k)
-    v, k = _f2(ib, fb, h + 15, k)
-    al, k = _f2(ib, fb, h + 16, k)
-    a, k = _f2(ib, fb, h + 17, k)
-    u, k = _f2(ib, fb, h + 18, k)
-    zero, k = _f1(ib, fb, h + 19, k)
-    mc, k = _f1(ib, fb, h + 20, k)
-    s1, k = _f2(ib, fb, h + 21, k)
-    th, k = _f3(ib, fb, h + 22, k)
-    Fs, k = _f2(ib, fb, h + 23, k)
-    Ns, k = _f2(ib, fb, h + 24, k)
-    pc, k = _f1(ib, fb, h + 25, k)
-    Jg, k = _f2(ib, fb, h + 26, k)
-    g, k = _f1(ib, fb, h + 27, k)
-    M, k = _f2(ib, fb, h + 28, k)
-    J, k = _f2(ib, fb, h + 29, k)
-    out, k = _f1(ib, fb, h + 30, k)
-    x, k = _f1(ib, fb, h + 31, k)
-    xt, k = _f1(ib, fb, h + 32, k)
-    C, k = _f2(ib, fb, h + 33, k)
-    CJ, k = _f2(ib, fb, h + 34, k)
-    M0, k = _f2(ib, fb, h + 35, k)
+    jtype, parent, link, coord, spring_of, idx, cl_link = (_i1(ib, 0), _i1(ib, 1), _i2(ib, 2), _i1(ib, 3),
+                                                           _i1(ib, 4), _i1(ib, 5), _i2(ib, 6))
+    h = _F
+    RJ, pJ, mass, com, inertia = _f3(ib, fb, h), _f2(ib, fb, h + 1), _f1(ib, fb, h + 2), _f2(ib, fb, h + 3), \
+        _f3(ib, fb, h + 4)
+    gravity, local, axis, sign, csign = _f1(ib, fb, h + 5), _f3(ib, fb, h + 6), _f2(ib, fb, h + 7), \
+        _f1(ib, fb, h + 8), _f1(ib, fb, h + 9)
+    cl_pos, cl_rot = _f3(ib, fb, h + 10), _f4(ib, fb, h + 11)
+    R, o, w, v, al, a, u = _f3(ib, fb, h + 12), _f2(ib, fb, h + 13), _f2(ib, fb, h + 14), _f2(ib, fb, h + 15), \
+        _f2(ib, fb, h + 16), _f2(ib, fb, h + 17), _f2(ib, fb, h + 18)
+    zero, mc, s1, th, Fs, Ns, pc, Jg, g = _f1(ib, fb, h + 19), _f1(ib, fb, h + 20), _f2(ib, fb, h + 21), \
+        _f3(ib, fb, h + 22), _f2(ib, fb, h + 23), _f2(ib, fb, h + 24), _f1(ib, fb, h + 25), _f2(ib, fb, h + 26), \
+        _f1(ib, fb, h + 27)
+    M, J, out, x, xt, C, CJ, M0, qc = _f2(ib, fb, h + 28), _f2(ib, fb, h + 29), _f1(ib, fb, h + 30), \
+        _f1(ib, fb, h + 31), _f1(ib, fb, h + 32), _f2(ib, fb, h + 33), _f3(ib, fb, h + 34), _f2(ib, fb, h + 35), \
+        _f1(ib, fb, h + 36)
     tree = (jtype, parent, RJ, pJ)
     body = (mass, com, inertia)
     springs = (link, local, axis, sign)
@@ -679,7 +649,7 @@ def _views(ib, fb):
     work = (R, o, w, v, al, a, u)
     scratch = (zero, mc, s1, th, Fs, Ns, pc, Jg, g, idx)
     closures = (cl_link, cl_pos, cl_rot)
-    return tree, body, gravity, springs, dof_map, work, scratch, closures, (M, J, out, x, xt, C, CJ, M0)
+    return tree, body, gravity, springs, dof_map, work, scratch, closures, (M, J, out, x, xt, C, CJ, M0, qc)
 
 
 @njit(cache=True)
@@ -687,7 +657,7 @@ def packed_forces(q, qt, qtt, coef, ib, fb):
     """The generic object's right-hand side on the packed model: :func:`generalized_forces` plus
     ``M0·q̈``, for an object whose mass matrix is the constant ``M0`` (the solver's residual
     ``M0·q̈ - rhs`` is then ``M(q)·q̈ + h - Q``, with no mass matrix handed over per evaluation)."""
-    tree, body, gravity, springs, (coord, csign, spring_of), work, scratch, _, res = _views(ib, fb)
+    tree, body, gravity, springs, (coord, csign, spring_of), work, scratch, closures, res = _views(ib, fb)
     out = generalized_forces(q, qt, qtt, coef[0], coef[1], coef[2], tree, body, gravity, springs, coord, csign,
                              spring_of, work, scratch, res[2])
     M0 = res[7]
@@ -697,7 +667,20 @@ def packed_forces(q, qt, qtt, coef, ib, fb):
         for j in range(n):
             s += M0[i, j] * qtt[j]
         out[i] += s
+    _closures(q, tree, work, closures, res)  # at the frames just computed: the solver asks for them next
     return out
+
+
+@njit(cache=True)
+def _closures(q, tree, work, closures, res):
+    """Every loop closure's equations and Jacobian at ``q`` into the packed model's ``C``, ``CJ``,
+    at the link frames in ``work``; ``q`` kept as ``qc``."""
+    cl_link, cl_pos, cl_rot = closures
+    R, o, w, v, al, a, u = work
+    C, CJ, qc = res[5], res[6], res[8]
+    for k in range(cl_link.shape[0]):
+        closure(R, o, w, v, u, tree[0], tree[1], cl_link[k], cl_pos[k], cl_rot[k], C[k], CJ[k])
+    qc[:] = q
 
 
 @njit(cache=True)
@@ -738,8 +721,17 @@ def packed_read(q, qt, ib, fb):
 
 
 @njit(cache=True)
-def packed_closure(q, k, jacobian, ib, fb):
-    """:func:`closure` ``k`` on the packed model (the tree's coordinates come first in ``q``)."""
-    tree, _, _, _, _, work, scratch, (cl_link, cl_pos, cl_rot), res = _views(ib, fb)
-    n = tree[0].size
-    return closure(q[:n], tree, cl_link[k], cl_pos[k], cl_rot[k], work, jacobian, scratch[0], res[5], res[6])
+def packed_closure(q, k, ib, fb):
+    """Closure ``k``'s equations (6,) and their Jacobian (6, coordinates) on the packed model (the
+    tree's coordinates come first in ``q``): kept from the last evaluation if that was at the same
+    ``q`` (the force function evaluates them with the frames it computes)."""
+    qc = _f1(ib, fb, _QC)
+    for i in range(qc.size):
+        if q[i] != qc[i]:
+            tree, _, _, _, _, work, scratch, closures, res = _views(ib, fb)
+            R, o, w, v, al, a, u = work
+            zero = scratch[0]
+            frames(q[:qc.size], zero, zero[:0], tree[0], tree[1], tree[2], tree[3], R, o, w, v, al, a, u)
+            _closures(q[:qc.size], tree, work, closures, res)
+            break
+    return _f2(ib, fb, _C)[k], _f3(ib, fb, _CJ)[k]

@@ -838,10 +838,10 @@ class _Closure:
         self.kin, self.k = kin, k
 
     def equations(self, mbs, t, itemNumber, q, q_t, velocityLevel):
-        return _tree.packed_closure(self.kin.state()[0], self.k, False, *self.kin.packed)[:, 0]
+        return _tree.packed_closure(self.kin.state()[0], self.k, *self.kin.packed)[0]
 
     def jacobian(self, mbs, t, itemNumber, q, q_t, velocityLevel):
-        return _tree.packed_closure(self.kin.state()[0], self.k, True, *self.kin.packed)
+        return _tree.packed_closure(self.kin.state()[0], self.k, *self.kin.packed)[1]
 
 
 class _TreeKinematics:
@@ -874,8 +874,8 @@ class _TreeKinematics:
             **{k: np.zeros((n, 3)) for k in ("o", "w", "v", "al", "a", "u", "s1", "F", "N")},
             "R": np.zeros((n, 3, 3)), "th": np.zeros((n, 3, 3)), "zero": np.zeros(n), "mc": np.zeros(n),
             "pc": np.zeros(3), "Jg": np.zeros((3, 3)), "g": np.zeros(n), "M": np.zeros((n, n)), "J": np.zeros((n, n)),
-            "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((6, 1)), "CJ": np.zeros((6, n)),
-            "M0": np.zeros((n, n))})
+            "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((len(plan.closures), 6)),
+            "CJ": np.zeros((len(plan.closures), 6, n)), "M0": np.zeros((n, n)), "qc": np.full(n, np.nan)})
         # zeros, then composite masses, first moments, inertias, subtree forces, moments, a CoG, an
         # inertia tensor, a gradient (kept zero between uses) and its entries
         self.scratch = (np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3)),

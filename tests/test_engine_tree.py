@@ -222,6 +222,33 @@ def test_newton_residual_and_matrix_are_exudyns_kinematic_tree(gcm):
     assert np.abs(factor * M0 - J_kt).max() > 1e-3 * np.abs(J_kt).max()
 
 
+def test_closure_jacobian_is_the_derivative_of_its_equations_and_never_stale(gcm):
+    """The loop closure's Jacobian against central differences of its equations, at a deformed
+    state; values kept from the force function's evaluation are those of the q asked for."""
+    model = CrashModel(gcm, "ece_r33", engine="tree")
+    kin = model._kin
+    n = len(model._plan.jtype)
+    rng = np.random.default_rng(3)
+    q1, q2 = rng.normal(scale=0.1, size=n), rng.normal(scale=0.1, size=n)
+    C1, J1 = (a.copy() for a in _tree.packed_closure(q1, 0, *kin.packed))
+    h = 1e-6
+    fd = np.empty((6, n))
+    for j in range(n):
+        dq = np.zeros(n)
+        dq[j] = h
+        plus = _tree.packed_closure(q1 + dq, 0, *kin.packed)[0].copy()  # (views of the kept values)
+        fd[:, j] = (plus - _tree.packed_closure(q1 - dq, 0, *kin.packed)[0]) / (2 * h)
+    assert np.abs(J1 - fd).max() < 1e-7 * np.abs(fd).max()
+    assert np.abs(C1).max() > 1e-3  # a deformed loop: the equations are not trivially zero
+    z = np.zeros(n)
+    _tree.packed_forces(q2, z, z, np.zeros((3, len(model.dofs))), *kin.packed)  # keeps q2's closure
+    C2 = _tree.packed_closure(q2, 0, *kin.packed)[0].copy()
+    again = _tree.packed_closure(q1, 0, *kin.packed)
+    assert not np.allclose(C2, C1)
+    np.testing.assert_array_equal(again[0], C1)
+    np.testing.assert_array_equal(again[1], J1)
+
+
 def test_user_functions_see_the_coordinates_exudyn_hands_them(gcm):
     """The user functions read the coordinates through views onto exudyn's vectors instead of
     the lists exudyn passes: through a crash they are the same numbers."""
