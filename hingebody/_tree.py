@@ -560,7 +560,8 @@ FLOAT_FIELDS = (("RJ", 3), ("pJ", 2), ("mass", 1), ("com", 2), ("inertia", 3), (
                 ("axis", 2), ("sign", 1), ("csign", 1), ("closure_pos", 3), ("closure_rot", 4),
                 ("R", 3), ("o", 2), ("w", 2), ("v", 2), ("al", 2), ("a", 2), ("u", 2),
                 ("zero", 1), ("mc", 1), ("s1", 2), ("th", 3), ("F", 2), ("N", 2), ("pc", 1), ("Jg", 2),
-                ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 3), ("M0", 2), ("qc", 1))
+                ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 3), ("M0", 2),
+                ("qc", 1))
 
 
 def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
