@@ -715,10 +715,14 @@ def packed_jacobian(q, qt, coef, fq, fqt, fm, ib, fb):
 
 
 @njit(cache=True)
-def packed_read(q, qt, ib, fb):
-    """:func:`read` on the packed model (new arrays)."""
+def packed_read(q, qt, rated, ib, fb):
+    """:func:`read` on the packed model (new arrays), the rates zero where not ``rated``."""
     tree, _, _, springs, (coord, csign, spring_of), work, _, _, _ = _views(ib, fb)
-    return read(q, qt, tree, springs, coord, csign, spring_of, work)
+    x, xt = read(q, qt, tree, springs, coord, csign, spring_of, work)
+    for d in range(x.size):
+        if not rated[d]:
+            xt[d] = 0.0
+    return x, xt
 
 
 @njit(cache=True)

@@ -560,10 +560,15 @@ class _Kinematics:
     def _springs(self, q: np.ndarray, qt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _kinematics.springs(q, qt, self.nodes, self.kind, self.local, self.axis, self.sign)
 
-    def read(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every spring's deformation and rate in the current configuration."""
+    def read(self, rated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every spring's deformation, and its rate where ``rated`` (zero elsewhere), in the current
+        configuration."""
         d = self.data
-        return self._springs(self.ref + d.GetODE2Coordinates(copy=False), d.GetODE2Coordinates_t(copy=False))
+        x, rate = self._springs(self.ref + d.GetODE2Coordinates(copy=False), d.GetODE2Coordinates_t(copy=False))
+        return x, np.where(rated, rate, 0.0)
+
+    def forget(self) -> None:
+        """Nothing kept between solves (see :meth:`_TreeKinematics.forget`)."""
 
     def record(self, k: int, t: float) -> None:
         """The current state (q, q_t, q_tt) as sample ``k`` at time ``t``."""
@@ -924,20 +929,18 @@ class _TreeKinematics:
         """Take the views anew at the next call (before a solve: the solver may allocate anew)."""
         self._state = None
 
-    def read(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every DOF's deformation and rate in the current configuration."""
-        d = self.data
-        return _tree.packed_read(d.GetODE2Coordinates(copy=False), d.GetODE2Coordinates_t(copy=False), *self.packed)
+    def read(self, rated: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every DOF's deformation, and its rate where ``rated`` (zero elsewhere), in the current
+        configuration."""
+        q, qt, _ = self.state()
+        return _tree.packed_read(q, qt, rated, *self.packed)
 
     def forces(self, q, qt, coef: np.ndarray) -> np.ndarray:
         return _tree.forces(q, qt, coef[0], coef[1], coef[2], self.tree, self.springs, *self.dof_map, self.work,
                             self.out)
 
     def record(self, k: int, t: float) -> None:
-        d = self.data
-        self.q[k] = d.GetODE2Coordinates(copy=False)
-        self.qt[k] = d.GetODE2Coordinates_t(copy=False)
-        self.qtt[k] = d.GetODE2Coordinates_tt(copy=False)
+        self.q[k], self.qt[k], self.qtt[k] = self.state()
         self.t[k] = t
 
     def traces(self, coef: np.ndarray) -> dict[str, np.ndarray]:
@@ -979,6 +982,8 @@ class _Stepper:
         mbs.SetPostNewtonUserFunction(self.postnewton)
 
     def reset(self, scale: np.ndarray, damping: np.ndarray, structural: np.ndarray) -> None:
+        if self.kin is not None:
+            self.kin.forget()
         n = len(self.springs)
         self.scale, self.damping, self.structural = scale, damping, structural
         # rates are read only where the law itself needs them (structural damping, the contact
@@ -1010,8 +1015,7 @@ class _Stepper:
         """Deformations, and rates where the law needs them (zero elsewhere, on both sides of the
         consistency check: a linear damper's force ``c·v`` is the same in piece and law)."""
         if self.kin is not None:
-            x, rate = self.kin.read()
-            return x, np.where(self.rate_read, rate, 0.0)
+            return self.kin.read(self.rate_read)
         v = np.zeros(len(self.springs))
         x = np.array([mbs.GetObjectOutput(o, OV.Displacement) for o in self.springs])
         for i in self.damped:
@@ -1049,11 +1053,11 @@ class _Stepper:
         return np.where(d == 0, np.where(v < 0, -1.0, 1.0), d)
 
     def prestep(self, mbs, t: float) -> bool:
-        start = time.process_time()
+        start = time.perf_counter()  # the callbacks' time (a clock read 12x cheaper than process_time)
         try:
             return not self.interrupted and self._prestep(mbs, t)
         finally:
-            self.seconds += time.process_time() - start
+            self.seconds += time.perf_counter() - start
 
     def _prestep(self, mbs, t: float) -> bool:
         # the step starts where the last Newton solve ended: what it read is the state
@@ -1080,11 +1084,11 @@ class _Stepper:
         return True
 
     def postnewton(self, mbs, t: float) -> list[float]:
-        start = time.process_time()
+        start = time.perf_counter()
         try:
             return self._postnewton(mbs)
         finally:
-            self.seconds += time.process_time() - start
+            self.seconds += time.perf_counter() - start
 
     def _postnewton(self, mbs) -> list[float]:
         x, v = self.last_read = self._read(mbs)
@@ -1123,10 +1127,6 @@ class _TreeStepper(_Stepper):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.coef = np.zeros((3, len(self.springs)))  # no forces before the first reset()
-
-    def reset(self, *args, **kwargs) -> None:
-        self.kin.forget()
-        super().reset(*args, **kwargs)
 
     def _apply(self, b: np.ndarray, a: np.ndarray, c: np.ndarray) -> None:
         self.coef = np.array((b, a, c))

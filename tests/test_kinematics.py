@@ -131,7 +131,7 @@ def test_engine_reads_every_gcm_spring_as_exudyn_does():
     bitwise."""
     model = hb.CrashModel(hb.load_vehicle(VEHICLES / "gcm"), "ece_r33", engine="redundant")  # its connectors
     model.run()
-    x, v = model._kin.read()
+    x, v = model._kin.read(np.ones(len(model._springs), dtype=bool))  # every rate
     mbs = model.mbs
     theirs_x = np.array([mbs.GetObjectOutput(o, OV.Displacement) for o in model._springs])
     theirs_v = np.array([mbs.GetObjectOutput(o, OV.Velocity) for o in model._springs])
