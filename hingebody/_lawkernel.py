@@ -278,8 +278,12 @@ def step_start(S, R, law, x, v, x_prev, xp, broken, scale, damping, cs, step):
     """The stepper's start of a step, fused: commit the state at ``x`` (as :func:`commit` with the
     structural force of :func:`structural`), the rate since ``x_prev``, the side of motion (the
     sign of the change, else of ``v``) and the linear piece at the deformation ``x + v·step``
-    the rate predicts (:func:`linearize`). Returns (xp, broken, rate, b, a, c)."""
+    the rate predicts (:func:`linearize`). Returns (finite, xp, broken, rate, b, a, c); where
+    ``x`` or ``v`` is not finite, (False, xp, broken, x, x, x, x) and nothing committed."""
     m = x.size
+    for j in range(m):
+        if not (np.isfinite(x[j]) and np.isfinite(v[j])):
+            return False, xp, broken, x, x, x, x
     over = np.empty(m)
     for j in range(m):
         over[j] = _over(S, law[j], x[j], v[j], broken[j], scale[j], cs[j])
@@ -293,18 +297,23 @@ def step_start(S, R, law, x, v, x_prev, xp, broken, scale, damping, cs, step):
     for j in range(m):
         ahead[j] = x[j] + v[j] * step
     b, a, c = linearize(S, R, law, ahead, v, new_xp, new_broken, scale, damping, side, cs)
-    return new_xp, new_broken, rate, b, a, c
+    return True, new_xp, new_broken, rate, b, a, c
 
 
 @njit(cache=True)
 def mismatch(S, R, law, x, v, xp, broken, scale, damping, cs, b, a, c, rel_tol, force_scale):
-    """The law's force at ``(x, v)`` and where the linear piece ``b·x + a + c·v`` misses it by more
-    than ``rel_tol·(|force| + force_scale) + 1e-9``."""
+    """The law's force at ``(x, v)``, where the linear piece ``b·x + a + c·v`` misses it by more
+    than ``rel_tol·(|force| + force_scale) + 1e-9``, and how many miss (-1: ``x`` is not finite)."""
     f = force(S, R, law, x, v, xp, broken, scale, damping, cs)
     wrong = np.empty(x.size, dtype=np.bool_)
+    count = 0
     for j in range(x.size):
+        if not np.isfinite(x[j]):
+            count = -1
         wrong[j] = abs(b[j] * x[j] + a[j] + c[j] * v[j] - f[j]) > rel_tol * (abs(f[j]) + force_scale[j]) + 1e-9
-    return f, wrong
+        if wrong[j] and count >= 0:
+            count += 1
+    return f, wrong, count
 
 
 @njit(cache=True)

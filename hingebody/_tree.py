@@ -497,10 +497,10 @@ def _gradient(R, o, w, v, jtype, parent, u, link, local, axis, sign, s, g, idx):
 
 @njit(cache=True)
 def generalized_forces(q, qt, qtt, b, a_, c, tree, body, gravity, springs, coord, csign, spring_of, work, scratch,
-                       out):
+                       out, xs, xts):
     """``Q - M(q)·q̈ - h`` on the tree coordinates (the equations of motion are ``M·q̈ + h = Q``):
     the DOFs' linear pieces ``f = b·x + a + c·ẋ`` as ``Q = -f·∂x/∂q``, minus the inertia forces at
-    the joint accelerations ``qtt`` and gravity's."""
+    the joint accelerations ``qtt`` and gravity's. The DOFs' ``x``, ``ẋ`` into ``xs``, ``xts``."""
     jtype, parent, RJ, pJ = tree
     link, local, axis, sign = springs
     R, o, w, v, al, a, u = work
@@ -513,9 +513,11 @@ def generalized_forces(q, qt, qtt, b, a_, c, tree, body, gravity, springs, coord
         j = coord[d]
         if j >= 0:
             x, xt = csign[d] * q[j], csign[d] * qt[j]
+            xs[d], xts[d] = x, xt
             out[j] -= csign[d] * (b[d] * x + a_[d] + c[d] * xt)
             continue
         x, xt, count = _gradient(R, o, w, v, jtype, parent, u, link, local, axis, sign, spring_of[d], g, idx)
+        xs[d], xts[d] = x, xt
         f = b[d] * x + a_[d] + c[d] * xt
         for i in range(count):
             out[idx[i]] -= f * g[idx[i]]
@@ -561,7 +563,7 @@ FLOAT_FIELDS = (("RJ", 3), ("pJ", 2), ("mass", 1), ("com", 2), ("inertia", 3), (
                 ("R", 3), ("o", 2), ("w", 2), ("v", 2), ("al", 2), ("a", 2), ("u", 2),
                 ("zero", 1), ("mc", 1), ("s1", 2), ("th", 3), ("F", 2), ("N", 2), ("pc", 1), ("Jg", 2),
                 ("g", 1), ("M", 2), ("J", 2), ("out", 1), ("x", 1), ("xt", 1), ("C", 2), ("CJ", 3), ("M0", 2),
-                ("qc", 1))
+                ("qc", 1), ("qr", 1), ("qtr", 1))
 
 
 def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -621,7 +623,8 @@ def _f4(ib, fb, h):
 
 
 _F = len(INT_FIELDS)  # the header index of the first float field
-_C, _CJ, _QC = (_F + [n for n, _ in FLOAT_FIELDS].index(f) for f in ("C", "CJ", "qc"))
+_X, _XT, _C, _CJ, _QC, _QR, _QTR = (_F + [n for n, _ in FLOAT_FIELDS].index(f)
+                                    for f in ("x", "xt", "C", "CJ", "qc", "qr", "qtr"))
 
 
 @njit(cache=True)
@@ -660,7 +663,9 @@ def packed_forces(q, qt, qtt, coef, ib, fb):
     ``M0·q̈ - rhs`` is then ``M(q)·q̈ + h - Q``, with no mass matrix handed over per evaluation)."""
     tree, body, gravity, springs, (coord, csign, spring_of), work, scratch, closures, res = _views(ib, fb)
     out = generalized_forces(q, qt, qtt, coef[0], coef[1], coef[2], tree, body, gravity, springs, coord, csign,
-                             spring_of, work, scratch, res[2])
+                             spring_of, work, scratch, res[2], res[3], res[4])
+    _f1(ib, fb, _QR)[:] = q  # the DOFs' state at (q, q̇), for :func:`packed_read`
+    _f1(ib, fb, _QTR)[:] = qt
     M0 = res[7]
     n = q.size
     for i in range(n):
@@ -716,9 +721,20 @@ def packed_jacobian(q, qt, coef, fq, fqt, fm, ib, fb):
 
 @njit(cache=True)
 def packed_read(q, qt, rated, ib, fb):
-    """:func:`read` on the packed model (new arrays), the rates zero where not ``rated``."""
-    tree, _, _, springs, (coord, csign, spring_of), work, _, _, _ = _views(ib, fb)
-    x, xt = read(q, qt, tree, springs, coord, csign, spring_of, work)
+    """:func:`read` on the packed model (new arrays), the rates zero where not ``rated``; the DOFs'
+    state kept by the force function if that was at the same (q, q̇) (a converged Newton solve
+    ends with a residual at its solution)."""
+    qr, qtr = _f1(ib, fb, _QR), _f1(ib, fb, _QTR)
+    kept = True
+    for i in range(qr.size):
+        if q[i] != qr[i] or qt[i] != qtr[i]:
+            kept = False
+            break
+    if kept:
+        x, xt = _f1(ib, fb, _X).copy(), _f1(ib, fb, _XT).copy()
+    else:
+        tree, _, _, springs, (coord, csign, spring_of), work, _, _, _ = _views(ib, fb)
+        x, xt = read(q, qt, tree, springs, coord, csign, spring_of, work)
     for d in range(x.size):
         if not rated[d]:
             xt[d] = 0.0

@@ -880,7 +880,8 @@ class _TreeKinematics:
             "R": np.zeros((n, 3, 3)), "th": np.zeros((n, 3, 3)), "zero": np.zeros(n), "mc": np.zeros(n),
             "pc": np.zeros(3), "Jg": np.zeros((3, 3)), "g": np.zeros(n), "M": np.zeros((n, n)), "J": np.zeros((n, n)),
             "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((len(plan.closures), 6)),
-            "CJ": np.zeros((len(plan.closures), 6, n)), "M0": np.zeros((n, n)), "qc": np.full(n, np.nan)})
+            "CJ": np.zeros((len(plan.closures), 6, n)), "M0": np.zeros((n, n)), "qc": np.full(n, np.nan),
+            "qr": np.full(n, np.nan), "qtr": np.full(n, np.nan)})
         # zeros, then composite masses, first moments, inertias, subtree forces, moments, a CoG, an
         # inertia tensor, a gradient (kept zero between uses) and its entries
         self.scratch = (np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3)),
@@ -1064,14 +1065,14 @@ class _Stepper:
         x, v = self.last_read if self.last_read is not None else self._read(mbs)
         self.last_read = None
         start, self.t = self.t, t  # exudyn passes the step's end time
-        if not (np.isfinite(x).all() and np.isfinite(v).all()):
-            self.failure = f"non-finite hinge deformation at t = {t * 1e3:.2f} ms"
-            return False
         # commit the state, then take the piece where the hinge is headed: at the deformation its
         # rate predicts for the step's end
-        self.xp, self.broken, self.rate, *piece = _lawkernel.step_start(
-            *self.kernel, x, v, self.x_prev, self.xp, self.broken, self.scale, self.damping, self.structural,
-            self.step)
+        finite, *started = _lawkernel.step_start(*self.kernel, x, v, self.x_prev, self.xp, self.broken, self.scale,
+                                                 self.damping, self.structural, self.step)
+        if not finite:
+            self.failure = f"non-finite hinge deformation at t = {t * 1e3:.2f} ms"
+            return False
+        self.xp, self.broken, self.rate, *piece = started
         k = min(self.count, self.n_steps)
         self.xp_hist[k], self.br_hist[k] = self.xp, self.broken
         self._record(mbs, k, start)
@@ -1092,12 +1093,10 @@ class _Stepper:
 
     def _postnewton(self, mbs) -> list[float]:
         x, v = self.last_read = self._read(mbs)
-        if not np.isfinite(x).all():
-            return [0.0, -1.0]
         b, a, c = self.coef
-        exact, wrong = _lawkernel.mismatch(*self.kernel, x, v, self.xp, self.broken, self.scale, self.damping,
-                                           self.structural, b, a, c, CONSISTENCY_TOL, self.k_tol)
-        if not wrong.any():
+        exact, wrong, count = _lawkernel.mismatch(*self.kernel, x, v, self.xp, self.broken, self.scale,
+                                                  self.damping, self.structural, b, a, c, CONSISTENCY_TOL, self.k_tol)
+        if count <= 0:  # consistent, or not finite (the next step's start reports it)
             return [0.0, -1.0]
         nb, na, nc = self._linearize(x, v, self._side(x, v))
         if self.tries >= SECANT_AFTER:

@@ -249,6 +249,28 @@ def test_closure_jacobian_is_the_derivative_of_its_equations_and_never_stale(gcm
     np.testing.assert_array_equal(again[1], J1)
 
 
+def test_read_kept_by_the_force_function_is_the_read_of_that_state(gcm):
+    """The DOFs' deformations and rates the force function keeps are the compiled read's of the
+    same state, bit for bit, and never those of another state."""
+    model = CrashModel(gcm, "ece_r33", engine="tree")
+    ib, fb = model._kin.packed
+    n, nd = len(model._plan.jtype), len(model.dofs)
+    rng = np.random.default_rng(4)
+    q1, qt1, qt2 = (rng.normal(scale=0.1, size=n) for _ in range(3))
+    rated = np.ones(nd, dtype=bool)
+    fresh = [a.copy() for a in _tree.packed_read(q1, qt1, rated, ib, fb)]  # nothing kept yet: computed
+    _tree.packed_forces(q1, qt1, np.zeros(n), np.zeros((3, nd)), ib, fb)
+    kept = _tree.packed_read(q1, qt1, rated, ib, fb)
+    assert np.abs(fresh[0]).max() > 1e-3 and np.abs(fresh[1]).max() > 1e-3
+    np.testing.assert_array_equal(kept[0], fresh[0])
+    np.testing.assert_array_equal(kept[1], fresh[1])
+    other = _tree.packed_read(q1, qt2, rated, ib, fb)  # same q, other rates: computed anew
+    assert not np.allclose(other[1], fresh[1])
+    masked = _tree.packed_read(q1, qt1, ~rated, ib, fb)
+    np.testing.assert_array_equal(masked[0], fresh[0])
+    assert not masked[1].any()
+
+
 def test_user_functions_see_the_coordinates_exudyn_hands_them(gcm):
     """The user functions read the coordinates through views onto exudyn's vectors instead of
     the lists exudyn passes: through a crash they are the same numbers."""
