@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import FixedLocator, MaxNLocator
 
 from .laws import Variation, varied
 from .result import CrashResult
@@ -29,7 +29,8 @@ def figure(**kw) -> Figure:
 
 
 def _save(fig: Figure, path: Path, dpi: int = 110) -> Path:
-    fig.savefig(path, dpi=dpi)
+    # zlib level 1: a hinge sheet's PNG encodes in a fifth of the default's 0.13 s, some 40 % larger
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
     return Path(path)
 
 
@@ -108,8 +109,8 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
         cols = min(5, len(chunk))
         rows = math.ceil(len(chunk) / cols)
         fig = figure(figsize=(3.2 * cols, 2.6 * rows))
-        fig.subplots_adjust(left=0.75 / (3.2 * cols), right=1 - 0.15 / (3.2 * cols), bottom=0.5 / (2.6 * rows),
-                            top=1 - 0.75 / (2.6 * rows), wspace=0.45, hspace=0.6)
+        fig.subplots_adjust(left=0.45 / (3.2 * cols), right=1 - 0.15 / (3.2 * cols), bottom=0.35 / (2.6 * rows),
+                            top=1 - 0.75 / (2.6 * rows), wspace=0.3, hspace=0.45)
         axes = fig.subplots(rows, cols, squeeze=False)
         for ax, name in zip(axes.flat, chunk):
             h = result.hinges[name]
@@ -129,16 +130,17 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
                 neg = scale * law.negative_curve(np.maximum(np.abs(xs) - law.clearance, 0.0))
                 ax.plot(xs, np.where(xs < 0, -neg, np.nan) / fl, color="0.6", lw=1, ls="--")
             ax.plot(x, h[fkey] / fl, lw=1.2)
-            ax.set_title(name, y=1.0, pad=3)  # a fixed position: no layout pass
-            ax.xaxis.set_major_locator(MaxNLocator(3))
-            ax.yaxis.set_major_locator(MaxNLocator(4))
-            ax.set_xlabel(dkey)
-            ax.set_ylabel(fkey.replace("[N]", "[kN]").replace("[N*m]", "[kN*m]"))
-            ax.xaxis.set_label_coords(0.5, -0.19)
-            ax.yaxis.set_label_coords(-0.21, 0.5)
+            # the units in the title, not in axis labels: a panel's text is what its drawing costs
+            unit = fkey[fkey.index("["):].replace("[N]", "kN").replace("[N*m]", "kN*m")
+            ax.set_title(f"{name}  {unit} / {dkey[dkey.index('[') + 1:-1]}", y=1.0, pad=3)  # fixed: no layout pass
+            for axis, bins in ((ax.xaxis, 3), (ax.yaxis, 4)):
+                lo, hi = axis.get_view_interval()
+                ticks = MaxNLocator(bins).tick_values(lo, hi)
+                axis.set_major_locator(FixedLocator(ticks[(ticks >= lo) & (ticks <= hi)]))  # none drawn unseen
         for ax in list(axes.flat)[len(chunk):]:
             ax.set_visible(False)
-        fig.suptitle(f"{result.vehicle}: hinge force–deformation (dashed: loading curve)", fontsize=10)
+        fig.suptitle(f"{result.vehicle}: hinge force over deformation, moment over rotation (dashed: loading "
+                     "curve)", fontsize=10)
         sheets.append(_save(fig, path.with_name(f"{path.stem}_{s // per_sheet + 1}{path.suffix}")
                             if len(names) > per_sheet else path))
     return sheets

@@ -6,10 +6,10 @@ crashes it into the wall with given group scale factors and returns a
 only (no rebuild). Pickling a model pickles its vehicle; the model is rebuilt
 on the other side, so a run is a picklable call.
 
-Two engines solve the same car: ``"redundant"`` (the default: rigid bodies on their own
-coordinates, joined by exudyn's joints) and ``"tree"`` (minimal coordinates: the hinge DOFs are
-the coordinates of one generic exudyn object whose dynamics :mod:`hingebody._tree` computes,
-loops closed by 6 equations each; see docs/benchmarks.md, "Minimal coordinates").
+Two engines solve the same car: ``"tree"`` (the default; minimal coordinates: the hinge DOFs
+are the coordinates of one generic exudyn object whose dynamics :mod:`hingebody._tree`
+computes, loops closed by 6 equations each) and ``"redundant"`` (rigid bodies on their own
+coordinates, joined by exudyn's joints); see docs/engine.md.
 """
 
 from __future__ import annotations
@@ -60,6 +60,10 @@ ENGINE_VARIABLE = "HINGEBODY_ENGINE"  # the environment's choice of engine where
 TREE_OBJECT = "generic"  # the tree engine's exudyn object: "generic" (ObjectGenericODE2) or "kinematic tree"
 
 
+class TreeUnsupported(ValueError):
+    """A vehicle the tree engine cannot build (the redundant engine can)."""
+
+
 @dataclass(frozen=True)
 class Dof:
     """One spring of the model: a hinge DOF or a wall contact."""
@@ -87,11 +91,13 @@ class CrashModel:
         What :func:`hingebody.load_vehicle` returns.
     scenario : str or Scenario, optional
         A scenario of the vehicle by name, or a Scenario; default the vehicle's first.
-    engine : {"redundant", "tree"}, optional
-        ``"redundant"`` (the default): rigid bodies on their own coordinates joined by joint
-        constraints. ``"tree"``: minimal coordinates, an exudyn kinematic tree whose joint
-        coordinates are the hinge deformations (opt-in until proven on every shipped vehicle).
-        Without it, the environment variable ``HINGEBODY_ENGINE`` chooses, else "redundant".
+    engine : {"tree", "redundant"}, optional
+        ``"tree"`` (the default): minimal coordinates, the hinge deformations are the joint
+        coordinates of one tree (a closure constraint per closed loop). ``"redundant"``: rigid
+        bodies on their own coordinates joined by joint constraints, the same car at half the
+        speed. Without it, the environment variable ``HINGEBODY_ENGINE`` chooses, else the
+        tree engine, or the redundant one for a vehicle the tree cannot build (a guided body
+        that is a joint's child).
 
     Notes
     -----
@@ -114,9 +120,15 @@ class CrashModel:
         expect(scenario, (str, Scenario), "scenario", none=True)
         self.vehicle = vehicle
         self.scenario = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
-        self.engine = _engine(engine)
+        self.engine, chosen = _engine(engine)
         if self.engine == "tree":
-            self._build_tree()
+            try:
+                self._build_tree()
+            except TreeUnsupported:
+                if chosen:
+                    raise
+                self.engine = "redundant"  # the default: the engine that can build it
+                self._build()
         else:
             self._build()
 
@@ -216,10 +228,10 @@ class CrashModel:
         coordinate or the difference of two, exudyn's coordinate springs on a constant mass
         matrix (slides only) or on exudyn's ``ObjectKinematicTree`` (a tree that rotates)."""
         v, sc = self.vehicle, self.scenario
+        plan = self._plan = _TreePlan(v, sc.speed)  # (before any exudyn item: it may refuse the vehicle)
         self._sc = exu.SystemContainer()
         mbs = self.mbs = self._sc.AddSystem()
         weakref.finalize(self, _release, self._sc, mbs)
-        plan = self._plan = _TreePlan(v, sc.speed)
         g = [0.0, 0.0, -9.81] if sc.gravity else [0.0, 0.0, 0.0]
         self.wall_x = max(c.point[0] + c.radius for c in v.contacts) + sc.gap
         plan.add_contacts(v, self.wall_x)
@@ -666,14 +678,14 @@ class _TreePlan:
             elif j.kind == "rigid":
                 coords[j.name] = []
             else:
-                raise ValueError(f"the tree engine has no joint of kind {j.kind!r}")
+                raise TreeUnsupported(f"the tree engine has no joint of kind {j.kind!r}; use engine='redundant'")
             return link
 
         for b in v.bodies:
             if b.name in is_child:
                 if b.guide != "free":
-                    raise ValueError(f"the tree engine cannot guide body '{b.name}' along {b.guide}: it is a joint's "
-                                     f"child; use engine='redundant'")
+                    raise TreeUnsupported(f"the tree engine cannot guide body '{b.name}' along {b.guide}: it is a "
+                                          f"joint's child; use engine='redundant'")
                 continue
             if b.guide == "x":
                 link = self._add(_PRISMATIC_X, -1, np.eye(3), b.cog)
@@ -708,7 +720,7 @@ class _TreePlan:
                         queue.append(j.child)
         missing = [b.name for b in v.bodies if b.name not in placed]
         if missing:
-            raise ValueError(f"the tree engine found no root (a body that is no joint's child) for "
+            raise TreeUnsupported(f"the tree engine found no root (a body that is no joint's child) for "
                              f"{', '.join(missing)}; use engine='redundant'")
         # the DOFs in the redundant engine's order, and the crosses in its order
         self.dofs: list[Dof] = []
@@ -1237,14 +1249,17 @@ def simulate(vehicle: Vehicle, scenario: str | Scenario | None = None, *,
     """
     return CrashModel(vehicle, scenario, engine=engine).run(scales, progress=progress)
 
-def _engine(engine: str | None) -> str:
-    """The engine asked for, else the environment's (``HINGEBODY_ENGINE``), else "redundant"."""
+def _engine(engine: str | None) -> tuple[str, bool]:
+    """The engine asked for, else the environment's (``HINGEBODY_ENGINE``), else "tree"; and
+    whether it was asked for."""
     where = "engine"
     if engine is None:
-        engine, where = os.environ.get(ENGINE_VARIABLE, "redundant") or "redundant", ENGINE_VARIABLE
+        engine, where = os.environ.get(ENGINE_VARIABLE) or None, ENGINE_VARIABLE
+        if engine is None:
+            return "tree", False
     if not isinstance(engine, str) or engine not in ENGINES:
         raise ValueError(f"{where} must be one of {', '.join(ENGINES)}, got {engine!r}")
-    return engine
+    return engine, True
 
 
 def _model(vehicle: Vehicle, scenario: Scenario, engine: str) -> CrashModel:

@@ -92,15 +92,22 @@ TIMEOUT = 300.0  # [s] a painter that takes longer is killed and its part drawn 
 
 
 class Painters:
-    """The pictures of one run: ``draw(result, folder)`` once, then ``close()`` (or use ``with``)."""
+    """The pictures of one run: ``draw(result, folder)`` (or ``start`` it, do other work, then
+    ``finish``) once, then ``close()`` (or use ``with``)."""
 
     def __init__(self, vehicle: Vehicle, frames_ms: list[float] | None = None, gif: bool = False):
         self.vehicle, self.frames_ms, self.gif = vehicle, frames_ms, gif
         self._parts = split(vehicle, frames_ms, gif)
         self._jobs = _fork_all(self._parts, vehicle, frames_ms, gif)
+        self._started: tuple | None = None
 
     def draw(self, result: CrashResult, folder: Path) -> None:
         """Every picture of ``result`` into ``folder``; a painter's error is raised from this process."""
+        self.start(result, folder)
+        self.finish()
+
+    def start(self, result: CrashResult, folder: Path) -> None:
+        """Hand the painters ``result`` and return; :meth:`finish` waits for their pictures."""
         jobs, self._jobs = self._jobs, []
         sent = []
         for proc, conn in jobs:
@@ -109,6 +116,13 @@ class Painters:
                 sent.append(True)
             except OSError:  # it died before it was given its part
                 sent.append(False)
+        self._started = (jobs, sent, result, folder)
+
+    def finish(self) -> None:
+        """Wait for the pictures :meth:`start` asked for; draw here what a painter did not."""
+        if self._started is None:
+            return
+        (jobs, sent, result, folder), self._started = self._started, None
         done = [ok and _joined(proc) for ok, (proc, _) in zip(sent, jobs)] if jobs else [False] * len(self._parts)
         for conn in (c for _, c in jobs):
             conn.close()

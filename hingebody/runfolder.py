@@ -59,17 +59,21 @@ def write_run(result: CrashResult, vehicle: Vehicle, out: str | Path, *, picture
         with Painters(vehicle, frames_ms, gif) as own:
             return write_run(result, vehicle, out, painters=own)
     with atomic_folder(out, marker=MARKER) as tmp:
-        _csv(tmp / "traces.csv", {"time [s]": result.time, **result.channels})
-        hinge_cols = {"time [s]": result.time}
-        for name, traces in result.hinges.items():
-            hinge_cols.update({f"{name}: {k}": np.asarray(v, dtype=float) for k, v in traces.items()})
-        _csv(tmp / "hinges.csv", hinge_cols)
-        rows, cols = result.cells.shape[1:]
-        _csv(tmp / "cells.csv", {"time [s]": result.time, **{
-            f"cell r{r + 1}c{c + 1} force [N]": result.cells[:, r, c] for r in range(rows) for c in range(cols)}})
-        (tmp / "summary.json").write_text(json.dumps(summary_dict(result), indent=2) + "\n")
         if painters is not None:
-            painters.draw(result, tmp)
+            painters.start(result, tmp)  # they draw while the tables are written
+        try:
+            _csv(tmp / "traces.csv", {"time [s]": result.time, **result.channels})
+            hinge_cols = {"time [s]": result.time}
+            for name, traces in result.hinges.items():
+                hinge_cols.update({f"{name}: {k}": np.asarray(v, dtype=float) for k, v in traces.items()})
+            _csv(tmp / "hinges.csv", hinge_cols)
+            rows, cols = result.cells.shape[1:]
+            _csv(tmp / "cells.csv", {"time [s]": result.time, **{
+                f"cell r{r + 1}c{c + 1} force [N]": result.cells[:, r, c] for r in range(rows) for c in range(cols)}})
+            (tmp / "summary.json").write_text(json.dumps(summary_dict(result), indent=2) + "\n")
+        finally:
+            if painters is not None:
+                painters.finish()  # before the folder is kept, or removed on an error
         names = sorted(f.name for f in tmp.iterdir())
     return [out / n for n in names]
 

@@ -292,15 +292,27 @@ def test_user_functions_see_the_coordinates_exudyn_hands_them(gcm):
 def test_engine_is_chosen_by_argument_or_environment(monkeypatch):
     v = hb.load_vehicle(ROOT / "vehicles" / "one_element")
     monkeypatch.delenv("HINGEBODY_ENGINE", raising=False)  # the suite may run with it set
-    assert CrashModel(v).engine == "redundant"
-    monkeypatch.setenv("HINGEBODY_ENGINE", "tree")
     assert CrashModel(v).engine == "tree"
-    assert CrashModel(v, engine="redundant").engine == "redundant"
+    monkeypatch.setenv("HINGEBODY_ENGINE", "redundant")
+    assert CrashModel(v).engine == "redundant"
+    assert CrashModel(v, engine="tree").engine == "tree"
     with pytest.raises(ValueError, match="redundant, tree"):
         CrashModel(v, engine="minimal")
     monkeypatch.setenv("HINGEBODY_ENGINE", "fast")
     with pytest.raises(ValueError, match="HINGEBODY_ENGINE"):
         CrashModel(v)
+
+
+def test_a_vehicle_the_tree_cannot_build_runs_on_the_redundant_engine_by_default(gcm, monkeypatch):
+    """A guided body that is a joint's child has no place in a tree: by default the redundant
+    engine builds it; asked for by name, the tree engine refuses it and says what to do."""
+    child = next(j.child for j in gcm.joints)
+    v = replace(gcm, bodies=tuple(replace(b, guide="x") if b.name == child else b for b in gcm.bodies))
+    monkeypatch.delenv("HINGEBODY_ENGINE", raising=False)
+    assert CrashModel(v, "ece_r33").engine == "redundant"
+    assert CrashModel(gcm, "ece_r33").engine == "tree"
+    with pytest.raises(ValueError, match=f"cannot guide body '{child}'.*engine='redundant'"):
+        CrashModel(v, "ece_r33", engine="tree")
 
 
 def main() -> None:
