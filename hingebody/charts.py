@@ -7,6 +7,7 @@ renderer (no pyplot state, no layout engine that draws a figure twice).
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -84,14 +85,26 @@ def energies(result: CrashResult, path: Path) -> Path:
     return _save(fig, path)
 
 
+IDLE_SHARE = 1e-3  # a hinge whose work stays below this share of the busiest hinge's is listed, not drawn
+
+
+def drawn_hinges(result: CrashResult) -> list[str]:
+    """The hinge DOFs the sheets draw, in the result's order: those that did work, at least
+    :data:`IDLE_SHARE` of the busiest one's (all of them if none did)."""
+    work = {n: float(np.max(np.abs(h["work [J]"]))) for n, h in result.hinges.items()}
+    top = max(work.values(), default=0.0)
+    return [n for n, w in work.items() if w >= IDLE_SHARE * top] if top > 0 else list(work)
+
+
 _SHEET_STYLE: dict[Any, Any] = {"xtick.labelsize": 7, "ytick.labelsize": 7, "axes.titlesize": 8, "axes.labelsize": 7,
                 "axes.grid": True, "grid.alpha": 0.3}  # set once, not per axes: each call rebuilds the ticks
 
 
 def hinge_paths(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: int = 30,
                 sheets: list[int] | None = None) -> list[Path]:
-    """Force–deformation path of every hinge DOF over its (scaled) loading curves, ``per_sheet``
-    to a sheet: ``path`` itself, or ``NAME_1.png``, ``NAME_2.png``, … where one sheet is not enough.
+    """Force–deformation path of every hinge DOF that did work (:func:`drawn_hinges`; the others
+    are named at the foot of the last sheet) over its (scaled) loading curves, ``per_sheet`` to a
+    sheet: ``path`` itself, or ``NAME_1.png``, ``NAME_2.png``, … where one sheet is not enough.
     ``sheets`` draws only those (0-based)."""
     with rc_context(_SHEET_STYLE):
         return _hinge_sheets(result, vehicle, path, per_sheet, sheets)
@@ -100,7 +113,8 @@ def hinge_paths(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: in
 def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: int,
                   only: list[int] | None) -> list[Path]:
     laws = {j.name: j.laws for j in vehicle.joints} | {c.name: (c.law,) for c in vehicle.contacts}
-    names = list(result.hinges)
+    names = drawn_hinges(result)
+    idle = [n for n in result.hinges if n not in set(names)]
     sheets = []
     for s in range(0, len(names), per_sheet):
         if only is not None and s // per_sheet not in only:
@@ -108,9 +122,14 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
         chunk = names[s: s + per_sheet]
         cols = min(5, len(chunk))
         rows = math.ceil(len(chunk) / cols)
-        fig = figure(figsize=(3.2 * cols, 2.6 * rows))
-        fig.subplots_adjust(left=0.45 / (3.2 * cols), right=1 - 0.15 / (3.2 * cols), bottom=0.35 / (2.6 * rows),
-                            top=1 - 0.75 / (2.6 * rows), wspace=0.3, hspace=0.45)
+        last = s + per_sheet >= len(names)
+        note = textwrap.wrap(f"Not drawn, their work below {IDLE_SHARE:.1%} of the busiest hinge's ({len(idle)}, "
+                             f"in hinges.csv): " + ", ".join(idle), width=int(22 * 3.2 * cols)) if idle and last else []
+        foot = 0.35 + 0.13 * len(note)  # [in] the last row's tick labels, then the note
+        height = 2.6 * rows + foot - 0.35
+        fig = figure(figsize=(3.2 * cols, height))
+        fig.subplots_adjust(left=0.45 / (3.2 * cols), right=1 - 0.15 / (3.2 * cols), bottom=foot / height,
+                            top=1 - 0.75 / height, wspace=0.3, hspace=0.45)
         axes = fig.subplots(rows, cols, squeeze=False)
         for ax, name in zip(axes.flat, chunk):
             h = result.hinges[name]
@@ -141,6 +160,8 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
             ax.set_visible(False)
         fig.suptitle(f"{result.vehicle}: hinge force over deformation, moment over rotation (dashed: loading "
                      "curve)", fontsize=10)
+        if note:
+            fig.text(0.01, 0.06 / height, "\n".join(note), fontsize=7, va="bottom")
         sheets.append(_save(fig, path.with_name(f"{path.stem}_{s // per_sheet + 1}{path.suffix}")
                             if len(names) > per_sheet else path))
     return sheets

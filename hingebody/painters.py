@@ -2,8 +2,10 @@
 
 ``Painters(vehicle)`` forks them early, before the crash is run, so that they load matplotlib
 while the crash is solved; ``draw(result, folder)`` hands them the result (through a pipe) and
-waits. Where forking is not safe or not possible (not Linux, one core, a daemonic pool worker,
-another thread running) or a painter fails, the pictures are drawn in this process instead.
+waits. Each painter shares the pictures out as the others do (:func:`split`, from the result:
+the hinge sheets draw the hinges that did work) and draws its part. Where forking is not safe
+or not possible (not Linux, one core, a daemonic pool worker, another thread running) or a
+painter fails, the pictures are drawn in this process instead.
 """
 
 from __future__ import annotations
@@ -15,13 +17,11 @@ from .result import CrashResult
 from .vehicle import Vehicle
 
 
-def _hinge_sheet(k: int, last: bool) -> Callable:
-    """Hinge sheet ``k``; the last one also draws any sheet beyond it."""
+def _hinge_sheet(k: int) -> Callable:
+    """Hinge sheet ``k``."""
     def draw(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
         from . import charts
-        n = -(-len(result.hinges) // SHEET_PANELS)
-        charts.hinge_paths(result, vehicle, folder / "hinges.png", per_sheet=SHEET_PANELS,
-                           sheets=list(range(k, n)) if last else [k])
+        charts.hinge_paths(result, vehicle, folder / "hinges.png", per_sheet=SHEET_PANELS, sheets=[k])
     return draw
 
 
@@ -55,19 +55,16 @@ SHEET_PANELS = 30  # hinge DOFs per sheet (matplotlib is not imported here: the 
 # sequence 0.2 s a frame), only to share the pictures out evenly
 PANEL, FRAME = 0.034, 0.2
 COST: dict[Callable, float] = {_pulses: 0.3, _energies: 0.2, _load_paths: 0.4, _animation: 10.0}
+PARTS = 2  # painters
 
 
-def hinge_panels(vehicle: Vehicle) -> int:
-    """The hinge DOFs a run reports (``CrashResult.hinges``): one per joint law, a wall contact each."""
-    return sum(len(j.hinge_names) for j in vehicle.joints) + len(vehicle.contacts)
-
-
-def split(vehicle: Vehicle, frames_ms, gif: bool, parts: int = 2) -> list[list[Callable]]:
+def split(result: CrashResult, frames_ms, gif: bool, parts: int = PARTS) -> list[list[Callable]]:
     """Every picture of a run, shared out into ``parts`` lists of about equal drawing time (the
     longest first, each to the least loaded part); a hinge sheet is a picture of its own."""
-    panels = hinge_panels(vehicle)
+    from .charts import drawn_hinges  # (in a painter, or where the pictures are drawn anyway)
+    panels = len(drawn_hinges(result))
     n = max(1, -(-panels // SHEET_PANELS))
-    jobs = [(_hinge_sheet(k, k == n - 1), PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
+    jobs = [(_hinge_sheet(k), PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
     jobs += [(f, COST[f]) for f in (_pulses, _energies, _load_paths)]
     if frames_ms:
         jobs.append((_sequence, FRAME * (1 + len(frames_ms))))
@@ -97,8 +94,7 @@ class Painters:
 
     def __init__(self, vehicle: Vehicle, frames_ms: list[float] | None = None, gif: bool = False):
         self.vehicle, self.frames_ms, self.gif = vehicle, frames_ms, gif
-        self._parts = split(vehicle, frames_ms, gif)
-        self._jobs = _fork_all(self._parts, vehicle, frames_ms, gif)
+        self._jobs = _fork_all(vehicle, frames_ms, gif)
         self._started: tuple | None = None
 
     def draw(self, result: CrashResult, folder: Path) -> None:
@@ -123,12 +119,13 @@ class Painters:
         if self._started is None:
             return
         (jobs, sent, result, folder), self._started = self._started, None
-        done = [ok and _joined(proc) for ok, (proc, _) in zip(sent, jobs)] if jobs else [False] * len(self._parts)
+        done = [ok and _joined(proc) for ok, (proc, _) in zip(sent, jobs)] if jobs else [False] * PARTS
         for conn in (c for _, c in jobs):
             conn.close()
-        for part, ok in zip(self._parts, done):
-            if not ok:
-                _draw_part(part, result, self.vehicle, folder, self.frames_ms, self.gif)
+        if not all(done):
+            for part, ok in zip(split(result, self.frames_ms, self.gif), done):
+                if not ok:
+                    _draw_part(part, result, self.vehicle, folder, self.frames_ms, self.gif)
 
     def close(self) -> None:
         """End painters that were never given a run."""
@@ -144,8 +141,8 @@ class Painters:
         self.close()
 
 
-def _fork_all(parts: list[list[Callable]], vehicle: Vehicle, frames_ms, gif: bool) -> list:
-    """A painter process per part, with its pipe end, or none at all. The painters share this process's
+def _fork_all(vehicle: Vehicle, frames_ms, gif: bool) -> list:
+    """A painter process per part (:data:`PARTS`), with its pipe end, or none at all. The painters share this process's
     memory as it was at the fork (the vehicle is not pickled); only the result goes through the pipe."""
     import multiprocessing
     import os
@@ -160,10 +157,10 @@ def _fork_all(parts: list[list[Callable]], vehicle: Vehicle, frames_ms, gif: boo
         return []
     ctx = multiprocessing.get_context("fork")
     jobs: list[tuple] = []
-    for part in parts:
+    for index in range(PARTS):
         ours, theirs = ctx.Pipe()
         parent_ends = [ours] + [c for _, c in jobs]  # closed in the child: else its recv() never sees EOF
-        proc = ctx.Process(target=_paint, args=(theirs, parent_ends, part, vehicle, frames_ms, gif), daemon=True)
+        proc = ctx.Process(target=_paint, args=(theirs, parent_ends, index, vehicle, frames_ms, gif), daemon=True)
         try:
             proc.start()
         except OSError:  # no process to spare: draw here
@@ -176,8 +173,8 @@ def _fork_all(parts: list[list[Callable]], vehicle: Vehicle, frames_ms, gif: boo
     return jobs
 
 
-def _paint(conn, parent_ends: list, part: list[Callable], vehicle: Vehicle, frames_ms, gif: bool) -> None:
-    """A painter: load matplotlib, wait for a run, draw its part; die with the parent (Linux)."""
+def _paint(conn, parent_ends: list, index: int, vehicle: Vehicle, frames_ms, gif: bool) -> None:
+    """A painter: load matplotlib, wait for a run, draw part ``index``; die with the parent (Linux)."""
     import ctypes
     import signal
     for end in parent_ends:
@@ -192,7 +189,7 @@ def _paint(conn, parent_ends: list, part: list[Callable], vehicle: Vehicle, fram
         result, folder = conn.recv()
     except EOFError:  # closed unused
         return
-    _draw_part(part, result, vehicle, Path(folder), frames_ms, gif)
+    _draw_part(split(result, frames_ms, gif)[index], result, vehicle, Path(folder), frames_ms, gif)
 
 
 def _joined(proc, timeout: float = TIMEOUT) -> bool:

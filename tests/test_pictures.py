@@ -152,19 +152,47 @@ def test_a_hinge_sheet_drawn_alone_is_the_sheet_of_the_whole_set(frame3d, tmp_pa
     vehicle, result = frame3d
     (tmp_path / "all").mkdir()
     (tmp_path / "one").mkdir()
-    every = charts.hinge_paths(result, vehicle, tmp_path / "all" / "hinges.png", per_sheet=6)
-    alone = charts.hinge_paths(result, vehicle, tmp_path / "one" / "hinges.png", per_sheet=6, sheets=[1])
-    assert [p.name for p in every] == ["hinges_1.png", "hinges_2.png", "hinges_3.png"]  # 15 DOFs
+    per_sheet = -(-len(charts.drawn_hinges(result)) // 3)
+    every = charts.hinge_paths(result, vehicle, tmp_path / "all" / "hinges.png", per_sheet=per_sheet)
+    alone = charts.hinge_paths(result, vehicle, tmp_path / "one" / "hinges.png", per_sheet=per_sheet, sheets=[1])
+    assert [p.name for p in every] == ["hinges_1.png", "hinges_2.png", "hinges_3.png"]
     assert [p.name for p in alone] == ["hinges_2.png"]
     assert alone[0].read_bytes() == every[1].read_bytes()
 
 
-def test_pictures_are_shared_out_once_each_and_sheets_counted_as_the_engine_counts(vehicles_dir):
-    from hingebody.painters import hinge_panels, split
-    for path in sorted(vehicles_dir.glob("*/vehicle.toml")):
-        v = hb.load_vehicle(path)
-        assert hinge_panels(v) == len(hb.CrashModel(v).dofs), path  # the result's hinges are the model's DOFs
-    gcm = hb.load_vehicle(vehicles_dir / "gcm")
-    parts = split(gcm, [0.0, 50.0], gif=True)
+@pytest.fixture(scope="module")
+def gcm_run(vehicles_dir):
+    vehicle = hb.load_vehicle(vehicles_dir / "gcm")
+    return vehicle, hb.simulate(vehicle)
+
+
+def test_hinge_sheets_draw_the_hinges_that_did_work(gcm_run):
+    """A GCM frontal crash: the crush and bending hinges of the front end are drawn; hinges that
+    stayed elastic with next to no work are not (their work, the integral of force over
+    deformation, computed here from the traces)."""
+    from hingebody import charts
+    _, result = gcm_run
+    drawn = charts.drawn_hinges(result)
+    work = {}
+    for name, h in result.hinges.items():
+        x = h[next(k for k in h if k.startswith("deformation"))]
+        f = h[next(k for k in h if k.startswith("force"))]
+        work[name] = np.abs(np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(x))).max()  # trapezoidal ∫ f dx
+    top = max(work.values())
+    assert {"rail_crush_L", "rail_crush_R", "crash_box_L", "bumper_1"} <= set(drawn)
+    for name, w in work.items():
+        if name in drawn:
+            assert w > 0.5e-3 * top, name
+        else:
+            assert w < 2e-3 * top, name  # (the trapezoid against the engine's work: within a factor 2)
+    assert 10 < len(result.hinges) - len(drawn) < len(result.hinges) // 2
+
+
+def test_pictures_are_shared_out_once_each_and_sheets_counted_as_drawn(gcm_run):
+    from hingebody import charts
+    from hingebody.painters import SHEET_PANELS, split
+    _, result = gcm_run
+    parts = split(result, [0.0, 50.0], gif=True)
     jobs = [job for part in parts for job in part]
-    assert len(parts) == 2 and all(parts) and len(jobs) == len(set(jobs)) == 2 + 5  # 53 DOFs: two sheets
+    sheets = -(-len(charts.drawn_hinges(result)) // SHEET_PANELS)
+    assert len(parts) == 2 and all(parts) and len(jobs) == len(set(jobs)) == sheets + 5
