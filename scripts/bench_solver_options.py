@@ -1,4 +1,4 @@
-"""Benchmark: exudyn solver options on the GCM crash (figures for docs/benchmarks.md).
+"""Benchmark: exudyn solver options on the GCM crash (the time step of docs/engine.md).
 
     python scripts/bench_solver_options.py [--scenario ece_r33] [--repeat 2]
 
@@ -36,7 +36,7 @@ OPTIONS = {
 def run(vehicle, scenario, option: dict, repeat: int):
     sc = vehicle.scenario(scenario)
     if "step" in option:
-        sc = replace(sc, step=option["step"])
+        sc = replace(sc, step=option["step"], sample_rate=min(sc.sample_rate, 1.0 / option["step"]))
     model = CrashModel(vehicle, sc)
     for key, value in option.items():
         if key != "step":
