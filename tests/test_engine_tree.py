@@ -22,7 +22,7 @@ import pytest
 
 import hingebody as hb
 from hingebody import _tree
-from hingebody.engine import CrashModel
+from hingebody.engine import MASS_FACTOR, CrashModel
 from hingebody.metrics import ISO_DT, iso18571
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,19 +138,24 @@ def test_tree_rerun_is_bitwise_a_fresh_build(gcm, gcm_tree, r33_tree):
     assert not np.array_equal(again["energy hinges [J]"], r33_tree["energy hinges [J]"])
 
 
+def _generic_and_kinematic_tree(gcm) -> tuple[CrashModel, CrashModel]:
+    """The GCM's tree engine and the same tree on exudyn's own ObjectKinematicTree."""
+    from hingebody import engine
+    model = CrashModel(gcm, "ece_r33", engine="tree")
+    old, engine.TREE_OBJECT = engine.TREE_OBJECT, "kinematic tree"
+    try:
+        return model, CrashModel(gcm, "ece_r33", engine="tree")
+    finally:
+        engine.TREE_OBJECT = old
+
+
 def test_mass_matrix_and_inertia_forces_are_exudyns_kinematic_tree(gcm):
     """The compiled dynamics (composite bodies, Newton-Euler) against exudyn's own
     ObjectKinematicTree of the same links, at a random state: M·q̈ + h equals exudyn's
     residual without springs (its mass matrix times q̈ minus its right-hand side)."""
     import exudyn as exu
 
-    from hingebody import engine
-    model = CrashModel(gcm, "ece_r33", engine="tree")
-    old, engine.TREE_OBJECT = engine.TREE_OBJECT, "kinematic tree"
-    try:
-        ktree = CrashModel(gcm, "ece_r33", engine="tree")
-    finally:
-        engine.TREE_OBJECT = old
+    model, ktree = _generic_and_kinematic_tree(gcm)
     n = len(model._plan.jtype)
     rng = np.random.default_rng(1)
     q, qt = rng.normal(scale=0.1, size=n), rng.normal(scale=1.0, size=n)
@@ -183,13 +188,7 @@ def test_newton_residual_and_matrix_are_exudyns_kinematic_tree(gcm):
     matrix and inertia computed by exudyn) with the springs off."""
     import exudyn as exu
 
-    from hingebody import engine
-    model = CrashModel(gcm, "ece_r33", engine="tree")
-    old, engine.TREE_OBJECT = engine.TREE_OBJECT, "kinematic tree"
-    try:
-        ktree = CrashModel(gcm, "ece_r33", engine="tree")
-    finally:
-        engine.TREE_OBJECT = old
+    model, ktree = _generic_and_kinematic_tree(gcm)
     ktree.mbs.SetObjectParameter(ktree._tree, "forceUserFunction", 0)
     model._stepper.coef = np.zeros_like(model._stepper.coef)
     n = len(model._plan.jtype)
@@ -214,7 +213,7 @@ def test_newton_residual_and_matrix_are_exudyns_kinematic_tree(gcm):
         out.append((residual, solver.GetSystemJacobian()[:n, :n].copy(), (1 - solver.alphaM) / (1 - solver.alphaF)))
         solver.FinalizeSolver(mbs, m._settings)
     (r, J, factor), (r_kt, J_kt, _) = out
-    assert engine.MASS_FACTOR == pytest.approx(factor, rel=1e-14)
+    assert MASS_FACTOR == pytest.approx(factor, rel=1e-14)
     assert np.abs(r - r_kt).max() < 1e-9 * np.abs(r_kt).max()
     assert np.abs(J - J_kt).max() < 1e-8 * np.abs(J_kt).max()
     # the initial mass matrix alone would be a different Newton matrix
