@@ -61,8 +61,8 @@ PARTS = 2  # painters
 def split(result: CrashResult, frames_ms, gif: bool, parts: int = PARTS) -> list[list[Callable]]:
     """Every picture of a run, shared out into ``parts`` lists of about equal drawing time (the
     longest first, each to the least loaded part); a hinge sheet is a picture of its own."""
-    from .charts import drawn_hinges  # (in a painter, or where the pictures are drawn anyway)
-    panels = len(drawn_hinges(result))
+    from .charts import hinge_panels  # (in a painter, or where the pictures are drawn anyway)
+    panels = len(hinge_panels(result))
     n = max(1, -(-panels // SHEET_PANELS))
     jobs = [(_hinge_sheet(k), PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
     jobs += [(f, COST[f]) for f in (_pulses, _energies, _load_paths)]

@@ -152,7 +152,7 @@ def test_a_hinge_sheet_drawn_alone_is_the_sheet_of_the_whole_set(frame3d, tmp_pa
     vehicle, result = frame3d
     (tmp_path / "all").mkdir()
     (tmp_path / "one").mkdir()
-    per_sheet = -(-len(charts.drawn_hinges(result)) // 3)
+    per_sheet = -(-len(charts.hinge_panels(result)) // 3)
     every = charts.hinge_paths(result, vehicle, tmp_path / "all" / "hinges.png", per_sheet=per_sheet)
     alone = charts.hinge_paths(result, vehicle, tmp_path / "one" / "hinges.png", per_sheet=per_sheet, sheets=[1])
     assert [p.name for p in every] == ["hinges_1.png", "hinges_2.png", "hinges_3.png"]
@@ -188,11 +188,25 @@ def test_hinge_sheets_draw_the_hinges_that_did_work(gcm_run):
     assert 10 < len(result.hinges) - len(drawn) < len(result.hinges) // 2
 
 
+def test_a_left_and_right_pair_shares_a_panel(gcm_run):
+    """Mirror hinges (tokens L and R swapped) that both did work share a panel; every drawn hinge
+    is in exactly one panel, in the result's order."""
+    from hingebody import charts
+    _, result = gcm_run
+    panels = charts.hinge_panels(result)
+    assert ("rail_crush_L", "rail_crush_R") in panels and ("engine_mount_L", "engine_mount_R") in panels
+    assert ("bumper_1",) in panels and ("dash",) in panels
+    flat = [n for p in panels for n in p]
+    assert sorted(flat) == sorted(charts.drawn_hinges(result)) and len(flat) == len(set(flat))
+    assert all(len(p) == 1 or p[1] == charts._mirror(p[0]) for p in panels)
+    assert charts._mirror("a_L_b:L") == "a_R_b:R" and charts._mirror("LR_x") == "LR_x"
+
+
 def test_pictures_are_shared_out_once_each_and_sheets_counted_as_drawn(gcm_run):
     from hingebody import charts
     from hingebody.painters import SHEET_PANELS, split
     _, result = gcm_run
     parts = split(result, [0.0, 50.0], gif=True)
     jobs = [job for part in parts for job in part]
-    sheets = -(-len(charts.drawn_hinges(result)) // SHEET_PANELS)
+    sheets = -(-len(charts.hinge_panels(result)) // SHEET_PANELS)
     assert len(parts) == 2 and all(parts) and len(jobs) == len(set(jobs)) == sheets + 5
