@@ -4,7 +4,8 @@ Prints wall and CPU time of whole CLI runs (best of ``--repeat``) and, in one pr
 time goes: imports, the crash, the CSVs, each picture (CPU seconds, so a busy machine inflates
 them less than wall time). Compare two trees with ``--code``::
 
-    python scripts/bench_out.py                          # this tree
+    python scripts/bench_out.py                          # this tree, the README's command (6 frames)
+    python scripts/bench_out.py --frames ""              # without the deformation sequence
     python scripts/bench_out.py --code /path/to/other/tree
 """
 
@@ -52,11 +53,11 @@ print(json.dumps(marks))
 """
 
 
-def cli_run(code: Path, vehicle: str, out: Path) -> tuple[float, float]:
+def cli_run(code: Path, vehicle: str, out: Path, frames: str) -> tuple[float, float]:
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "hingebody.cli", "simulate", vehicle, "--out", str(out),
-                    "--frames", "0,20,40,60,80,100"], cwd=code, check=True, capture_output=True)
+                    *(["--frames", frames] if frames else [])], cwd=code, check=True, capture_output=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -67,12 +68,13 @@ def main() -> None:
     ap.add_argument("--code", type=Path, default=Path(__file__).resolve().parents[1], help="source tree to time")
     ap.add_argument("--vehicle", default="vehicles/gcm")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--frames", default="0,20,40,60,80,100", help='the --frames of the runs ("": none)')
     args = ap.parse_args()
     code = args.code.resolve()
-    print(f"{code}: hingebody simulate {args.vehicle} --out DIR --frames 0,20,40,60,80,100 "
-          f"({os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f})")
+    print(f"{code}: hingebody simulate {args.vehicle} --out DIR" + (f" --frames {args.frames}" if args.frames else "")
+          + f" ({os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f})")
     with tempfile.TemporaryDirectory() as tmp:
-        runs = [cli_run(code, args.vehicle, Path(tmp) / f"run{i}") for i in range(args.repeat)]
+        runs = [cli_run(code, args.vehicle, Path(tmp) / f"run{i}", args.frames) for i in range(args.repeat)]
         print("end to end: " + ", ".join(f"wall {w:.2f} s / CPU {c:.2f} s" for w, c in runs)
               + f"; best wall {min(w for w, _ in runs):.2f} s")
         p = subprocess.run([sys.executable, "-c", PHASES, args.vehicle, str(Path(tmp) / "phases")], cwd=code,
