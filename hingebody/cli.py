@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import warnings
 from contextlib import nullcontext
@@ -429,5 +430,15 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The ``hingebody`` command: :func:`main`, then the process ends without tearing the interpreter
+    down (0.2–0.3 s of module finalizers: numba's LLVM, exudyn). Every file is closed and every
+    painter joined by then; the output streams are flushed here."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

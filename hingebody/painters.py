@@ -50,11 +50,11 @@ def _animation(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, g
     drawings.animation(result, vehicle, folder / "animation.gif")
 
 
-SHEET_PANELS = 30  # hinge DOFs per sheet (matplotlib is not imported here: the painters load it)
-# drawing time [s] of each picture on 2 GHz-class cores (GCM: hinge sheets 0.034 s a panel, the
-# sequence 0.2 s a frame), only to share the pictures out evenly
-PANEL, FRAME = 0.034, 0.2
-COST: dict[Callable, float] = {_pulses: 0.3, _energies: 0.2, _load_paths: 0.4, _animation: 10.0}
+SHEET_PANELS = 30  # hinge panels per sheet (matplotlib is not imported here: the painters load it)
+# drawing time [s] of each picture on 2 GHz-class cores (GCM: a hinge sheet 0.12 s and 0.037 s a
+# panel, the sequence 0.16 s a frame; scripts/bench_out.py), only to share the pictures out evenly
+SHEET, PANEL, FRAME = 0.12, 0.037, 0.16
+COST: dict[Callable, float] = {_pulses: 0.25, _energies: 0.17, _load_paths: 0.37, _animation: 10.0}
 PARTS = 2  # painters
 
 
@@ -64,7 +64,7 @@ def split(result: CrashResult, frames_ms, gif: bool, parts: int = PARTS) -> list
     from .charts import hinge_panels  # (in a painter, or where the pictures are drawn anyway)
     panels = len(hinge_panels(result))
     n = max(1, -(-panels // SHEET_PANELS))
-    jobs = [(_hinge_sheet(k), PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
+    jobs = [(_hinge_sheet(k), SHEET + PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
     jobs += [(f, COST[f]) for f in (_pulses, _energies, _load_paths)]
     if frames_ms:
         jobs.append((_sequence, FRAME * (1 + len(frames_ms))))
