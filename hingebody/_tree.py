@@ -690,15 +690,9 @@ def _closures(q, tree, work, closures, res):
 
 
 @njit(cache=True)
-def packed_mass(q, ib, fb):
-    """:func:`mass_matrix` on the packed model."""
-    tree, body, _, _, _, work, scratch, _, res = _views(ib, fb)
-    return mass_matrix(q, tree, body, work, scratch, res[0])
-
-
-@njit(cache=True)
 def packed_reference_mass(q, ib, fb):
-    """The mass matrix at ``q`` as the packed model's ``M0`` (see :func:`packed_forces`); a copy."""
+    """The mass matrix at ``q`` (:func:`mass_matrix`), kept as the packed model's ``M0`` (see
+    :func:`packed_forces`); a copy."""
     tree, body, _, _, _, work, scratch, _, res = _views(ib, fb)
     res[7][:, :] = mass_matrix(q, tree, body, work, scratch, res[0])
     return res[7].copy()
@@ -720,17 +714,20 @@ def packed_jacobian(q, qt, coef, fq, fqt, fm, ib, fb):
 
 
 @njit(cache=True)
+def _same(a, b):
+    """Whether the first ``b.size`` entries of ``a`` equal ``b``: a kept value's state."""
+    for i in range(b.size):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def packed_read(q, qt, rated, ib, fb):
     """:func:`read` on the packed model (new arrays), the rates zero where not ``rated``; the DOFs'
     state kept by the force function if that was at the same (q, q̇) (a converged Newton solve
     ends with a residual at its solution)."""
-    qr, qtr = _f1(ib, fb, _QR), _f1(ib, fb, _QTR)
-    kept = True
-    for i in range(qr.size):
-        if q[i] != qr[i] or qt[i] != qtr[i]:
-            kept = False
-            break
-    if kept:
+    if _same(q, _f1(ib, fb, _QR)) and _same(qt, _f1(ib, fb, _QTR)):
         x, xt = _f1(ib, fb, _X).copy(), _f1(ib, fb, _XT).copy()
     else:
         tree, _, _, springs, (coord, csign, spring_of), work, _, _, _ = _views(ib, fb)
@@ -747,12 +744,10 @@ def packed_closure(q, k, ib, fb):
     tree's coordinates come first in ``q``): kept from the last evaluation if that was at the same
     ``q`` (the force function evaluates them with the frames it computes)."""
     qc = _f1(ib, fb, _QC)
-    for i in range(qc.size):
-        if q[i] != qc[i]:
-            tree, _, _, _, _, work, scratch, closures, res = _views(ib, fb)
-            R, o, w, v, al, a, u = work
-            zero = scratch[0]
-            frames(q[:qc.size], zero, zero[:0], tree[0], tree[1], tree[2], tree[3], R, o, w, v, al, a, u)
-            _closures(q[:qc.size], tree, work, closures, res)
-            break
+    if not _same(q, qc):
+        tree, _, _, _, _, work, scratch, closures, res = _views(ib, fb)
+        R, o, w, v, al, a, u = work
+        zero = scratch[0]
+        frames(q[:qc.size], zero, zero[:0], tree[0], tree[1], tree[2], tree[3], R, o, w, v, al, a, u)
+        _closures(q[:qc.size], tree, work, closures, res)
     return _f2(ib, fb, _C)[k], _f3(ib, fb, _CJ)[k]

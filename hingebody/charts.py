@@ -134,6 +134,7 @@ def hinge_paths(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: in
 
 def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: int,
                   only: list[int] | None) -> list[Path]:
+    laws = {j.name: j.laws for j in vehicle.joints} | {c.name: (c.law,) for c in vehicle.contacts}
     panels = hinge_panels(result)
     drawn = {n for p in panels for n in p}
     idle = [n for n in result.hinges if n not in drawn]
@@ -154,7 +155,7 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
                             top=1 - 0.75 / height, wspace=0.3, hspace=0.45)
         axes = fig.subplots(rows, cols, squeeze=False)
         for ax, panel in zip(axes.flat, chunk):
-            _hinge_panel(ax, result, vehicle, panel)
+            _hinge_panel(ax, result, vehicle, laws, panel)
         for ax in list(axes.flat)[len(chunk):]:
             ax.set_visible(False)
         fig.suptitle(f"{result.vehicle}: hinge force over deformation, moment over rotation (dashed: loading "
@@ -166,9 +167,9 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
     return sheets
 
 
-def _hinge_panel(ax, result: CrashResult, vehicle: Vehicle, panel: tuple[str, ...]) -> None:
-    """One panel: the paths of its hinges (a pair: left solid, right dotted) over their curves."""
-    laws = {j.name: j.laws for j in vehicle.joints} | {c.name: (c.law,) for c in vehicle.contacts}
+def _hinge_panel(ax, result: CrashResult, vehicle: Vehicle, laws: dict, panel: tuple[str, ...]) -> None:
+    """One panel: the paths of its hinges (a pair: left solid, right dotted) over their ``laws``'
+    curves (by joint or contact name)."""
     fl = 1e3  # plot kN or kN*m
     drawn: list[tuple] = []  # the curves drawn, not drawn twice
     for i, name in enumerate(panel):

@@ -301,7 +301,7 @@ class CrashModel:
             zero = np.zeros(n)
             h = _tree.inertial_forces(zero, zero, zero, kin.tree, kin.body_inertia, kin.gravity, kin.work,
                                       kin.scratch, np.zeros(n))
-            mbs.SetObjectParameter(self._tree, "massMatrix", _tree.packed_mass(zero, *kin.packed).copy())
+            mbs.SetObjectParameter(self._tree, "massMatrix", _tree.packed_reference_mass(zero, *kin.packed))
             mbs.SetObjectParameter(self._tree, "forceVector", (-h).tolist())
         m_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=mbs.AddNode(NodePointGround()), coordinate=0))
         coordinate = [mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=i)) for i in range(n)]

@@ -160,7 +160,7 @@ def test_mass_matrix_and_inertia_forces_are_exudyns_kinematic_tree(gcm):
     rng = np.random.default_rng(1)
     q, qt = rng.normal(scale=0.1, size=n), rng.normal(scale=1.0, size=n)
     kin = model._kin
-    ours = _tree.packed_mass(q, *kin.packed).copy()
+    ours = _tree.packed_reference_mass(q, *kin.packed)
     h = _tree.inertial_forces(q, qt, np.zeros(n), kin.tree, kin.body_inertia, kin.gravity, kin.work,
                               tuple(a.copy() for a in kin.scratch), np.zeros(n))
     mbs = ktree.mbs
@@ -217,7 +217,7 @@ def test_newton_residual_and_matrix_are_exudyns_kinematic_tree(gcm):
     assert np.abs(r - r_kt).max() < 1e-9 * np.abs(r_kt).max()
     assert np.abs(J - J_kt).max() < 1e-8 * np.abs(J_kt).max()
     # the initial mass matrix alone would be a different Newton matrix
-    M0 = _tree.packed_mass(np.zeros(n), *model._kin.packed)
+    M0 = _tree.packed_reference_mass(np.zeros(n), *model._kin.packed)
     assert np.abs(factor * M0 - J_kt).max() > 1e-3 * np.abs(J_kt).max()
 
 
