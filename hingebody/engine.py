@@ -39,7 +39,7 @@ from exudyn.utilities import (
 )
 
 from . import _kinematics, _lawkernel, _tree
-from .errors import SimulationError, expect
+from .errors import InputError, SimulationError, expect
 from .laws import HingeLaw, LawBank, Variation, varied
 from .result import CrashResult, RawRun, build_result
 from .vehicle import RANGES, Scenario, Vehicle
@@ -60,8 +60,8 @@ ENGINE_VARIABLE = "HINGEBODY_ENGINE"  # the environment's choice of engine where
 TREE_OBJECT = "generic"  # the tree engine's exudyn object: "generic" (ObjectGenericODE2) or "kinematic tree"
 
 
-class TreeUnsupported(ValueError):
-    """A vehicle the tree engine cannot build (the redundant engine can)."""
+class TreeUnsupported(InputError):
+    """A vehicle the tree engine, asked for by name, cannot build (the redundant engine can)."""
 
 
 @dataclass(frozen=True)
@@ -678,14 +678,15 @@ class _TreePlan:
             elif j.kind == "rigid":
                 coords[j.name] = []
             else:
-                raise TreeUnsupported(f"the tree engine has no joint of kind {j.kind!r}; use engine='redundant'")
+                raise TreeUnsupported(f"the tree engine has no joint of kind {j.kind!r}; use engine='redundant' "
+                                      f"(HINGEBODY_ENGINE=redundant)")
             return link
 
         for b in v.bodies:
             if b.name in is_child:
                 if b.guide != "free":
                     raise TreeUnsupported(f"the tree engine cannot guide body '{b.name}' along {b.guide}: it is a "
-                                          f"joint's child; use engine='redundant'")
+                                          f"joint's child; use engine='redundant' (HINGEBODY_ENGINE=redundant)")
                 continue
             if b.guide == "x":
                 link = self._add(_PRISMATIC_X, -1, np.eye(3), b.cog)
@@ -721,7 +722,7 @@ class _TreePlan:
         missing = [b.name for b in v.bodies if b.name not in placed]
         if missing:
             raise TreeUnsupported(f"the tree engine found no root (a body that is no joint's child) for "
-                             f"{', '.join(missing)}; use engine='redundant'")
+                                  f"{', '.join(missing)}; use engine='redundant' (HINGEBODY_ENGINE=redundant)")
         # the DOFs in the redundant engine's order, and the crosses in its order
         self.dofs: list[Dof] = []
         self.coord: list[int] = []
@@ -1257,6 +1258,8 @@ def _engine(engine: str | None) -> tuple[str, bool]:
         engine, where = os.environ.get(ENGINE_VARIABLE) or None, ENGINE_VARIABLE
         if engine is None:
             return "tree", False
+        if engine not in ENGINES:  # the user's environment: an input error, one line from the CLI
+            raise InputError(f"must be one of {', '.join(ENGINES)}, got {engine!r}", key=ENGINE_VARIABLE)
     if not isinstance(engine, str) or engine not in ENGINES:
         raise ValueError(f"{where} must be one of {', '.join(ENGINES)}, got {engine!r}")
     return engine, True

@@ -13,6 +13,7 @@ vehicle and scenario.
 
 from __future__ import annotations
 
+import shutil
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -300,6 +301,28 @@ def test_engine_is_chosen_by_argument_or_environment(monkeypatch):
     monkeypatch.setenv("HINGEBODY_ENGINE", "fast")
     with pytest.raises(ValueError, match="HINGEBODY_ENGINE"):
         CrashModel(v)
+
+
+def test_a_bad_engine_choice_is_one_line_from_the_cli(gcm, tmp_path, monkeypatch, capsys):
+    """A wrong HINGEBODY_ENGINE, and the tree engine asked for a vehicle it cannot build, end in
+    one line naming what to set, exit code 2, no traceback."""
+    from hingebody.cli import main
+    monkeypatch.setenv("HINGEBODY_ENGINE", "fast")
+    assert main(["simulate", str(ROOT / "vehicles" / "one_element"), "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "hingebody: error: HINGEBODY_ENGINE: must be one of redundant, tree, got 'fast'"
+    child = next(j.child for j in gcm.joints)
+    folder = tmp_path / "car"
+    shutil.copytree(ROOT / "vehicles" / "gcm", folder)
+    toml = folder / "vehicle.toml"
+    text = toml.read_text()
+    assert f'name = "{child}"\n' in text
+    toml.write_text(text.replace(f'name = "{child}"\n', f'name = "{child}"\nguide = "x"\n', 1))
+    monkeypatch.setenv("HINGEBODY_ENGINE", "tree")
+    assert main(["simulate", str(folder), "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    assert f"cannot guide body '{child}'" in err and "HINGEBODY_ENGINE=redundant" in err
 
 
 def test_a_vehicle_the_tree_cannot_build_runs_on_the_redundant_engine_by_default(gcm, monkeypatch):
