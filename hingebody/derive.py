@@ -7,20 +7,19 @@ and inertia scaled together (its density changes, its CoG stays), so that the ca
 follow from the bodies — and, from a test's own header (NHTSA EV5 VEHICLE record, ISO-MME ``Mass test
 object 1`` / ``Velocity test object 1``), takes the test vehicle's mass and impact speed and adds a
 scenario named after the test. The folder is the source vehicle's, copied, with its ``vehicle.toml``
-rewritten (tomlkit: comments and layout kept) and a note of where it came from in ``[vehicle.meta]``.
+rewritten (:mod:`.vehiclefolder`) and a note of where it came from in ``[vehicle.meta]``.
 """
 
 from __future__ import annotations
 
 import re
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import InputError
-from .files import atomic_folder
 from .table import load_vehicle
 from .vehicle import RANGES, Vehicle
+from .vehiclefolder import write_vehicle_folder
 
 
 TEST_SPEED_MAX = 30.0  # [m/s]: a test header's speed above it (108 km/h) is a unit mistake
@@ -150,12 +149,4 @@ def derive(vehicle: str | Path, out: str | Path, *, mass: float | None = None, m
         ([f"mass {v.mass:.1f} -> {mass:.1f} kg on {', '.join(masses)}"] if masses else [])
         + ([f"scenario {tv.name} at {speed * 3.6:.2f} km/h from {tv.source}"] if tv is not None and speed else [])
         + ([f"scenario {first} at {speed * 3.6:.2f} km/h"] if tv is None and speed is not None else [])) or "a copy"
-    with atomic_folder(out, marker="vehicle.toml") as tmp:
-        # the source folder without its TOML files (other vehicles, specs) and its noise study (the source car's)
-        shutil.copytree(src.parent, tmp, dirs_exist_ok=True,
-                        ignore=shutil.ignore_patterns("*.toml", "noise_study.json"))
-        (tmp / "vehicle.toml").write_text(tomlkit.dumps(doc), encoding="utf-8")
-        load_vehicle(tmp)  # what is written reads back, before it replaces anything
-    out = Path(out)
-    return out if not out.is_symlink() else out.resolve()
-
+    return write_vehicle_folder(src, doc, out)

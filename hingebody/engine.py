@@ -46,7 +46,7 @@ from ._treeplan import (
 from ._treestate import Closure, TreeKinematics
 from .barriers import Barrier, place
 from .errors import InputError, SimulationError, expect
-from .laws import HingeLaw, LawBank, Variation, in_series, scaled_law, varied
+from .laws import HingeLaw, LawBank, Variation, applied, in_series, varied
 from .result import CrashResult, RawRun, build_result
 from .vehicle import RANGES, Contact, Scenario, ScenarioError, Vehicle
 
@@ -444,8 +444,8 @@ class CrashModel:
             try:
                 if i in recompose:
                     own, crush, other = composites[i]
-                    laws.append(in_series(_varied_scaled(own, var.get(d.group)),
-                                          _varied_scaled(other.law, var.get(other.group)) if other else None, crush))
+                    laws.append(in_series(applied(own, var.get(d.group)),
+                                          applied(other.law, var.get(other.group)) if other else None, crush))
                     scale[i] = 1.0
                 else:
                     laws.append(varied(d.law, var[d.group]) if d.group in var else d.law)
@@ -721,13 +721,6 @@ def _engine(engine: str | None) -> tuple[str, bool]:
     if not isinstance(engine, str) or engine not in ENGINES:
         raise ValueError(f"{where} must be one of {', '.join(ENGINES)}, got {engine!r}")
     return engine, True
-
-
-def _varied_scaled(law: HingeLaw, v: Variation | None) -> HingeLaw:
-    """``law`` with a group's variation and its force factor in the law itself."""
-    if v is None:
-        return law
-    return scaled_law(varied(law, v) if v.changes_laws else law, v.force)
 
 
 def _model(vehicle: Vehicle, scenario: Scenario, engine: str) -> CrashModel:

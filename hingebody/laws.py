@@ -382,6 +382,14 @@ def scaled_law(law: HingeLaw, s: float) -> HingeLaw:
                    rebound_stiffness=law.rebound_stiffness * s if law.rebound_stiffness else None)
 
 
+def applied(law: HingeLaw, v: Variation | None) -> HingeLaw:
+    """``law`` with a group's variation, its force factor too, in the law itself (what a run at that
+    variation computes, as a law of its own)."""
+    if v is None:
+        return law
+    return scaled_law(varied(law, v) if v.changes_laws else law, v.force)
+
+
 def _virgin(law: HingeLaw) -> tuple[np.ndarray, np.ndarray, float]:
     """A contact law's virgin loading response ``min(k·x, U(x)) + densification`` as breakpoints
     (x, F) from x = 0, and its slope beyond the last."""

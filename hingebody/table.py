@@ -47,7 +47,7 @@ BARRIER_DIMS = {"type": "text", "angle": "angle", "overlap": "ratio", "side": "t
                 "diameter": "length", "face": "text", "height": "length", "clearance": "length"}
 LAW_FIELDS = {"curve", "curve_neg", "curve2", "unloading_stiffness", "densification",
               "densification_stiffness", "break_force", "break_deformation", "clearance",
-              "damping_ratio", "damping", "structural_damping", "rebound_stiffness"}
+              "damping_ratio", "damping", "structural_damping", "rebound_stiffness", "onset"}
 HINGE_FIELDS = {"name", "group", "kind", "parent", "child", "x", "y", "z", "ax", "ay", "az",
                 "upx", "upy", "upz"} | LAW_FIELDS
 CONTACT_FIELDS = {"name", "body", "x", "y", "z", "radius", "group", "width", "height"} | \
@@ -67,7 +67,7 @@ _LAW_DIMS = {
     "damping_ratio": ("ratio", "ratio"),
     "structural_damping": ("ratio", "ratio"),
 }
-_LAW_KEYS = (*_LAW_DIMS, "curve_neg")
+_LAW_KEYS = (*_LAW_DIMS, "curve_neg", "onset")
 _CURVE_X = {"deformation": "length", "crush": "length", "displacement": "length",
             "rotation": "angle", "angle": "angle"}
 _CURVE_Y = {"force": "force", "moment": "moment"}
@@ -347,6 +347,12 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     for key, dims in _LAW_DIMS.items():
         if key in row:
             vals[key] = _cell(where, row, units, key, dims[rotational], nonneg=True)
+    if "onset" in row:  # an identified car's shift of the positive side: more (or, on a clearance, less) dead space
+        vals["onset"] = onset = _cell(where, row, units, "onset", "angle" if rotational else "length")
+        _coordinates(where, "onset", [onset])
+        if vals.get("clearance", 0.0) + onset < 0:
+            raise where.error("onset", f"{onset:g} takes more dead space than the clearance "
+                                       f"{vals.get('clearance', 0.0):g} leaves; allowed: onset >= -clearance")
     for key in ("unloading_stiffness", "densification_stiffness", "rebound_stiffness"):
         if vals.get(key, 0.0) > RANGES["stiffness"][1]:
             raise where.error(key, f"{vals[key]:g} is out of range; allowed: {RANGES['stiffness'][2]}")
@@ -384,7 +390,7 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     return HingeLaw(curve=curve, unloading_stiffness=k, negative=negative, densification=dens,
                     break_force=vals.get("break_force") or None,
                     break_deformation=vals.get("break_deformation") or None,
-                    clearance=vals.get("clearance", 0.0), damping=vals.get("damping", 0.0),
+                    clearance=vals.get("clearance", 0.0), onset=vals.get("onset", 0.0), damping=vals.get("damping", 0.0),
                     damping_ratio=vals.get("damping_ratio", 0.0),
                     structural_damping=vals.get("structural_damping", 0.0),
                     rebound_stiffness=vals.get("rebound_stiffness"))

@@ -316,6 +316,26 @@ def test_multi_model_calibration_recovers_the_true_factors(calibrated):
         assert (out / f).is_file(), f
 
 
+def test_the_calibrated_substitute_is_a_vehicle_folder_with_the_reference_cars_laws(calibrated):
+    """``vehicle/`` (multi-model) holds the substitute with its calibrated factors in its laws: the rails'
+    curve and stiffnesses as the reference car's file has them (×1.15), the firewall spring ×0.85,
+    within the recovery's 1 % and 5 %; ``vehicle_single/`` the single-model factors."""
+    spec, cal, res, out = calibrated
+    ref = hb.load_vehicle(spec.parent / "krash_ref.toml")
+    car = hb.load_vehicle(out / "vehicle")
+    assert car.meta["identified"]["x"] == pytest.approx(res.x, rel=1e-12)
+    for j, r in zip(car.joints, ref.joints):
+        tol = 0.01 if j.group == "frame" else 0.05
+        for law, ref_law in zip(j.laws, r.laws):
+            np.testing.assert_allclose(law.curve(np.linspace(0, 1, 11)), ref_law.curve(np.linspace(0, 1, 11)),
+                                       rtol=tol)
+            assert law.unloading_stiffness == pytest.approx(ref_law.unloading_stiffness, rel=tol), j.name
+    single = hb.load_vehicle(out / "vehicle_single")
+    frame = next(j for j in single.joints if j.group == "frame").laws[0]
+    raw = next(j for j in cal.substitute.joints if j.group == "frame").laws[0]
+    assert frame.curve.f.max() == pytest.approx(raw.curve.f.max() * res.single["x"]["frame"], rel=1e-12)
+
+
 def test_validation_predictions_and_r2(calibrated):
     """R² from validation.csv by an independent formula (numpy), equal to r2.json; with the true
     factors representable, the multi-model predictions of unseen variants are within 1 %."""

@@ -106,10 +106,24 @@ def variant_errors(cal: Calibration, problems: dict, measures: dict[str, dict]) 
     return out
 
 
+def write_substitute(cal: Calibration, nominal, x: dict, fun: float, by: str, out: Path) -> Path:
+    """The substitute with the calibrated factors in its laws (:func:`hingebody.baked.bake`), at its own
+    mass and without any variant's design factors."""
+    from ..baked import bake
+    from ..identification.variables import variations
+    note = {"by": f"hingebody calibrate ({by})", **{k: str(v) for k, v in cal.source.items()},
+            "x": {k: float(v) for k, v in x.items()}, "F": float(fun)}
+    return bake(cal.substitute, variations(nominal.variables, [x[v.label] for v in nominal.variables], {}), out, note)
+
+
 def write_calibration(res, cal: Calibration, problems: dict, folder: Path, details, *, figures: bool = True) -> None:
-    """result.json, r2.json, validation.csv, tables.md; with figures the scatter plot, the objective
+    """result.json, r2.json, validation.csv, tables.md, the calibrated substitutes as vehicle folders
+    (``vehicle/`` multi-model, ``vehicle_single/``); with figures the scatter plot, the objective
     history, the hinge curves and, for the single-model variant, best/ and model-vs-reference plots."""
     write_result(res, folder)
+    for sub, x, fun, by in (("vehicle", res["x"], res["fun"], "multi-model"),
+                            ("vehicle_single", res["single"]["x"], res["single"]["fun"], "single-model")):
+        write_substitute(cal, problems[cal.single], x, fun, by, folder / sub)
     write_whole(folder / "r2.json", json.dumps(json_ready({"validation": res["r2"], "calibration":
                                                   r2_table(res["predictions"], "calibration")}), indent=2) + "\n")
     buf = io.StringIO()

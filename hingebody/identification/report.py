@@ -14,9 +14,11 @@ from .problem import Problem
 
 
 def write_report(res, problem: Problem, folder: Path, details: list[dict] | None, *, figures: bool = True) -> None:
-    """result.json and tables.md; with ``details`` (initial and optimal runs) best/ and the plots."""
+    """result.json, tables.md and vehicle/ (the identified car); with ``details`` (initial and optimal
+    runs) best/ and the plots."""
     write_result(res, folder)
     write_whole(folder / "tables.md", tables(res, problem))
+    write_vehicle(problem, res, folder / "vehicle")
     if not (figures and details):
         return
     initial, optimal = (d.get("result") for d in details)
@@ -29,6 +31,17 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
         for a, t in problem.targets.items():
             plot_accelerometer(a, t, initial, optimal, problem, folder / f"model_vs_reference_{a}.png")
     plot_curves(problem, res["x"], folder / "hinge_curves.png")
+
+
+def write_vehicle(problem: Problem, res, out: Path) -> Path:
+    """The identified car as a vehicle folder (:func:`hingebody.baked.bake`): the best x in its laws,
+    a note of the spec, x and F in ``[vehicle.meta] identified``."""
+    from ..baked import bake
+    x = problem.vector(res["x"], "x")
+    note = {"by": f"hingebody identify ({res['method']})",
+            **{k: str(v) for k, v in problem.source.items()},
+            "scenario": problem.scenario.name, "x": {k: float(v) for k, v in res["x"].items()}, "F": float(res["fun"])}
+    return bake(problem.vehicle, problem.run_scales(x), out, note)
 
 
 def write_whole(path: Path, text: str) -> None:

@@ -140,7 +140,8 @@ def problem_from_spec(spec: dict) -> tuple[Problem, dict, Options]:
             bounds=spec.get("bounds"), velocity=velocity, constraints=extra, fd_step=spec.get("fd_step"),
             objective=spec.get("objective"), variables=spec.get("variables"), fd_steps=spec.get("fd_steps"),
             filter=spec.get("filter"),
-            source={"vehicle path": spec["vehicle"], "reference path": spec["reference"]})
+            source={"vehicle path": spec["vehicle"], "reference path": spec["reference"],
+                    **({"spec": where} if where else {})})
     except InputError as e:
         if e.file is not None or where is None:
             raise
