@@ -262,6 +262,7 @@ def _identify(args) -> int:
     from .identification import identify
     from .identification.run import HISTORY
     from .identification.schema import IDENTIFY, validate
+    from .identification.cases import MARKER as CASES, Cases
     from .identification.spec import is_spec, load_spec, problem_from_spec
     groups, split = _groups(args.groups) if args.groups is not None else (None, None)
     flags = {"reference": args.reference, "scenario": args.scenario, "method": args.method, "workers": args.workers,
@@ -280,8 +281,11 @@ def _identify(args) -> int:
     if args.global_search:
         spec["search"] = {**(spec.get("search") or {}), "global": True}
     spec.setdefault("out", Path("identify"))
-    check_out(spec["out"], marker=HISTORY, key="out" if args.out is None else "--out")  # now, not after the run
+    marker = CASES if spec.get("case") else HISTORY
+    check_out(spec["out"], marker=marker, key="out" if args.out is None else "--out")  # now, not after the run
     problem, run, options = problem_from_spec(spec)
+    if isinstance(problem, Cases):
+        return _identify_cases(problem, run, options, args.resume)
     print(f"finite-difference step {problem.fd_step:.3g} (relative; from {problem.fd_source}), "
           f"{len(problem.groups)} variables: {', '.join(problem.groups)}")
     res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
@@ -291,7 +295,26 @@ def _identify(args) -> int:
     for b in res.basins[1:]:
         factors = ", ".join(f"{g} {v:.4f}" for g, v in b["x"].items())
         print(f"  other basin ({b['start']}): F {b['fun']:.4g}, x = {factors}")
-    print(f"wrote {run['out']}: result.json, history.csv, iterations.csv, tables.md, best/, plots")
+    print(f"wrote {run['out']}: result.json, history.csv, iterations.csv, tables.md, best/, vehicle/, plots")
+    return 0 if res.success else 1
+
+
+def _identify_cases(cases, run: dict, options, resume: bool) -> int:
+    """identify on a spec with [[case]] tables (:func:`hingebody.identification.cases.identify_cases`)."""
+    from .identification.cases import identify_cases
+    for key in ("starts", "designs"):
+        if run.pop(key, None):
+            raise InputError(f"{key}: further starts are a one-case identification's; allowed: x0, or --global "
+                             "for several cases", key=key)
+    run.pop("seed", None)
+    res = identify_cases(cases, options=options, resume=resume, progress=sys.stderr.isatty(), **run)
+    print(f"{cases.vehicle.name}, {len(cases.problems)} cases: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
+          f"max violation {res.maxcv:.2g}, {res.nfev} points ({res.simulations['simulated']} crashes simulated), "
+          f"{res.wall_time:.1f} s")
+    print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    for n, c in res.cases.items():
+        print(f"  {n} ({c['scenario']}): F {c['F initial']:.4g} -> {c['F identified']:.4g}")
+    print(f"wrote {run['out']}: result.json, tables.md, iterations.csv, cases/NAME/ (history.csv, best/), vehicle/")
     return 0 if res.success else 1
 
 

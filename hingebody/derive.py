@@ -13,7 +13,7 @@ rewritten (:mod:`.vehiclefolder`) and a note of where it came from in ``[vehicle
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import InputError
@@ -98,6 +98,14 @@ def ballast(v: Vehicle, mass: float, on: list[str] | None = None) -> dict[str, f
         raise InputError(f"{mass:g} kg takes the {', '.join(on)} ({carried:g} kg) to {sum(new.values()):g} kg; "
                          f"allowed: bodies of {allowed} (spread the change with --mass-on)", key="--mass")
     return new
+
+
+def at_mass(v: Vehicle, mass: float, on: list[str] | None = None) -> Vehicle:
+    """``v`` at ``mass`` [kg] in memory, the change put as :func:`ballast` puts it (each body's
+    inertia scaled with its mass, its CoG kept); ``v`` itself at its own mass."""
+    masses = ballast(v, mass, on) if mass != v.mass else {}
+    return replace(v, bodies=tuple(replace(b, mass=masses[b.name], inertia=b.inertia * (masses[b.name] / b.mass))
+                                   if b.name in masses else b for b in v.bodies))
 
 
 def derive(vehicle: str | Path, out: str | Path, *, mass: float | None = None, mass_on: list[str] | None = None,

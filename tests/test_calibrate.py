@@ -29,7 +29,8 @@ from hingebody.calibration.report import r2_table
 from hingebody.calibration.run import calibrate
 from hingebody.identification.hybrid import make_criterion
 from hingebody.identification.problem import Target
-from hingebody.calibration.variants import ArrayCriterion, with_mass
+from hingebody.calibration.variants import with_mass
+from hingebody.identification.arrays import ArrayCriterion
 from hingebody.units import G0
 
 from .conftest import ROOT, kill_after_lines

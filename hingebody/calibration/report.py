@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .variants import Calibration, split
+from ..identification.arrays import split
+from .variants import Calibration
 from ..identification.hybrid import INTRUSION, PEAK, ZERO_VELOCITY
 from ..identification.objective import objective
 from ..files import json_ready

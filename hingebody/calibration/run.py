@@ -18,8 +18,8 @@ from ..identification.evaluate import ProblemFunction
 from ..identification.optimisers import DEOptions, Options, better, evolve, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
 from ..identification.run import Progress, enough_for_a_gradient, session
-from .variants import (ArrayEvaluator, Calibration, array_constraints, array_problem, batch_for, raw_constraints,
-                       references)
+from ..identification.arrays import ArrayEvaluator, array_constraints, array_problem, batch_for
+from .variants import Calibration, raw_constraints, references
 
 LABELS = ("uncalibrated", "single", "multi")
 MARKER = "variants"  # every calibration folder holds it from the start

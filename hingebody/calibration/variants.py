@@ -25,14 +25,13 @@ from scipy.stats import qmc
 
 from ..errors import InputError, SimulationError
 from ..vehicle import Vehicle
-from ..identification.evaluate import Evaluation, Evaluator
+from ..identification.arrays import ArrayEvaluator, split
+from ..identification.evaluate import Evaluator
 from ..identification.hybrid import INTRUSION
-from ..identification.objective import objective, resolve
-from ..identification.optimisers.base import BudgetExhausted, max_violation
+from ..identification.objective import resolve
 from ..identification.problem import Constraint, Problem, make_problem
 
 SETS = ("calibration", "validation")
-SEP = " | "  # variant | measure, in the merged measures of the array
 
 
 @dataclass(frozen=True)
@@ -87,87 +86,6 @@ def latin_hypercube(n: int, factors: dict[str, tuple[float, float]], mass: tuple
         sc = scenarios[(i if i < calibration else i - calibration) % len(scenarios)] if scenarios else None
         out.append(Variant(f"lhs{i + 1:02d}", f, m, "calibration" if i < calibration else "validation", scenario=sc))
     return out
-
-
-class ArrayEvaluator:
-    """Several variants' Evaluators as one: a point runs on each (one batch on the shared executor);
-    the Evaluation's measures are theirs merged, keyed "variant | measure"."""
-
-    def __init__(self, evaluators: dict[str, Evaluator], max_fev: int = 10 ** 9) -> None:
-        self.evaluators, self.max_fev = evaluators, max_fev
-        self.used: set[tuple[float, ...]] = set()
-
-    def __call__(self, points) -> list[Evaluation]:
-        keys = [Evaluator.key(p) for p in points]
-        new = [k for k in dict.fromkeys(keys) if k not in self.used]
-        if len(self.used) + len(new) > self.max_fev:
-            raise BudgetExhausted
-        self.used.update(new)
-        pending = {name: ev.submit(points) for name, ev in self.evaluators.items()}
-        done = {name: self.evaluators[name].finish(p) for name, p in pending.items()}
-        out = []
-        for i, k in enumerate(keys):
-            evs = {name: d[i] for name, d in done.items()}
-            bad = [f"{n}: {e.status}" for n, e in evs.items() if e.failed]
-            merged = {f"{n}{SEP}{m}": v for n, e in evs.items() for m, v in e.measures.items()}
-            out.append(Evaluation(-1, k, "; ".join(bad) if bad else "ok", sum(e.wall for e in evs.values()), merged,
-                                  all(e.replayed for e in evs.values())))
-        return out
-
-    @property
-    def simulations(self) -> int:
-        return sum(ev.simulations for ev in self.evaluators.values())
-
-
-@dataclass(frozen=True, eq=False)
-class ArrayCriterion:
-    """The objective over several models: √(Σⱼ vⱼ²) (seed 000, Eq. 28) or Σⱼ Fⱼ (Eq. 3.1);
-    ``squared``: Σⱼ vⱼ², smooth where the root is a cone at a perfect fit (the SQP polishes that)."""
-
-    problems: dict[str, Problem]
-    squared: bool = False
-    kind = "array"
-    traced = False
-    fine = True
-
-    def parts(self, m: dict[str, float]) -> dict[str, float]:
-        return {n: objective(p, split(m, n)) for n, p in self.problems.items()}
-
-    def value(self, m: dict[str, float], smooth: bool = False) -> float:
-        v = list(self.parts(m).values())
-        if next(iter(self.problems.values())).criterion.kind == "l1-acceleration":
-            return float(sum(v))
-        s = float(sum(x * x for x in v))
-        return s if self.squared else float(np.sqrt(s))
-
-    def measures(self, result) -> dict[str, float]:
-        return {}  # an array's runs are its variants' (ArrayEvaluator merges their measures)
-
-    def penalty(self) -> dict[str, float]:
-        return {}
-
-    def explained(self) -> None:
-        return None
-
-    def describe(self) -> dict:
-        return {"models": list(self.problems), "squared": self.squared}
-
-
-def split(m: dict[str, float], name: str) -> dict[str, float]:
-    """One variant's measures out of an array's merged ones."""
-    pre = f"{name}{SEP}"
-    return {k[len(pre):]: v for k, v in m.items() if k.startswith(pre)}
-
-
-def array_problem(problems: dict[str, Problem], squared: bool = False) -> Problem:
-    """A Problem standing for the array (what optimise.solve needs: groups, bounds, fd step, objective)."""
-    first = next(iter(problems.values()))
-    return replace(first, criterion=ArrayCriterion(problems, squared), constraints=[], design={})
-
-
-def array_constraints(constraints: dict[str, list[Constraint]]) -> list[Constraint]:
-    """Each variant's resolved constraints, renamed onto the merged measures."""
-    return [replace(c, kind=f"{n}{SEP}{c.kind}") for n, cs in constraints.items() for c in cs]
 
 
 @dataclass
@@ -320,10 +238,3 @@ def raw_constraints(problems: dict[str, Problem], evaluators: dict[str, Evaluato
     if raw.failed:
         raise SimulationError(f"the uncalibrated substitute fails: {raw.status}")
     return {n: resolve(p.constraints, split(raw.measures, n)) for n, p in problems.items()}
-
-
-def batch_for(problem: Problem, evaluator, constraints: list[Constraint]):
-    """``points -> [(f, max violation)]`` through ``evaluator`` (one parallel batch)."""
-    def batch(points):
-        return [(objective(problem, e.measures), max_violation(constraints, e.measures)) for e in evaluator(points)]
-    return batch

@@ -29,8 +29,10 @@ HISTORY = "history.csv"  # every identification folder holds it from its first s
 
 
 def default_options(problem) -> Options:
-    """Table 2's settings; TolFun is in F's units, so a seed 000 objective gets a finer one."""
-    return Options(tol_fun=FINE_TOL_FUN) if problem.criterion.fine else Options()
+    """Table 2's settings; TolFun is in F's units, so a seed 000 objective, and several cases' F
+    (each case's relative to its reference's size), get a finer one."""
+    fine = problem.criterion.fine if hasattr(problem, "criterion") else True
+    return Options(tol_fun=FINE_TOL_FUN) if fine else Options()
 
 
 def enough_for_a_gradient(budget: int, n: int, key: str) -> None:
@@ -308,7 +310,7 @@ def phase_model(coarse: Problem | None, folder: Path | None, resume: bool, ev: E
         history.close()
 
 
-def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator, x0: np.ndarray, search: SearchOptions,
+def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator | Any, x0: np.ndarray, search: SearchOptions,
             options: Options, on_iteration, level: float | None,
             phase_fun: ProblemFunction | None = None) -> tuple[dict, list[StartResult], int]:
     """The global method on the problem: its phase summary, the polishes and how many

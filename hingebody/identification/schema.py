@@ -81,6 +81,19 @@ def length(v: object) -> float:
     return f
 
 
+def speed(v: object) -> str:
+    """A test's impact speed with its unit, ``"50 km/h"`` (checked, kept as written: read with
+    :func:`hingebody.units.quantity`)."""
+    from ..units import quantity
+    try:
+        f = quantity(v, "speed", unit_required=True)
+    except ValueError as e:
+        raise Bad(f"{e}; allowed: a speed such as \"50 km/h\"") from None
+    if not (math.isfinite(f) and 0 < f <= 50):
+        raise Bad(f"{_show(v)} is out of range; allowed: 0 < speed <= 180 km/h")
+    return str(v)
+
+
 def flag(v: object) -> bool:
     if not isinstance(v, bool):
         raise Bad(f"{_show(v)} is not true or false; allowed: true, false")
@@ -270,6 +283,9 @@ WEIGHTS = mapping(NONNEGATIVE, "{ACCELEROMETER = weight, ...}", least=1)
 PROBLEM = Table({"groups": NAMES, "splits": SPLIT, "mapping": CHANNELS, "accelerometers": NAMES, "weights": WEIGHTS,
                  "bounds": BOUNDS, "velocity": VELOCITY, "design": mapping(FACTOR, "{GROUP = factor, ...}"),
                  "variables": VARIABLES, "fd_steps": FD_STEPS, "filter": FILTER})
+CASE = Table({"name": name, "scenario": text, "reference": text, "map": CHANNELS, "accelerometers": NAMES,
+              "weights": WEIGHTS, "constraints": CONSTRAINTS, "weight": POSITIVE, "mass": number(1, 1e6),
+              "mass_on": NAMES, "speed": speed}, required=("name", "reference"))
 IDENTIFY = Table({
     "vehicle": text, "reference": text, "scenario": text, "groups": NAMES, "accelerometers": NAMES, "x0": DESIGN,
     "designs": listof(DESIGN, "[x0-like design, ...]", least=0), "starts": integer(0, 10_000), "seed": SEED,
@@ -277,7 +293,7 @@ IDENTIFY = Table({
     "fd_step": either(FD_STEP, text), "bounds": BOUNDS, "out": text,
     "split": SPLIT, "map": CHANNELS, "weights": WEIGHTS, "constraints": CONSTRAINTS,
     "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS,
-    "filter": FILTER})
+    "filter": FILTER, "case": listof(CASE, "[[case]] tables", least=1)})
 
 DE = Table({"population": integer(5, 100_000), "CR": number(0, 1), "F": number(0, 2, above=True),
             "generations": integer(1, 100_000), "strategy": choice(*DE_STRATEGIES), "tol": POSITIVE, "seed": SEED,

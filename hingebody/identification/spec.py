@@ -67,7 +67,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
+from ..units import quantity
 from .optimisers import Options, SearchOptions
+from .cases import Cases
 from .problem import Constraint, Problem, make_problem
 from .run import default_options
 from .schema import IDENTIFY, validate
@@ -106,6 +108,8 @@ def load_spec(path: str | Path) -> dict:
     for key in ("vehicle", "reference", "out"):
         if key in data:
             data[key] = path.parent / str(data[key])
+    for case in data.get("case") or []:
+        case["reference"] = path.parent / str(case["reference"])
     if isinstance(data.get("fd_step"), str):
         data["fd_step"] = path.parent / data["fd_step"]
     data["_file"] = str(path)
@@ -121,37 +125,81 @@ def _constraints(data: dict) -> tuple[object, list[Constraint]]:
     return data.get("velocity", "raw"), out
 
 
-def problem_from_spec(spec: dict) -> tuple[Problem, dict, Options]:
-    """(Problem, keyword arguments of :func:`identify`, Options) from a spec dict (``load_spec`` or flags)."""
+def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
+    """(Problem, or :class:`.cases.Cases` for a spec with ``[[case]]``, keyword arguments of
+    :func:`identify`, Options) from a spec dict (``load_spec`` or flags)."""
     from ..table import load_vehicle
-    from ..readers import read_reference
     where = spec.get("_file")
     spec = validate(spec, IDENTIFY, file=where)
-    for key in ("vehicle", "reference"):
+    for key in ("vehicle",) if spec.get("case") else ("vehicle", "reference"):
         if not spec.get(key):
             raise InputError(f"the spec needs '{key}'", file=where, key=key)
+    if spec.get("case") and spec.get("reference"):
+        raise InputError("a spec with [[case]] tables gives each case its reference; allowed: reference in the "
+                         "cases, not beside them", file=where, key="reference")
     vehicle = load_vehicle(spec["vehicle"])
-    reference = read_reference(spec["reference"])
-    velocity, extra = _constraints(spec.get("constraints") or {})
-    try:
-        problem = make_problem(
-            vehicle, reference, scenario=spec.get("scenario"), groups=spec.get("groups"), splits=spec.get("split"),
-            mapping=spec.get("map"), accelerometers=spec.get("accelerometers"), weights=spec.get("weights"),
-            bounds=spec.get("bounds"), velocity=velocity, constraints=extra, fd_step=spec.get("fd_step"),
-            objective=spec.get("objective"), variables=spec.get("variables"), fd_steps=spec.get("fd_steps"),
-            filter=spec.get("filter"),
-            source={"vehicle path": spec["vehicle"], "reference path": spec["reference"],
-                    **({"spec": where} if where else {})})
-    except InputError as e:
-        if e.file is not None or where is None:
-            raise
-        raise InputError(e.message, file=where, key=e.key) from None
+    source = {"vehicle path": spec["vehicle"], **({"spec": where} if where else {})}
+    problem: Problem | Cases
+    if spec.get("case"):
+        problem = _cases(spec, vehicle, source, where)
+    else:
+        problem = _problem(spec, vehicle, spec, {**source, "reference path": spec["reference"]}, where)
     opts = spec.get("options") or {}
     options = replace(default_options(problem), method=spec.get("method", "slsqp"),
                       **{OPTION_KEYS[k]: v for k, v in opts.items()})
     run = {k: spec[k] for k in RUN_KEYS if spec.get(k) is not None}
     run.update(_search(dict(spec.get("search") or {})))
     return problem, run, options
+
+
+def _problem(spec: dict, vehicle, case: dict, source: dict, where: str | None, scenario=None) -> Problem:
+    """The problem of the spec's design variables against one reference (``case``: its keys)."""
+    from ..readers import read_reference
+    reference = read_reference(case["reference"])
+    velocity, extra = _constraints(case.get("constraints") or {})
+    try:
+        return make_problem(
+            vehicle, reference, scenario=scenario or case.get("scenario"), groups=spec.get("groups"),
+            splits=spec.get("split"), mapping=case.get("map"), accelerometers=case.get("accelerometers"),
+            weights=case.get("weights"), bounds=spec.get("bounds"), velocity=velocity, constraints=extra,
+            fd_step=spec.get("fd_step"), objective=spec.get("objective"), variables=spec.get("variables"),
+            fd_steps=spec.get("fd_steps"), filter=spec.get("filter"), source=source)
+    except InputError as e:
+        if e.file is not None or where is None:
+            raise
+        raise InputError(e.message, file=where, key=e.key) from None
+
+
+def _cases(spec: dict, vehicle, source: dict, where: str | None) -> Cases:
+    """Each [[case]]: the spec's scenario, map, accelerometers, weights and constraints unless the
+    case gives its own; the car at the case's mass (:func:`hingebody.derive.at_mass`) and speed."""
+    from ..derive import at_mass
+    from .problem import split_groups
+    problems, weights = {}, {}
+    for i, case in enumerate(spec["case"]):
+        key = f"case[{i}]"
+        name = case["name"]
+        if name in problems:
+            raise InputError(f"case {name!r} is named twice; allowed: a name per case", file=where, key=f"{key}.name")
+        merged = {k: spec[k] for k in ("scenario", "map", "accelerometers", "weights", "constraints")
+                  if spec.get(k) is not None} | case
+        try:
+            car = at_mass(vehicle, case["mass"], case.get("mass_on")) if "mass" in case else vehicle
+            scenario = car.scenario(merged.get("scenario"))
+        except KeyError as e:
+            raise InputError(e.args[0], file=where, key=f"{key}.scenario") from None
+        except InputError as e:
+            raise InputError(e.message, file=where, key=f"{key}.{str(e.key).removeprefix('--').replace('-', '_')}")
+        if "speed" in case:
+            scenario = replace(scenario, speed=quantity(case["speed"], "speed"))
+        try:
+            problems[name] = _problem(spec, car, merged, {**source, "reference path": case["reference"],
+                                                          "case": name}, where, scenario)
+        except InputError as e:
+            raise InputError(f"case {name!r}: {e.message}", file=e.file, key=e.key) from None
+        weights[name] = case.get("weight", 1.0)
+    base = split_groups(vehicle, spec.get("split") or {}) if spec.get("split") else vehicle
+    return Cases(problems, base, weights, source)
 
 
 def _search(data: dict) -> dict:

@@ -1,0 +1,126 @@
+"""Several tests in one identification (issue 30 §3): a spec with ``[[case]]`` tables, the car brought
+to each case's mass and speed, one set of design variables for all.
+
+KRASH model 4 (100 ms) at TRUE in two tests: its own 35 mph crash, and the car ballasted to
+1,200 kg at 40 km/h; the second reference is written by ``derive`` (the TOML path, not the
+in-memory one the identification uses) and simulated at TRUE, so the factors to recover are known
+independently of the identification code.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+import hingebody as hb
+from hingebody.derive import derive
+from hingebody.runfolder import write_run
+
+from .conftest import ROOT
+
+KRASH = ROOT / "vehicles" / "krash" / "model4.toml"
+TRUE = {"firewall": 1.1, "frame": 0.9}
+SPEC = """
+vehicle = "krash.toml"
+groups = ["firewall", "frame"]
+workers = 2
+[[case]]
+name = "35mph"
+reference = "ref_35mph"
+[[case]]
+name = "heavy_40kmh"
+reference = "ref_heavy"
+mass = 1200
+speed = "40 km/h"
+weight = 2.0
+"""
+
+
+def _run(vehicle, folder, scales=TRUE):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = hb.CrashModel(vehicle).run(scales)
+    write_run(result, vehicle, folder, pictures=False)
+    return result
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "hingebody.cli", "identify", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def two_tests(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cases")
+    (folder / "krash.toml").write_text(KRASH.read_text().replace('duration = "150 ms"', 'duration = "100 ms"'))
+    _run(hb.load_vehicle(folder / "krash.toml"), folder / "ref_35mph")
+    heavy = derive(folder / "krash.toml", folder / "heavy", mass=1200.0, speed=40 / 3.6)
+    _run(hb.load_vehicle(heavy), folder / "ref_heavy")
+    (folder / "spec.toml").write_text(SPEC)
+    run = _cli(folder / "spec.toml", "--out", folder / "out")
+    assert run.returncode == 0, run.stderr
+    return folder, json.loads((folder / "out" / "result.json").read_text())
+
+
+def test_two_tests_at_their_own_mass_and_speed_give_back_the_factors(two_tests):
+    folder, res = two_tests
+    assert res["x"] == pytest.approx(TRUE, rel=1e-3)
+    assert set(res["cases"]) == {"35mph", "heavy_40kmh"}
+    for name, case in res["cases"].items():
+        assert case["F identified"] < 1e-2 * case["F initial"], name
+        for a, r in case["ratings"]["identified"].items():
+            assert r["overall R"] > 0.97 > case["ratings"]["initial"][a]["overall R"], (name, a)
+        assert (folder / "out" / "cases" / name / "history.csv").is_file()
+        assert (folder / "out" / "cases" / name / "best" / "traces.csv").is_file()
+    # the heavier car at 40 km/h: its best run is a 1,200 kg car at 11.11 m/s
+    summary = json.loads((folder / "out" / "cases" / "heavy_40kmh" / "best" / "summary.json").read_text())
+    assert summary["impact speed [km/h]"] == pytest.approx(40, rel=1e-9)
+    assert summary["mass [kg]"] == pytest.approx(1200, rel=1e-9)
+    base = hb.load_vehicle(folder / "krash.toml").mass
+    assert hb.load_vehicle(folder / "out" / "vehicle").mass == pytest.approx(base)
+
+
+def test_each_case_counts_by_its_fit_not_its_size(two_tests):
+    """F = Σ W_c F_c / N_c, N_c the Eq. 3.1 of a model that carries nothing: 1e-4 Σₜ |a_ref| over the
+    case's samples, from the reference file (m/s², on the model's 10 kHz grid)."""
+    folder, res = two_tests
+    for name, ref, weight in (("35mph", "ref_35mph", 1.0), ("heavy_40kmh", "ref_heavy", 2.0)):
+        case = res["cases"][name]
+        traces = hb.read_run(folder / ref)
+        acc = traces["cg: acceleration x CFC60"].to_si().values
+        assert case["normaliser N"] == pytest.approx(1e-4 * np.abs(acc).sum(), rel=2e-3)
+        assert case["share of F (W F / N)"] == pytest.approx(weight * case["F identified"] / case["normaliser N"])
+    assert res["fun"] == pytest.approx(sum(c["share of F (W F / N)"] for c in res["cases"].values()))
+
+
+def test_a_resume_replays_every_case(two_tests):
+    folder, res = two_tests
+    run = _cli(folder / "spec.toml", "--out", folder / "out", "--resume")
+    assert run.returncode == 0, run.stderr
+    again = json.loads((folder / "out" / "result.json").read_text())
+    assert again["x"] == res["x"] and again["simulations"]["simulated"] == 0
+
+
+@pytest.mark.parametrize("case, message", [
+    ('[[case]]\nname = "a"\nreference = "ref_35mph"\nspeed = 40', "has no unit"),
+    ('[[case]]\nname = "a"\nreference = "ref_35mph"\nmass = 0', "out of range"),
+    ('[[case]]\nname = "a"\nreference = "ref_35mph"\n[[case]]\nname = "a"\nreference = "ref_35mph"',
+     "named twice"),
+    ('[[case]]\nname = "a"\nreference = "ref_35mph"\nscenario = "nope"', "no scenario 'nope'"),
+    ('[[case]]\nname = "a"\nreference = "ref_35mph"\nmass_on = ["wing"]\nmass = 1100', "unknown body 'wing'"),
+    ('reference = "ref_35mph"\n[[case]]\nname = "a"\nreference = "ref_35mph"', "reference in the cases"),
+    ('[[case]]\nname = "a"', "required"),
+])
+def test_case_mistakes_are_one_line_errors(two_tests, tmp_path, case, message):
+    folder, _ = two_tests
+    head = 'vehicle = "krash.toml"\ngroups = ["firewall", "frame"]\n'
+    spec = folder / f"bad_{abs(hash(case))}.toml"
+    spec.write_text(head + case + "\n")
+    run = _cli(spec, "--out", tmp_path / "out")
+    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
+    assert not (tmp_path / "out").exists()
