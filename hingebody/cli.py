@@ -246,10 +246,14 @@ def _groups(text: str) -> tuple[list[str], dict[str, list[str]] | None]:
     return [k.strip() for k, _, _ in items], split or None
 
 
-def _variables(items: list[str]) -> dict[str, list[str]]:
-    """``--variables GROUP=KIND+KIND`` items as {group: [kind, ...]}."""
-    out = {}
+def _variables(items: list[str]) -> dict:
+    """``--variables GROUP=KIND+KIND`` items as {group: [kind, ...]}; ``auto`` (or ``auto=KIND+KIND``)
+    lets the measurement choose."""
+    out: dict = {}
     for item in items:
+        if item.strip() == "auto":  # the measurement chooses (identification.selection)
+            out["auto"] = True
+            continue
         group, sep, kinds = item.partition("=")
         if not sep or not group.strip() or not kinds.strip():
             raise InputError(f"{item!r} is not GROUP=KIND+KIND (e.g. frame=force+onset)", key="--variables")
@@ -289,9 +293,14 @@ def _identify(args) -> int:
     print(f"finite-difference step {problem.fd_step:.3g} (relative; from {problem.fd_source}), "
           f"{len(problem.groups)} variables: {', '.join(problem.groups)}")
     res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
-    print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
+    fun0 = res.raw["fun"] if "selection" in res else res.fun0  # a selection starts from the raw model
+    print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
     print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    if "selection" in res:
+        sel = res["selection"]
+        print(f"variables chosen from {len(sel['candidates'])} candidates in {sel['simulations']} simulations: "
+              + ", ".join(sel["kept"]))
     for b in res.basins[1:]:
         factors = ", ".join(f"{g} {v:.4f}" for g, v in b["x"].items())
         print(f"  other basin ({b['start']}): F {b['fun']:.4g}, x = {factors}")
@@ -417,9 +426,10 @@ def _add_identify(sub) -> None:
                         "group")
     p.add_argument("--map", action="append", default=[], metavar="MODEL_ACCELEROMETER=REF_CHANNEL",
                    help="pair a model accelerometer with a reference channel (repeatable)")
-    p.add_argument("--variables", action="append", default=[], metavar="GROUP=KIND+KIND",
+    p.add_argument("--variables", action="append", default=[], metavar="GROUP=KIND+KIND | auto",
                    help="the group's design variables: force (default), onset [m or rad], stretch, unloading "
-                        "(repeatable)")
+                        "(repeatable); auto: the measurement chooses them among every group's kinds "
+                        "(a forward selection, docs/identification.md)")
     p.add_argument("--x0", type=_x0, metavar="1 | 0.1,0.2,...",
                    help="start: one factor for all groups or one per variable")
     p.add_argument("--filter", metavar="CFC60", help="class of the objective's accelerations: CFC60 (default), "

@@ -77,6 +77,8 @@ def test_two_tests_at_their_own_mass_and_speed_give_back_the_factors(two_tests):
             assert r["overall R"] > 0.97 > case["ratings"]["initial"][a]["overall R"], (name, a)
         assert (folder / "out" / "cases" / name / "history.csv").is_file()
         assert (folder / "out" / "cases" / name / "best" / "traces.csv").is_file()
+        assert (folder / "out" / "cases" / name / "model_vs_reference_cg.png").is_file()
+        assert case["attainable"]["cg"]["ceiling"]["overall R"] == 1.0  # a model's own traces: nothing above CFC60
     # the heavier car at 40 km/h: its best run is a 1,200 kg car at 11.11 m/s
     summary = json.loads((folder / "out" / "cases" / "heavy_40kmh" / "best" / "summary.json").read_text())
     assert summary["impact speed [km/h]"] == pytest.approx(40, rel=1e-9)
@@ -104,6 +106,28 @@ def test_a_resume_replays_every_case(two_tests):
     assert run.returncode == 0, run.stderr
     again = json.loads((folder / "out" / "result.json").read_text())
     assert again["x"] == res["x"] and again["simulations"]["simulated"] == 0
+
+
+def _cases(folder):
+    from hingebody.identification.spec import load_spec, problem_from_spec
+    cases, run, options = problem_from_spec(load_spec(folder / "spec.toml"))
+    return cases, options
+
+
+def test_global_and_dask_work_for_several_cases_as_for_one(two_tests):
+    """--global (a 9-point screen, one polish) finds the factors too; on a Dask cluster the local
+    identification ends at the process pool's x, bit for bit."""
+    from hingebody.identification import SearchOptions
+    from hingebody.identification.cases import identify_cases
+    folder, res = two_tests
+    cases, options = _cases(folder)
+    glob = identify_cases(cases, method="global", search=SearchOptions(strategy="screen", points=8, polish=1),
+                          options=options, workers=2, report=False)
+    assert glob.x == pytest.approx(TRUE, rel=1e-3) and glob["global"]["strategy"] == "screen"
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        on_dask = identify_cases(cases, options=options, scheduler=c.scheduler_address, report=False)
+    assert on_dask.x == res["x"]
 
 
 @pytest.mark.parametrize("case, message", [

@@ -476,6 +476,8 @@ def stubbed(monkeypatch):
 
     def identify(problem, *, options, **kw):
         assert isinstance(problem, Problem) and isinstance(options, Options)
+        if kw.get("select") is not None:
+            kw["select"].check()
         assert all(np.isfinite(v) for v in (options.tol_fun, options.tol_x, options.tol_con, problem.fd_step))
         assert options.tol_fun > 0 and options.tol_x > 0 and all(w >= 0 for w in problem.weights.values())
         assert np.all(np.isfinite(problem.lower)) and np.all(problem.lower > 0)
@@ -489,7 +491,16 @@ def stubbed(monkeypatch):
         assert isinstance(cal, Calibration) and isinstance(de, DEOptions) and isinstance(options, Options)
         de.check()
         raise Reached
+    def identify_cases(cases, *, options, **kw):
+        from hingebody.identification.cases import Cases
+        assert isinstance(cases, Cases) and isinstance(options, Options) and cases.problems
+        for name, p in cases.problems.items():
+            assert p.scenario.speed > 0 and p.vehicle.mass > 0 and np.all(p.upper > p.lower), name
+        assert all(np.isfinite(c) and c > 0 for c in cases.coefficients.values()), cases.coefficients
+        raise Reached
+    import hingebody.identification.cases
     monkeypatch.setattr(hingebody.identification, "identify", identify)
+    monkeypatch.setattr(hingebody.identification.cases, "identify_cases", identify_cases)
     monkeypatch.setattr(hingebody.calibration.run, "calibrate", calibrate)
 
 
@@ -514,7 +525,13 @@ SPEC_KEYS = ["scenario", "groups", "accelerometers", "x0", "designs", "starts", 
              "options.TolFun", "options.TolX", "options.TolCon", "options.MaxIter", "options.MaxFunEvals", "options",
              "objective", "objective.kind", "objective.beta", "objective.gamma", "objective.peak", "search.global",
              "search.strategy", "search.points", "search.polish", "search.distance", "search.MaxFunEvals",
-             "search.seed", "search.population", "search.coarse", "out", "nope"]
+             "search.seed", "search.population", "search.coarse", "out", "case", "variables", "variables.auto",
+             "select", "select.budget", "select.gain", "select.distinct", "select.probe", "select.MaxFunEvals",
+             "nope"]
+CASE_KEYS = ["name", "scenario", "reference", "map", "accelerometers", "weights", "constraints", "weight", "mass",
+             "mass_on", "speed", "nope"]
+CASE_VALUES = ['"40 km/h"', '"0 km/h"', '"1000 km/h"', '"40 kg"', "1200", "0.5", '["rear"]', '["rear", "nope"]',
+               '"frontal"', "{velocity = 1}", '"a"', "-1", "nan", "[]", "{}"]
 SPEC_VALUES = ["0", "-1", "1", "1.5", "2", "1099511627776", "nan", "inf", "-inf", '"x"', '""', '":"', '"a:b"', "true",
                "false", "[]", "[0.1]", "[0.1, 2.0]", "[nan, 1]", "[2.0, 0.1]", "[0.1, inf]", "{}", "{cg = 1}",
                '{cg = "a"}', "{nope = 1}", '{front = "a"}', '"raw"', "1e-300", "0.01", "[1]", '["cg"]', '["front"]',
@@ -528,6 +545,7 @@ FLAGS = {"--workers": ["-1", "0", "1", "2", "x", "1e3"], "--starts": ["-1", "0",
          "--x0": ["1", "nan", "0", "1,1", "1,1,1", "x", "-1", "inf"],
          "--map": ["cg=cg: acceleration x", "x=y", "=", "cg="],
          "--method": ["slsqp", "x"], "--out": ["", " "], "--scenario": ["frontal", "nope"], "--global": [None],
+         "--variables": ["auto", "auto=force+onset", "auto=x", "front=force+onset", "front=auto"],
          "--resume": [None]}
 TABLE_CELLS = ["", "x", "nan", "-1", "0", "1e400", "1 kg", '"', "a:b", "front", "rear", "crush", "1e-300", "50 kN/mm",
                "prismatic", "rigid", "universal", "5 mm"]
@@ -556,6 +574,15 @@ def test_any_spec_flag_or_table_is_a_clean_error_or_a_valid_run(capsys, tmp_path
             args += [flag] if value is None else [flag, value]
         out = [] if "--out" in args else ["--out", tmp_path / f"f{i}"]
         seen[clean_or_valid(capsys, "identify", car, "--reference", ref, *args, *out)] += 1
+    for i in range(60):  # several cases (issue 30): [[case]] tables
+        cases = []
+        for k in range(rnd.randint(1, 2)):
+            lines = [f'name = "c{k}"', f'reference = "{ref}"']
+            lines += [f"{rnd.choice(CASE_KEYS)} = {rnd.choice(CASE_VALUES + SPEC_VALUES)}"
+                      for _ in range(rnd.randint(0, 2))]
+            cases.append("[[case]]\n" + "\n".join(lines))
+        spec.write_text(f'vehicle = "{car}"\n' + "\n".join(cases) + "\n")
+        seen[clean_or_valid(capsys, "identify", spec, "--out", tmp_path / f"k{i}")] += 1
     cal = tmp_path / "cal.toml"
     for i in range(60):
         lines = [f"{rnd.choice(CAL_KEYS)} = {rnd.choice(SPEC_VALUES)}" for _ in range(rnd.randint(1, 2))]

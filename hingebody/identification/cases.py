@@ -149,8 +149,9 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
         res = OptimizeResult(
             x=prob.scales(best.x), fun=best.fun, fun0=objective(prob, at["initial"].measures), success=best.success,
             message=f"{method} ({len(cases.problems)} cases): {best.message}", nit=best.nit, nfev=nfev,
-            maxcv=best.maxcv, x0=prob.scales(start), method=method,
+            maxcv=best.maxcv, x0=prob.scales(start), method=method, start=best.label,
             cases=_per_case(cases, at, details),
+            iterations=[{**row, "x": prob.scales(row["x"])} for row in best.iterations],
             simulations={"optimiser": nfev, "simulated": sum(ev.simulations for ev in evaluators.values()),
                          "crashes a point": len(cases.problems)},
             wall_time=time.perf_counter() - t_start, problem=description)
@@ -181,9 +182,10 @@ def _per_case(cases: Cases, at: dict, details: dict | None) -> dict:
 
 
 def _write(res: OptimizeResult, cases: Cases, prob: Problem, folder: Path, details: dict | None) -> None:
-    """result.json, tables.md, each case's best/ and the identified car's vehicle/."""
+    """result.json, tables.md, the identified car's vehicle/; with ``details``, the objective history
+    and each case's best/ and model-vs-reference plots."""
     from ..runfolder import write_run
-    from .report import write_result, write_vehicle, write_whole
+    from .report import plot_accelerometer, plot_history, write_result, write_vehicle, write_whole
     write_result(res, folder)
     lines = ["# Identification against several cases", "", f"{res.message}", "",
              "F = Σ_c W_c·F_c/N_c (N_c: Eq. 3.1 of a model that carries nothing)", "",
@@ -197,9 +199,13 @@ def _write(res: OptimizeResult, cases: Cases, prob: Problem, folder: Path, detai
                      f"{c['share of F (W F / N)']:.4g} | {r} |")
     write_whole(folder / "tables.md", "\n".join(lines) + "\n")
     if details:
+        plot_history(res, folder / "objective_history.png")
         for n, p in cases.problems.items():
-            identified = details[n][1].get("result")
-            if identified is not None:
-                write_run(identified, p.vehicle, folder / MARKER / n / "best", pictures=True)
+            initial, identified = (d.get("result") for d in details[n])
+            if initial is None or identified is None:
+                continue
+            write_run(identified, p.vehicle, folder / MARKER / n / "best", pictures=True)
+            for a, t in p.targets.items():
+                plot_accelerometer(a, t, initial, identified, p, folder / MARKER / n / f"model_vs_reference_{a}.png")
     vehicle_problem = replace(cases.first, vehicle=cases.vehicle, source=dict(cases.source))
     write_vehicle(vehicle_problem, res, folder / "vehicle")

@@ -86,6 +86,21 @@ def tables(res, problem: Problem) -> str:
         i, o = res["errors"]["initial"][a], res["errors"]["optimal"][a]
         lines.append(table_row([a, f"{i['f_acc [m/s^2]']:.4g}", f"{o['f_acc [m/s^2]']:.4g}", f"{i['f_vel [m/s]']:.4g}",
                            f"{o['f_vel [m/s]']:.4g}", f"{i['f_disp [m]']:.4g}", f"{o['f_disp [m]']:.4g}"]))
+    if "selection" in res:
+        sel = res["selection"]
+        lines += ["", f"## Variables chosen by the measurement ({len(sel['candidates'])} candidates, "
+                      f"{sel['simulations']} simulations)", "",
+                  table_row(["round", "tried", "predicted F (screen)", "F before", "F after", "kept", "simulations"]),
+                  table_row(["---"] * 7)]
+        for r in sel["rounds"]:
+            if "tried" not in r:
+                lines.append(table_row([r.get("round", ""), r.get("why", ""), "", "", "", "", ""]))
+                continue
+            predicted = r["screen"][r["tried"]]["predicted F"]
+            lines.append(table_row([r["round"], r["tried"], f"{predicted:.5g}", f"{r['F before']:.5g}",
+                                    f"{r['F after']:.5g}" if "F after" in r else "", r["kept"],
+                                    r.get("simulations", "")]))
+        lines += ["", f"Kept: {', '.join(sel['kept'])}."]
     lines += ["", f"## Iterations of the best start ({res['start']})", "",
               table_row(["iteration", *g, "f(x)", "max violation", "simulations"]), table_row(["---"] * (len(g) + 4))]
     for r in res["iterations"]:

@@ -21,6 +21,7 @@ from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
+from .selection import SelectOptions
 from .ratings import attainable, ratings
 from .variables import outer
 
@@ -126,7 +127,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
              designs=None, starts: int = 0, seed: int = 0, options: Options | None = None,
              executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
              out: str | Path | None = None, resume: bool = False, progress: bool = False,
-             report: bool = True) -> OptimizeResult:
+             report: bool = True, select: SelectOptions | None = None) -> OptimizeResult:
     """Identify the hinge-group scale factors of ``problem`` (seed 001 §3).
 
     Parameters
@@ -157,6 +158,10 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         Replay ``out``'s finished simulations instead of running them again.
     progress : bool
         A progress bar with the start, iteration, F, the best F and the simulations.
+    select : SelectOptions, optional
+        Let the measurement choose the variables (:mod:`.selection`): ``problem``'s variables are the
+        candidates, a forward selection keeps those that buy F, and the identification runs on them
+        from where the selection ended (its simulations in ``out/selection/history.csv``).
 
     Returns
     -------
@@ -202,10 +207,20 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             raise InputError("starts and designs are further starts of the local method; the global one explores "
                              "the bounds itself ([search] points, polish): give one or the other", key="starts")
     t_start = time.perf_counter()
+    if select is not None:
+        select.check()
+        if x0 is not None or designs or starts or method != "local":
+            raise InputError("a selection of the variables starts from the raw model and fits locally; allowed: no "
+                             "x0, designs, starts or --global with it", key="variables")
     points = starts_for(problem, x0, designs, starts, seed)
-    description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {})
+    description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {}) | (
+        {"select": vars(select) | {"kinds": list(select.kinds)}} if select else {})
     with work_folder(out, marker=HISTORY, resume=resume) if out is not None else nullcontext() as folder:
-        phase = None
+        phase, chosen = None, None
+        if select is not None:
+            chosen = _select(problem, folder, resume, options, select, workers, scheduler, executor, progress)
+            full, problem = problem, chosen["problem"]
+            points = [("selection", chosen["x"])]
         with checkpointed(problem, folder, description, resume, progress) as (history, on_iteration, bar):
             with executor_for(workers, scheduler, executor) as ex:
                 ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
@@ -242,6 +257,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                       simulations=counts, t_start=t_start)
         if phase is not None:
             res["global"] = phase
+        if chosen is not None:
+            res["selection"] = {"candidates": list(full.groups), "kept": list(problem.groups),
+                                "rounds": chosen["rounds"], "simulations": chosen["simulations"]}
         if details and all("result" in d for d in details):
             res["ratings"] = {"initial": ratings(problem, details[0]["result"]),
                               "identified": ratings(problem, details[1]["result"])}
@@ -250,6 +268,35 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             from .report import write_report
             write_report(res, problem, folder, details, figures=report)  # then the folder takes its place
         return res
+
+
+def _select(problem: Problem, folder: Path | None, resume: bool, options: Options, select: SelectOptions,
+            workers, scheduler, executor, progress: bool) -> dict:
+    """The forward selection of :mod:`.selection` on ``problem``'s candidates, its simulations in
+    ``folder/selection/history.csv``: the restricted problem, its start, the rounds."""
+    from .selection import restricted
+    from .selection import select as forward
+    if folder is not None:
+        (folder / "selection").mkdir(exist_ok=True)
+    history = History(folder / "selection" / HISTORY, problem, resume) if folder is not None else NoHistory()
+    bar = Progress(progress)
+    try:
+        with executor_for(workers, scheduler, executor) as ex:
+            ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
+            raw = ev([np.ones(problem.n)])[0]
+            if raw.failed:
+                raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
+            fun = ProblemFunction(problem, resolve(problem.constraints, raw.measures), ev)
+            kept, x, rounds = forward(problem, fun, ev, options, select, explained(problem), bar.iteration)
+            simulations = len(ev.used)
+    finally:
+        history.close()
+        bar.close()
+    if not kept:  # nothing buys the gain: the force factors, from the raw model
+        kept = [v.label for v in problem.variables if v.kind == "force"] or [problem.groups[0]]
+        rounds.append({"why": f"no candidate bought {100 * select.gain:g} % of F: the force factors are identified"})
+    sub, start = restricted(problem, kept, x)
+    return {"problem": sub, "x": start, "rounds": rounds, "simulations": simulations}
 
 
 def _local(problem: Problem, fun: ProblemFunction, ev: Evaluator, points: list[tuple[str, np.ndarray]],

@@ -248,8 +248,23 @@ NONNEGATIVE = number(0)
 DESIGN = either(FACTOR, listof(number(), "[value, ...] in variable order"),
                 mapping(number(), "{VARIABLE = value, ...}", least=1))  # an onset may be negative
 BOUNDS = either(pair(FACTOR), mapping(pair(number()), "{VARIABLE = [low, high], ...}", least=1))
-VARIABLES = mapping(listof(choice(*VARIABLE_KINDS), "[KIND, ...]", unique=True, least=1),
-                    "{GROUP = [KIND, ...], ...}", least=1)
+KINDS = listof(choice(*VARIABLE_KINDS), "[KIND, ...]", unique=True, least=1)
+PER_GROUP = mapping(KINDS, "{GROUP = [KIND, ...], ...}", least=1)
+
+
+def VARIABLES(v: object) -> dict:  # noqa: N802 (a check, named as the other sections are)
+    """Per group its kinds, or ``auto = true`` / ``auto = [KIND, ...]``: the measurement chooses
+    (:mod:`.selection`) among every group's kinds (or those named)."""
+    if isinstance(v, Mapping) and "auto" in v:
+        if len(v) > 1:
+            raise Bad("auto chooses every group's kinds; allowed: auto alone, or kinds per group", ("auto",))
+        auto = v["auto"]
+        if auto is True:
+            return {"auto": list(VARIABLE_KINDS)}
+        if auto is False:
+            raise Bad("false is not allowed; allowed: true or [KIND, ...] (or no auto key)", ("auto",))
+        return {"auto": _at(KINDS, auto, "auto")}
+    return PER_GROUP(v)
 FILTER = choice("CFC10", "CFC20", "CFC30", "CFC60")  # the objective's accelerations
 FD_STEPS = mapping(number(1e-6, 0.5, below=True), "{KIND = relative step, ...}", choice(*VARIABLE_KINDS), least=1)
 FD_STEP = number(1e-6, 0.5, below=True)  # relative forward-difference step
@@ -278,11 +293,14 @@ SEARCH = Table({"global": flag, "strategy": choice(*SEARCH_STRATEGIES), "points"
                 "MaxFunEvals": integer(1), "seed": SEED, "population": integer(5, 100_000),
                 "generations": integer(1, 100_000), "rounds": integer(1, 10), "refine": POSITIVE,
                 "coarse": integer(1, 16)})
+SELECT = Table({"budget": integer(2), "gain": number(0, 1, above=True, below=True),
+                "distinct": number(0, 1, above=True, below=True), "probe": number(0, 0.5, above=True),
+                "MaxFunEvals": integer(1)})
 SPLIT = mapping(NAMES, "{NEW_GROUP = [HINGE, ...], ...}", least=1)
 WEIGHTS = mapping(NONNEGATIVE, "{ACCELEROMETER = weight, ...}", least=1)
 PROBLEM = Table({"groups": NAMES, "splits": SPLIT, "mapping": CHANNELS, "accelerometers": NAMES, "weights": WEIGHTS,
                  "bounds": BOUNDS, "velocity": VELOCITY, "design": mapping(FACTOR, "{GROUP = factor, ...}"),
-                 "variables": VARIABLES, "fd_steps": FD_STEPS, "filter": FILTER})
+                 "variables": PER_GROUP, "fd_steps": FD_STEPS, "filter": FILTER})
 CASE = Table({"name": name, "scenario": text, "reference": text, "map": CHANNELS, "accelerometers": NAMES,
               "weights": WEIGHTS, "constraints": CONSTRAINTS, "weight": POSITIVE, "mass": number(1, 1e6),
               "mass_on": NAMES, "speed": speed}, required=("name", "reference"))
@@ -293,7 +311,7 @@ IDENTIFY = Table({
     "fd_step": either(FD_STEP, text), "bounds": BOUNDS, "out": text,
     "split": SPLIT, "map": CHANNELS, "weights": WEIGHTS, "constraints": CONSTRAINTS,
     "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS,
-    "filter": FILTER, "case": listof(CASE, "[[case]] tables", least=1)})
+    "filter": FILTER, "case": listof(CASE, "[[case]] tables", least=1), "select": SELECT})
 
 DE = Table({"population": integer(5, 100_000), "CR": number(0, 1), "F": number(0, 2, above=True),
             "generations": integer(1, 100_000), "strategy": choice(*DE_STRATEGIES), "tol": POSITIVE, "seed": SEED,

@@ -70,6 +70,7 @@ from ..errors import InputError
 from ..units import quantity
 from .optimisers import Options, SearchOptions
 from .cases import Cases
+from .selection import SelectOptions, candidates
 from .problem import Constraint, Problem, make_problem
 from .run import default_options
 from .schema import IDENTIFY, validate
@@ -140,7 +141,11 @@ def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
     vehicle = load_vehicle(spec["vehicle"])
     source = {"vehicle path": spec["vehicle"], **({"spec": where} if where else {})}
     problem: Problem | Cases
+    select = _selection(spec, vehicle, where)
     if spec.get("case"):
+        if select is not None:
+            raise InputError("variables auto selects on one case; allowed: kinds per group with [[case]] tables",
+                             file=where, key="variables.auto")
         problem = _cases(spec, vehicle, source, where)
     else:
         problem = _problem(spec, vehicle, spec, {**source, "reference path": spec["reference"]}, where)
@@ -149,7 +154,34 @@ def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
                       **{OPTION_KEYS[k]: v for k, v in opts.items()})
     run = {k: spec[k] for k in RUN_KEYS if spec.get(k) is not None}
     run.update(_search(dict(spec.get("search") or {})))
+    if select is not None:
+        run["select"] = select
     return problem, run, options
+
+
+def _selection(spec: dict, vehicle, where: str | None) -> SelectOptions | None:
+    """``[variables] auto``: the candidates (every design group's valid kinds among those named) put
+    into ``spec["variables"]``, and the selection's options from ``[select]``; None without auto."""
+    from .problem import _groups, split_groups
+    auto = (spec.get("variables") or {}).get("auto")
+    if auto is None:
+        if spec.get("select"):
+            raise InputError("[select] sets the selection of --variables auto; allowed: with variables auto",
+                             file=where, key="select")
+        return None
+    data = dict(spec.get("select") or {})
+    fit = data.pop("MaxFunEvals", None)
+    select = SelectOptions(kinds=tuple(auto), fit_fev=fit, **data)
+    split = split_groups(vehicle, spec.get("split") or {}) if spec.get("split") else vehicle
+    try:
+        groups = _groups(split, spec.get("groups"), spec.get("split") or {})
+    except InputError as e:
+        raise InputError(e.message, file=where, key=e.key) from None
+    bounds = spec.get("bounds") if isinstance(spec.get("bounds"), dict) else None
+    spec["variables"] = candidates(split, groups, select.kinds, bounds)
+    if not spec["variables"]:
+        raise InputError(f"no group has a valid variable of kind {', '.join(auto)}", file=where, key="variables.auto")
+    return select
 
 
 def _problem(spec: dict, vehicle, case: dict, source: dict, where: str | None, scenario=None) -> Problem:

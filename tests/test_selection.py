@@ -1,0 +1,89 @@
+"""Variables chosen by the measurement (issue 30 §4): ``[variables] auto = true``.
+
+A synthetic truth on KRASH model 4 (100 ms) with its longitudinals split front and rear: the
+firewall engages 30 mm later (an onset into its 125 mm dead space), the front longitudinals carry
+0.9 of their force, the rear ones unload 1.5 times stiffer; nothing else differs. Among the 16
+candidates (four groups, four kinds each) the forward selection must keep those three and recover
+them within 5 %.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+
+import pytest
+
+import hingebody as hb
+from hingebody.identification import split_groups
+from hingebody.laws import Variation
+from hingebody.runfolder import write_run
+
+from .conftest import ROOT
+
+KRASH = ROOT / "vehicles" / "krash" / "model4.toml"
+SPLIT = {"front": ["front_longitudinal_L", "front_longitudinal_R"], "rear": ["rear_longitudinal_L", "rear_longitudinal_R"]}
+TRUTH = {"firewall.onset": 0.03, "front": 0.9, "rear.unloading": 1.5}
+SPEC = """
+vehicle = "krash.toml"
+reference = "ref"
+groups = ["contact", "firewall", "front", "rear"]
+workers = 2
+[split]
+front = ["front_longitudinal_L", "front_longitudinal_R"]
+rear = ["rear_longitudinal_L", "rear_longitudinal_R"]
+"""
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "hingebody.cli", "identify", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def selected(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("select")
+    (folder / "krash.toml").write_text(KRASH.read_text().replace('duration = "150 ms"', 'duration = "100 ms"'))
+    car = split_groups(hb.load_vehicle(folder / "krash.toml"), SPLIT)
+    truth = {"firewall": Variation(onset=0.03), "front": 0.9, "rear": Variation(unloading=1.5)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        write_run(hb.CrashModel(car).run(truth), car, folder / "ref", pictures=False)
+    (folder / "spec.toml").write_text(SPEC + "[variables]\nauto = true\n")
+    run = _cli(folder / "spec.toml", "--out", folder / "out")
+    assert run.returncode == 0, run.stderr
+    return folder, json.loads((folder / "out" / "result.json").read_text()), run.stdout
+
+
+def test_the_selection_keeps_what_the_truth_varied_and_recovers_it(selected):
+    folder, res, stdout = selected
+    sel = res["selection"]
+    assert len(sel["candidates"]) == 16 and set(TRUTH) <= set(sel["kept"]), sel["kept"]
+    for label, v in TRUTH.items():
+        assert res["x"][label] == pytest.approx(v, rel=0.05), (label, res["x"])
+    assert len(sel["kept"]) <= 4  # at most one variable the truth did not vary
+    assert "## Variables chosen by the measurement" in (folder / "out" / "tables.md").read_text()
+    assert "variables chosen from 16 candidates" in stdout
+    # the identified car carries them: the firewall's onset in its law
+    car = hb.load_vehicle(folder / "out" / "vehicle")
+    firewall = next(j for j in car.joints if j.group == "firewall").laws[0]
+    assert firewall.onset == pytest.approx(res["x"]["firewall.onset"], rel=1e-12)
+
+
+@pytest.mark.parametrize("top, tables, message", [
+    ("", "[variables]\nauto = false", "variables.auto: false is not allowed"),
+    ("", '[variables]\nauto = true\nfront = ["force"]', "auto alone"),
+    ("", "[variables]\nauto = true\n[select]\nbudget = 1", "select.budget: 1 is out of range"),
+    ("", "[select]\nbudget = 50", "with variables auto"),
+    ("", '[variables]\nauto = ["shift"]', "'shift' is not allowed"),
+    ("x0 = 1.1", "[variables]\nauto = true", "starts from the raw model"),
+])
+def test_selection_mistakes_are_one_line_errors(selected, tmp_path, top, tables, message):
+    folder, _, _ = selected
+    head, _, split = SPEC.partition("[split]")
+    spec = folder / f"bad_{abs(hash(top + tables))}.toml"
+    spec.write_text(f"{head}{top}\n[split]{split}{tables}\n")
+    run = _cli(spec, "--out", tmp_path / "out")
+    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
