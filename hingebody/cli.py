@@ -293,8 +293,7 @@ def _identify(args) -> int:
     print(f"finite-difference step {problem.fd_step:.3g} (relative; from {problem.fd_source}), "
           f"{len(problem.groups)} variables: {', '.join(problem.groups)}")
     res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
-    fun0 = res.raw["fun"] if "selection" in res else res.fun0  # a selection starts from the raw model
-    print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {fun0:.4g} -> {res.fun:.4g}, "
+    print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
     print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
     if "selection" in res:

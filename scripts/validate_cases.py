@@ -13,9 +13,11 @@ its right rail at 1.25: the references are that car crashed full-width (us_ncap,
   identifiability report (on a symmetric crash the two rails take the same load, so only their
   sum should be determinable).
 
-Prints the recovered factors, their errors against the truth, F, simulations and wall time of each,
-and the full-width-alone identifiability (singular values, standard errors, undeterminable
-directions), as the markdown rows of docs/validation/cases.md. Every run is resumable (--resume
+Each pair twice: seen by the rails' own sensors (B-pillar and the two crossmembers) and by one
+sensor on the car's centreline (the B-pillar). Prints the recovered factors, their errors against
+the truth, F, simulations and wall time of each, and the full-width-alone identifiability
+(condition number and standard errors of the acceleration Jacobian), as the markdown rows of
+docs/validation/cases.md. Every run is resumable (--resume
 semantics of ``hingebody identify``: run the script again).
 """
 
@@ -34,14 +36,16 @@ from hingebody.runfolder import write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 TRUTH = {"rail_L": 0.75, "rail_R": 1.25}
-SPLIT = {"rail_L": ["rail_crush_L", "rail_kink_L", "rail_root_L"], "rail_R": ["rail_crush_R", "rail_kink_R", "rail_root_R"]}
+SPLIT = {"rail_L": ["rail_crush_L", "rail_kink_L", "rail_root_L"],
+         "rail_R": ["rail_crush_R", "rail_kink_R", "rail_root_R"]}
 CASES = {"full_width": "us_ncap", "offset_left": "offset_rigid_40_left"}
-ACCELEROMETERS = ["B_pillar_bot", "crossmember_left", "crossmember_right"]
+SENSORS = {"three sensors": ["B_pillar_bot", "crossmember_left", "crossmember_right"],
+           "centreline sensor": ["B_pillar_bot"]}  # the rails' own sensors, or one on the car's centreline
 
 
-def _spec(out: Path, cases: dict[str, str]) -> str:
+def _spec(out: Path, cases: dict[str, str], sensors: list[str]) -> str:
     lines = [f'vehicle = "{ROOT / "vehicles" / "gcm"}"', 'groups = ["rail_L", "rail_R"]',
-             f"accelerometers = {json.dumps(ACCELEROMETERS)}", "workers = 2", "[split]"]
+             f"accelerometers = {json.dumps(sensors)}", "workers = 2", "[split]"]
     lines += [f"{g} = {json.dumps(h)}" for g, h in SPLIT.items()]
     if len(cases) == 1:
         (name, scenario), = cases.items()
@@ -72,20 +76,23 @@ def main() -> None:
         if not (out / f"ref_{name}" / "traces.csv").is_file():
             write_run(hb.CrashModel(gcm, scenario).run(TRUTH), gcm, out / f"ref_{name}", pictures=False)
     results = {}
-    for label, cases in (("both cases", CASES), ("full-width alone", {"full_width": CASES["full_width"]})):
-        spec = out / f"spec_{label.replace(' ', '_')}.toml"
-        spec.write_text(_spec(out, cases))
-        results[label] = _identify(spec, out / label.replace(" ", "_"))
+    for seen, sensors in SENSORS.items():
+        for label, cases in (("both cases", CASES), ("full-width alone", {"full_width": CASES["full_width"]})):
+            tag = f"{label}, {seen}"
+            spec = out / f"spec_{tag.replace(' ', '_').replace(',', '')}.toml"
+            spec.write_text(_spec(out, cases, sensors))
+            results[tag] = _identify(spec, out / tag.replace(" ", "_").replace(",", ""))
     print("| identification | rail_L (truth 0.75) | rail_R (truth 1.25) | largest error | F0 -> F | simulations | "
-          "wall [s] |")
-    print("|---|---|---|---|---|---|---|")
-    for label, r in results.items():
+          "wall [s] | identifiability (full width alone): condition number, standard errors |")
+    print("|---|---|---|---|---|---|---|---|")
+    for tag, r in results.items():
         err = max(abs(r["x"][g] / v - 1) for g, v in TRUTH.items())
         sims = r["simulations"].get("simulated", r["simulations"].get("optimiser"))
-        print(f"| {label} | {r['x']['rail_L']:.4f} | {r['x']['rail_R']:.4f} | {100 * err:.2f} % | "
-              f"{r['fun0']:.4g} -> {r['fun']:.4g} | {sims} | {r['wall_time']:.0f} |")
-    ident = results["full-width alone"].get("identifiability", {})
-    print("\nfull-width alone, identifiability:", json.dumps(ident, indent=1, default=str)[:2000])
+        acc = r.get("identifiability", {}).get("acceleration", {})
+        errors = ", ".join(f"{g} {e:.2g}" for g, e in acc.get("standard error", {}).items())
+        ident = f"{acc['condition number']:.3g}; {errors}" if acc else ""
+        print(f"| {tag} | {r['x']['rail_L']:.4f} | {r['x']['rail_R']:.4f} | {100 * err:.2f} % | "
+              f"{r['fun0']:.4g} -> {r['fun']:.4g} | {sims} | {r['wall_time']:.0f} | {ident} |")
 
 
 if __name__ == "__main__":

@@ -241,7 +241,8 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                     results, candidates = _local(problem, fun, ev, points, constraints, options, recorded), len(points)
                 found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
                 best = found[0]
-                initial = best.x0 if method == "local" else first  # the global phase started from the user's x0
+                # the global phase started from the user's x0, a selection from the raw model
+                initial = np.ones(problem.n) if chosen else best.x0 if method == "local" else first
                 nfev = len(ev.used)
                 ev.max_fev = 10 ** 9  # the Jacobian at the optimum is not the optimiser's budget
                 ident = identifiability(problem, ev, best.x)

@@ -21,6 +21,13 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     out = "out/identify"
     [variables]                          # per group its kinds (default ["force"]): force, onset, stretch, unloading
     frame = ["force", "onset"]           # labels: frame (the force factor), frame.onset [m or rad]
+    # auto = true                        # or: the measurement chooses (identification.selection), alone
+    [select]                             # with auto: the forward selection's settings
+    budget = 400                         # simulations of the selection
+    gain = 0.05                          # the relative fall of F a kept variable must buy
+    distinct = 0.1                       # a sensitivity this close to the kept ones' span is passed over
+    probe = 0.1                          # the screen's probes, of each candidate's bound range
+    MaxFunEvals = 60                     # one round's fit (default 30 per variable)
     [split]                              # new group = named hinges or contacts taken out of theirs
     crash_boxes = ["crash_box_L", "crash_box_R"]
     [map]                                # model accelerometer = reference channel
@@ -52,6 +59,13 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     rounds = 2                           # while no polish fits: a phase of twice the budget, its new candidates
     refine = 1e-3                        # TolFun of a last SQP from the first fit
     coarse = 1                           # the phase at this multiple of the solver step (low fidelity)
+    [[case]]                             # several tests at once (identification.cases); then no top-level reference
+    name = "offset"
+    reference = "tests/offset"           # required
+    scenario = "offset_rigid_40_left"    # also map, accelerometers, weights, constraints (default the spec's)
+    weight = 1.0                         # W_c in F = sum W_c F_c / N_c
+    mass = 1650                          # [kg] the car at the test's mass (derive's ballast), mass_on = [BODY, ...]
+    speed = "50 km/h"                    # the scenario at the test's speed
     [options]                            # fmincon names of seed 001 Table 2
     TolFun = 0.01
     TolX = 0.1
