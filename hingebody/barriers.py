@@ -108,6 +108,12 @@ class Barrier:
         return self.type in ("moving_barrier", "vehicle")
 
     @property
+    def in_series(self) -> bool:
+        """Whether a contact meets it through a law in series (the honeycomb, the other car's
+        contact): then a contact's law must be a contact law (:func:`hingebody.laws.in_series`)."""
+        return self.type in ("odb", "vehicle") or (self.type == "moving_barrier" and self.face == "honeycomb")
+
+    @property
     def default(self) -> bool:
         """Today's full-width rigid wall normal to x, without friction."""
         return self.type == "rigid_wall" and self.angle == 0.0 and self.friction == 0.0

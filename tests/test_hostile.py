@@ -547,6 +547,10 @@ FLAGS = {"--workers": ["-1", "0", "1", "2", "x", "1e3"], "--starts": ["-1", "0",
          "--method": ["slsqp", "x"], "--out": ["", " "], "--scenario": ["frontal", "nope"], "--global": [None],
          "--variables": ["auto", "auto=force+onset", "auto=x", "front=force+onset", "front=auto"],
          "--resume": [None]}
+DERIVE_FLAGS = {"--mass": ["1200 kg", "1e9 kg", "0 kg", "-5 kg", "1200", "x", "nan kg", "2 t"],
+                "--mass-on": ["rear", "front", "rear,rear", "nope", "", ","],
+                "--speed": ["50 km/h", "0 km/h", "-1 m/s", "1e6 km/h", "50", "x"],
+                "--test": ["nowhere", ".", "ref.csv"]}
 TABLE_CELLS = ["", "x", "nan", "-1", "0", "1e400", "1 kg", '"', "a:b", "front", "rear", "crush", "1e-300", "50 kN/mm",
                "prismatic", "rigid", "universal", "5 mm"]
 CAL_KEYS = ["scenario", "groups", "bounds", "accelerometers", "velocity", "single", "fd_step", "workers", "scheduler",
@@ -583,6 +587,11 @@ def test_any_spec_flag_or_table_is_a_clean_error_or_a_valid_run(capsys, tmp_path
             cases.append("[[case]]\n" + "\n".join(lines))
         spec.write_text(f'vehicle = "{car}"\n' + "\n".join(cases) + "\n")
         seen[clean_or_valid(capsys, "identify", spec, "--out", tmp_path / f"k{i}")] += 1
+    for i in range(40):  # derive (issue 30): a car brought to a test's mass and speed
+        args = []
+        for flag in rnd.sample(sorted(DERIVE_FLAGS), rnd.randint(1, 3)):
+            args += [flag, rnd.choice(DERIVE_FLAGS[flag])]
+        seen[clean_or_valid(capsys, "derive", car, "--out", tmp_path / f"d{i}", *args)] += 1
     cal = tmp_path / "cal.toml"
     for i in range(60):
         lines = [f"{rnd.choice(CAL_KEYS)} = {rnd.choice(SPEC_VALUES)}" for _ in range(rnd.randint(1, 2))]

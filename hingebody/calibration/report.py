@@ -107,14 +107,16 @@ def variant_errors(cal: Calibration, problems: dict, measures: dict[str, dict]) 
     return out
 
 
-def write_substitute(cal: Calibration, nominal, x: dict, fun: float, by: str, out: Path) -> Path:
+def write_substitute(cal: Calibration, nominal, x: dict, fun: float, by: str, out: Path) -> Path | None:
     """The substitute with the calibrated factors in its laws (:func:`hingebody.baked.bake`), at its own
     mass and without any variant's design factors."""
     from ..baked import bake
+    from ..identification.report import baked_or_warned
     from ..identification.variables import variations
     note = {"by": f"hingebody calibrate ({by})", **{k: str(v) for k, v in cal.source.items()},
             "x": {k: float(v) for k, v in x.items()}, "F": float(fun)}
-    return bake(cal.substitute, variations(nominal.variables, [x[v.label] for v in nominal.variables], {}), out, note)
+    return baked_or_warned(bake, cal.substitute, variations(nominal.variables, [x[v.label] for v in nominal.variables],
+                                                            {}), out, note)
 
 
 def write_calibration(res, cal: Calibration, problems: dict, folder: Path, details, *, figures: bool = True) -> None:

@@ -33,7 +33,7 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
     plot_curves(problem, res["x"], folder / "hinge_curves.png")
 
 
-def write_vehicle(problem: Problem, res, out: Path) -> Path:
+def write_vehicle(problem: Problem, res, out: Path) -> Path | None:
     """The identified car as a vehicle folder (:func:`hingebody.baked.bake`): the best x in its laws,
     a note of the spec, x and F in ``[vehicle.meta] identified``."""
     from ..baked import bake
@@ -41,7 +41,20 @@ def write_vehicle(problem: Problem, res, out: Path) -> Path:
     note = {"by": f"hingebody identify ({res['method']})",
             **{k: str(v) for k, v in problem.source.items()},
             "scenario": problem.scenario.name, "x": {k: float(v) for k, v in res["x"].items()}, "F": float(res["fun"])}
-    return bake(problem.vehicle, problem.run_scales(x), out, note)
+    return baked_or_warned(bake, problem.vehicle, problem.run_scales(x), out, note)
+
+
+def baked_or_warned(bake, *args) -> Path | None:
+    """``bake(*args)``; a car that cannot be written (one of its other scenarios refuses the identified
+    laws) is a warning naming why, never the loss of the finished identification."""
+    import warnings
+
+    from ..errors import InputError, InputWarning
+    try:
+        return bake(*args)
+    except InputError as e:
+        warnings.warn(f"the identified car was not written as a vehicle folder: {e}", InputWarning, stacklevel=2)
+        return None
 
 
 def write_whole(path: Path, text: str) -> None:

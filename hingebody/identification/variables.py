@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..laws import HingeLaw, Variation, varied
+from ..laws import HingeLaw, Variation, in_series, varied
 from ..vehicle import RANGES, Vehicle
 
 ONSET_UNIT = 0.0625  # [m or rad]: u = 1 + δ/ONSET_UNIT
@@ -83,6 +83,8 @@ def default_bounds(vehicle: Vehicle, v: Variable, stretch_lower: float = 1.0) ->
         need = max(max(c.steepest for c in (law.curve, law.negative_curve) if c is not None) / law.unloading_stiffness
                    for law in plain)
         lo = max(lo, float(need))
+    if v.kind == "unloading" and series_scenarios(vehicle) and any(c.group == v.group for c in vehicle.contacts):
+        lo = max(lo, 1.0)  # below 1 a contact unloads as a rebound law, which no honeycomb or other car takes
     if v.kind == "onset" and laws:
         lo = max(lo, -min(law.clearance + law.onset for law in laws) * stretch_lower)
     return lo, hi
@@ -98,8 +100,17 @@ def variations(variables: list[Variable], values, design: dict[str, float]) -> d
     return {g: kw["force"] if set(kw) == {"force"} else Variation(**kw) for g, kw in out.items()}
 
 
+def series_scenarios(vehicle: Vehicle) -> list[str]:
+    """The scenarios whose barrier a contact meets through a law in series (honeycomb, other car)."""
+    return [n for n, sc in vehicle.scenarios.items() if sc.barrier is not None and sc.barrier.in_series]
+
+
 def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float], upper: list[float]) -> None:
-    """Refuse bounds inside which some point makes an invalid law (InputError naming the variable)."""
+    """Refuse bounds inside which some point makes an invalid law (InputError naming the variable),
+    in any scenario of the vehicle: a contact's law must stay a contact law where one meets a
+    honeycomb or another car."""
+    series = series_scenarios(vehicle)
+    contacts = {c.name for c in vehicle.contacts}
     for g in dict.fromkeys(v.group for v in variables):
         idx = [i for i, v in enumerate(variables) if v.group == g and v.kind != "force"]
         if not idx:
@@ -114,6 +125,12 @@ def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float]
                                     ("densification", new.densification[1] if new.densification else 0.0)):
                         if k > top[1]:
                             raise ValueError(f"its {what} stiffness {k:.3g} is out of range ({top[2]})")
+                    if series and hinge in contacts:
+                        try:
+                            in_series(new)
+                        except ValueError as e:
+                            raise ValueError(f"{e}, which scenario {series[0]!r} needs (its barrier meets the contacts "
+                                             "in series)") from None
                 except ValueError as e:
                     labels = ", ".join(f"{variables[i].label} = {c:g}" for i, c in zip(idx, corner))
                     raise InputError(f"at {labels} hinge {hinge!r} is not a valid law: {e}; narrow the bounds",
