@@ -72,6 +72,20 @@ def test_the_selection_keeps_what_the_truth_varied_and_recovers_it(selected):
     assert firewall.onset == pytest.approx(res["x"]["firewall.onset"], rel=1e-12)
 
 
+def test_a_global_identification_explores_the_kept_variables_from_where_the_selection_ended(selected, tmp_path):
+    """--global after the selection: the screen and polish run on the kept variables only, and end
+    where the local identification did (the selection replays: same candidates, same rounds)."""
+    from hingebody.identification import SearchOptions, identify, load_spec, problem_from_spec
+    folder, res, _ = selected
+    problem, run, options = problem_from_spec(load_spec(folder / "spec.toml"))
+    glob = identify(problem, method="global", search=SearchOptions(strategy="screen", points=8, polish=1),
+                    options=options, select=run["select"], workers=2, report=False)
+    assert glob.selection["kept"] == res["selection"]["kept"] and set(glob.x) == set(res["x"])
+    assert glob["global"]["strategy"] == "screen"
+    for label, v in TRUTH.items():
+        assert glob.x[label] == pytest.approx(v, rel=0.05)
+
+
 @pytest.mark.parametrize("top, tables, message", [
     ("", "[variables]\nauto = false", "variables.auto: false is not allowed"),
     ("", '[variables]\nauto = true\nfront = ["force"]', "auto alone"),
@@ -79,6 +93,7 @@ def test_the_selection_keeps_what_the_truth_varied_and_recovers_it(selected):
     ("", "[select]\nbudget = 50", "with variables auto"),
     ("", '[variables]\nauto = ["shift"]', "'shift' is not allowed"),
     ("x0 = 1.1", "[variables]\nauto = true", "starts from the raw model"),
+    ("starts = 2", "[variables]\nauto = true", "starts from the raw model"),
 ])
 def test_selection_mistakes_are_one_line_errors(selected, tmp_path, top, tables, message):
     folder, _, _ = selected

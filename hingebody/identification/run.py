@@ -160,8 +160,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         A progress bar with the start, iteration, F, the best F and the simulations.
     select : SelectOptions, optional
         Let the measurement choose the variables (:mod:`.selection`): ``problem``'s variables are the
-        candidates, a forward selection keeps those that buy F, and the identification runs on them
-        from where the selection ended (its simulations in ``out/selection/history.csv``).
+        candidates, a forward selection keeps those that buy F, and the identification (local, or
+        global over the kept variables' bounds) runs on them from where the selection ended (its
+        simulations in ``out/selection/history.csv``).
 
     Returns
     -------
@@ -209,9 +210,10 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     t_start = time.perf_counter()
     if select is not None:
         select.check()
-        if x0 is not None or designs or starts or method != "local":
-            raise InputError("a selection of the variables starts from the raw model and fits locally; allowed: no "
-                             "x0, designs, starts or --global with it", key="variables")
+        if x0 is not None or designs or starts:
+            raise InputError("a selection of the variables starts from the raw model; allowed: no x0, designs or "
+                             "starts with it (--global explores the kept variables' bounds from where it ends)",
+                             key="variables")
     points = starts_for(problem, x0, designs, starts, seed)
     description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {}) | (
         {"select": vars(select) | {"kinds": list(select.kinds)}} if select else {})
