@@ -1,5 +1,7 @@
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -15,6 +17,20 @@ needs_10146 = pytest.mark.skipif(not (REFERENCE_10146 / "v10146.EV5").is_file(),
 @pytest.fixture(scope="session")
 def vehicles_dir() -> Path:
     return VEHICLES
+
+
+def cli_run(command: str, *args, timeout: float = 600):
+    """``python -m hingebody.cli COMMAND ARGS`` from the repository root, its output captured."""
+    return subprocess.run([sys.executable, "-m", "hingebody.cli", command, *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def krash4(folder: Path, duration: str = "100 ms") -> Path:
+    """KRASH model 4 (0.3 s CPU a crash) crashed for ``duration`` instead of 150 ms, as folder/krash.toml."""
+    path = folder / "krash.toml"
+    path.write_text((VEHICLES / "krash" / "model4.toml").read_text().replace('duration = "150 ms"',
+                                                                              f'duration = "{duration}"'))
+    return path
 
 
 def kill_after_lines(proc, path: Path, lines: int, timeout: float = 120.0) -> None:

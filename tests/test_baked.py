@@ -22,9 +22,8 @@ from hingebody.identification import Options, identify, make_problem
 from hingebody.laws import Variation
 from hingebody.runfolder import write_run
 
-from .conftest import ROOT
+from .conftest import ROOT, krash4
 
-KRASH = ROOT / "vehicles" / "krash" / "model4.toml"
 KINDS = {"frame": ["force", "stretch", "unloading"], "firewall": ["force", "onset"]}
 START = {"frame": 0.93, "frame.stretch": 1.08, "frame.unloading": 1.4, "firewall": 1.06, "firewall.onset": 0.012}
 TRUTH = {"frame": Variation(force=0.95, stretch=1.05, unloading=1.2), "firewall": Variation(force=1.1, onset=0.01)}
@@ -59,9 +58,7 @@ def _same_traces(a: tuple[list[str], np.ndarray], b: tuple[list[str], np.ndarray
 
 @pytest.fixture(scope="module")
 def car(tmp_path_factory):
-    path = tmp_path_factory.mktemp("vehicle") / "krash60.toml"
-    path.write_text(KRASH.read_text().replace('duration = "150 ms"', 'duration = "60 ms"'))
-    return path
+    return krash4(tmp_path_factory.mktemp("vehicle"), "60 ms")
 
 
 @pytest.mark.parametrize("engine", ["tree", "redundant"])

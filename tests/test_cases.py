@@ -10,8 +10,6 @@ independently of the identification code.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -21,9 +19,8 @@ import hingebody as hb
 from hingebody.derive import derive
 from hingebody.runfolder import write_run
 
-from .conftest import ROOT
+from .conftest import cli_run, krash4
 
-KRASH = ROOT / "vehicles" / "krash" / "model4.toml"
 TRUE = {"firewall": 1.1, "frame": 0.9}
 SPEC = """
 vehicle = "krash.toml"
@@ -49,20 +46,15 @@ def _run(vehicle, folder, scales=TRUE):
     return result
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "hingebody.cli", "identify", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
-
-
 @pytest.fixture(scope="module")
 def two_tests(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cases")
-    (folder / "krash.toml").write_text(KRASH.read_text().replace('duration = "150 ms"', 'duration = "100 ms"'))
+    krash4(folder)
     _run(hb.load_vehicle(folder / "krash.toml"), folder / "ref_35mph")
     heavy = derive(folder / "krash.toml", folder / "heavy", mass=1200.0, speed=40 / 3.6)
     _run(hb.load_vehicle(heavy), folder / "ref_heavy")
     (folder / "spec.toml").write_text(SPEC)
-    run = _cli(folder / "spec.toml", "--out", folder / "out")
+    run = cli_run("identify", folder / "spec.toml", "--out", folder / "out")
     assert run.returncode == 0, run.stderr
     return folder, json.loads((folder / "out" / "result.json").read_text())
 
@@ -102,7 +94,7 @@ def test_each_case_counts_by_its_fit_not_its_size(two_tests):
 
 def test_a_resume_replays_every_case(two_tests):
     folder, res = two_tests
-    run = _cli(folder / "spec.toml", "--out", folder / "out", "--resume")
+    run = cli_run("identify", folder / "spec.toml", "--out", folder / "out", "--resume")
     assert run.returncode == 0, run.stderr
     again = json.loads((folder / "out" / "result.json").read_text())
     assert again["x"] == res["x"] and again["simulations"]["simulated"] == 0
@@ -145,6 +137,6 @@ def test_case_mistakes_are_one_line_errors(two_tests, tmp_path, case, message):
     head = 'vehicle = "krash.toml"\ngroups = ["firewall", "frame"]\n'
     spec = folder / f"bad_{abs(hash(case))}.toml"
     spec.write_text(head + case + "\n")
-    run = _cli(spec, "--out", tmp_path / "out")
+    run = cli_run("identify", spec, "--out", tmp_path / "out")
     assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
     assert not (tmp_path / "out").exists()

@@ -10,8 +10,6 @@ them within 5 %.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 
 import pytest
@@ -21,10 +19,10 @@ from hingebody.identification import split_groups
 from hingebody.laws import Variation
 from hingebody.runfolder import write_run
 
-from .conftest import ROOT
+from .conftest import cli_run, krash4
 
-KRASH = ROOT / "vehicles" / "krash" / "model4.toml"
-SPLIT = {"front": ["front_longitudinal_L", "front_longitudinal_R"], "rear": ["rear_longitudinal_L", "rear_longitudinal_R"]}
+SPLIT = {"front": ["front_longitudinal_L", "front_longitudinal_R"],
+         "rear": ["rear_longitudinal_L", "rear_longitudinal_R"]}
 TRUTH = {"firewall.onset": 0.03, "front": 0.9, "rear.unloading": 1.5}
 SPEC = """
 vehicle = "krash.toml"
@@ -37,22 +35,17 @@ rear = ["rear_longitudinal_L", "rear_longitudinal_R"]
 """
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "hingebody.cli", "identify", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
-
-
 @pytest.fixture(scope="module")
 def selected(tmp_path_factory):
     folder = tmp_path_factory.mktemp("select")
-    (folder / "krash.toml").write_text(KRASH.read_text().replace('duration = "150 ms"', 'duration = "100 ms"'))
+    krash4(folder)
     car = split_groups(hb.load_vehicle(folder / "krash.toml"), SPLIT)
     truth = {"firewall": Variation(onset=0.03), "front": 0.9, "rear": Variation(unloading=1.5)}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         write_run(hb.CrashModel(car).run(truth), car, folder / "ref", pictures=False)
     (folder / "spec.toml").write_text(SPEC + "[variables]\nauto = true\n")
-    run = _cli(folder / "spec.toml", "--out", folder / "out")
+    run = cli_run("identify", folder / "spec.toml", "--out", folder / "out")
     assert run.returncode == 0, run.stderr
     return folder, json.loads((folder / "out" / "result.json").read_text()), run.stdout
 
@@ -100,5 +93,5 @@ def test_selection_mistakes_are_one_line_errors(selected, tmp_path, top, tables,
     head, _, split = SPEC.partition("[split]")
     spec = folder / f"bad_{abs(hash(top + tables))}.toml"
     spec.write_text(f"{head}{top}\n[split]{split}{tables}\n")
-    run = _cli(spec, "--out", tmp_path / "out")
+    run = cli_run("identify", spec, "--out", tmp_path / "out")
     assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
