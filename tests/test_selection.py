@@ -19,7 +19,7 @@ from hingebody.identification import split_groups
 from hingebody.laws import Variation
 from hingebody.runfolder import write_run
 
-from .conftest import cli_run, krash4
+from .conftest import ROOT, cli_run, krash4, needs_10146
 
 SPLIT = {"front": ["front_longitudinal_L", "front_longitudinal_R"],
          "rear": ["rear_longitudinal_L", "rear_longitudinal_R"]}
@@ -95,3 +95,14 @@ def test_selection_mistakes_are_one_line_errors(selected, tmp_path, top, tables,
     spec.write_text(f"{head}{top}\n[split]{split}{tables}\n")
     run = cli_run("identify", spec, "--out", tmp_path / "out")
     assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
+
+
+@needs_10146
+def test_the_10146_spec_with_chosen_variables_reads_as_its_comments_say():
+    """vehicles/gcm/identify_10146_auto.toml: the worked case's groups and splits as candidates, every
+    valid kind of each (29: an onset only where a group is all crush or all rotation), 2 % gain."""
+    from hingebody.identification import load_spec, problem_from_spec
+    problem, run, _ = problem_from_spec(load_spec(ROOT / "vehicles" / "gcm" / "identify_10146_auto.toml"))
+    assert problem.n == 29 and run["select"].gain == 0.02 and run["select"].budget == 700
+    assert "rails.onset" in problem.groups and "bumper.onset" not in problem.groups  # bumper: crush and bending
+    assert run["method"] == "global"
