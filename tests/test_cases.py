@@ -132,11 +132,13 @@ def test_global_and_dask_work_for_several_cases_as_for_one(two_tests):
     ('reference = "ref_35mph"\n[[case]]\nname = "a"\nreference = "ref_35mph"', "reference in the cases"),
     ('[[case]]\nname = "a"', "required"),
 ])
-def test_case_mistakes_are_one_line_errors(two_tests, tmp_path, case, message):
+def test_case_mistakes_are_one_line_errors(two_tests, tmp_path, capsys, case, message):
+    from hingebody.cli import main
     folder, _ = two_tests
     head = 'vehicle = "krash.toml"\ngroups = ["firewall", "frame"]\n'
     spec = folder / f"bad_{abs(hash(case))}.toml"
     spec.write_text(head + case + "\n")
-    run = cli_run("identify", spec, "--out", tmp_path / "out")
-    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
+    code = main(["identify", str(spec), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and message in err and "\n" not in err, err
     assert not (tmp_path / "out").exists()

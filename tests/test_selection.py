@@ -88,13 +88,16 @@ def test_a_global_identification_explores_the_kept_variables_from_where_the_sele
     ("x0 = 1.1", "[variables]\nauto = true", "starts from the raw model"),
     ("starts = 2", "[variables]\nauto = true", "starts from the raw model"),
 ])
-def test_selection_mistakes_are_one_line_errors(selected, tmp_path, top, tables, message):
+def test_selection_mistakes_are_one_line_errors(selected, tmp_path, capsys, top, tables, message):
+    from hingebody.cli import main
     folder, _, _ = selected
     head, _, split = SPEC.partition("[split]")
     spec = folder / f"bad_{abs(hash(top + tables))}.toml"
     spec.write_text(f"{head}{top}\n[split]{split}{tables}\n")
-    run = cli_run("identify", spec, "--out", tmp_path / "out")
-    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
+    code = main(["identify", str(spec), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and message in err and "\n" not in err, err
+    assert not (tmp_path / "out").exists()
 
 
 @needs_10146
