@@ -498,6 +498,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or a usage error already printed as one line
         return int(e.code or 0)
+    from .provenance import COMMAND
+    token = COMMAND.set(["hingebody", *(sys.argv[1:] if argv is None else map(str, argv))])
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings
@@ -514,6 +516,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hingebody: interrupted", file=sys.stderr)
         return 130
+    finally:
+        COMMAND.reset(token)
 
 
 def run() -> None:

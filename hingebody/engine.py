@@ -521,7 +521,7 @@ class CrashModel:
             raise KeyboardInterrupt
         stats = {"Newton iterations": int(solver.it.newtonStepsCount),
                  "Jacobian updates": int(solver.it.newtonJacobiCount),
-                 "repeated solves (hinge changed its piece)": stepper.repeats}
+                 "repeated solves (hinge changed its piece)": stepper.repeats, "engine": self.engine}
         if not ok or stepper.failure:
             raise SimulationError(self._diagnose())
         raw = self._collect(scale, wall, cpu, stats)

@@ -249,6 +249,7 @@ def build_result(vehicle: Vehicle, sc: Scenario, dofs: list, bank: LawBank, wall
         "Jacobian updates": raw.solver_stats["Jacobian updates"],
         "repeated solves (hinge changed its piece)": raw.solver_stats["repeated solves (hinge changed its piece)"],
         "output sample rate [Hz]": 1.0 / (dt * every), "wall x [m]": wall_x,
+        "engine": raw.solver_stats.get("engine"),
     }
     if placed is not None and not placed.barrier.default:
         summary["barrier"] = placed.barrier.describe()

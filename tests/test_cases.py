@@ -75,6 +75,10 @@ def test_two_tests_at_their_own_mass_and_speed_give_back_the_factors(two_tests):
     summary = json.loads((folder / "out" / "cases" / "heavy_40kmh" / "best" / "summary.json").read_text())
     assert summary["impact speed [km/h]"] == pytest.approx(40, rel=1e-9)
     assert summary["mass [kg]"] == pytest.approx(1200, rel=1e-9)
+    import hashlib
+    prov = res["provenance"]["files"]  # what made it (issue 32 §3): the spec and each case's reference
+    assert prov["spec"]["sha256"] == hashlib.sha256(b"spec.toml\0" + (folder / "spec.toml").read_bytes()).hexdigest()
+    assert prov["reference heavy_40kmh"]["path"] == str((folder / "ref_heavy").resolve())
     base = hb.load_vehicle(folder / "krash.toml").mass
     assert hb.load_vehicle(folder / "out" / "vehicle").mass == pytest.approx(base)
 

@@ -2,6 +2,7 @@
 the complete new one, never a mix, and the next writer clears what the killed one left."""
 
 import hashlib
+import json
 import os
 import pickle
 import random
@@ -129,7 +130,12 @@ KILL_RUN = textwrap.dedent("""
 
 
 def digest(folder: Path, names: list[str]) -> dict[str, str]:
-    return {n: hashlib.sha256((folder / n).read_bytes()).hexdigest() for n in names}
+    """SHA-256 per file; of summary.json without its provenance (its date and command are the writer's)."""
+    def content(n: str) -> bytes:
+        if n != "summary.json":
+            return (folder / n).read_bytes()
+        return json.dumps({k: v for k, v in json.loads((folder / n).read_text()).items() if k != "provenance"}).encode()
+    return {n: hashlib.sha256(content(n)).hexdigest() for n in names}
 
 
 def test_write_run_killed_at_random_points(tmp_path):

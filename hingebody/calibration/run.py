@@ -12,6 +12,7 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import expect
 from ..files import work_folder
+from ..provenance import provenance
 from ..identification.checkpoint import History, NoHistory
 from ..identification.evaluate import Evaluator, executor_for
 from ..identification.evaluate import ProblemFunction
@@ -135,6 +136,10 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
         res = _result(cal, problems[cal.single], runs, de, options, log, errors=variant_errors(cal, problems, measures),
                       predictions=pred, r2=r2_table(pred), simulations=simulations,
                       wall_time=time.perf_counter() - t_start)
+        res["provenance"] = provenance({"substitute": cal.substitute.source, "spec": cal.source.get("spec"),
+                                        **({"reference vehicle": cal.reference_vehicle.source}
+                                           if cal.reference_vehicle else {}),
+                                        **{f"reference {v.name}": v.reference for v in cal.variants if v.reference}})
         if folder is not None:
             write_calibration(res, cal, problems, folder, details, figures=report)
         return res

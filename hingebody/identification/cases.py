@@ -23,6 +23,7 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import InputError, SimulationError, expect
 from ..files import work_folder
+from ..provenance import provenance
 from ..vehicle import Vehicle
 from .arrays import ArrayEvaluator, array_constraints, array_problem, split
 from .checkpoint import History, NoHistory
@@ -95,7 +96,7 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
         ``x``, ``fun`` (Σ_c W_c F_c/N_c), ``fun0``, ``success``, ``message``, ``nit``, ``nfev``,
         ``maxcv``, ``cases`` (per case: F_c initial and identified, its normalised share, the error
         tables and, with ``out`` and ``report``, the ISO/TS 18571 ratings and the attainable fit),
-        ``simulations``, ``wall_time``, ``problem``.
+        ``simulations``, ``wall_time``, ``problem``, ``provenance``.
     """
     expect(cases, Cases, "cases")
     if method not in ("local", "global"):
@@ -157,6 +158,10 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
             wall_time=time.perf_counter() - t_start, problem=description)
         if phase is not None:
             res["global"] = phase
+        res["provenance"] = provenance({"vehicle": cases.source.get("vehicle path") or cases.vehicle.source,
+                                        "spec": cases.source.get("spec"),
+                                        **{f"reference {n}": p.source.get("reference path")
+                                           for n, p in cases.problems.items()}})
         if folder is not None:
             _write(res, cases, prob, folder, details)
         return res

@@ -14,6 +14,7 @@ from scipy.stats import qmc
 
 from ..errors import InputError, SimulationError, expect
 from ..files import work_folder
+from ..provenance import provenance
 from .checkpoint import History, Iterations, NoHistory, check_problem
 from .evaluate import Evaluation, Evaluator, ProblemFunction, executor_for
 from .identifiability import identifiability
@@ -260,6 +261,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
                       simulations=counts, t_start=t_start)
         if phase is not None:
             res["global"] = phase
+        res["provenance"] = provenance(inputs(problem))
         if chosen is not None:
             res["selection"] = {"candidates": list(full.groups), "kept": list(problem.groups),
                                 "rounds": chosen["rounds"], "simulations": chosen["simulations"]}
@@ -271,6 +273,13 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             from .report import write_report
             write_report(res, problem, folder, details, figures=report)  # then the folder takes its place
         return res
+
+
+def inputs(problem: Problem) -> dict[str, object]:
+    """The files a problem was made from, for its provenance: vehicle, reference, spec."""
+    src = problem.source
+    return {"vehicle": src.get("vehicle path") or problem.vehicle.source, "reference": src.get("reference path"),
+            "spec": src.get("spec")}
 
 
 def _select(problem: Problem, folder: Path | None, resume: bool, options: Options, select: SelectOptions,
