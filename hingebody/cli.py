@@ -233,10 +233,34 @@ def _compare(args) -> int:
     return EXIT_INVALID if problem else 0
 
 
-IDENTIFY_FLAGS = {"reference": "--reference", "scenario": "--scenario", "method": "--method", "workers": "--workers",
+IDENTIFY_FLAGS = {"reference": "--reference", "scenario": "--scenario", "subproblem": "--subproblem",
+                  "workers": "--workers",
                   "scheduler": "--scheduler", "out": "--out", "starts": "--starts", "fd_step": "--fd-step",
                   "groups": "--groups", "split": "--groups", "map": "--map", "x0": "--x0", "variables": "--variables",
-                  "filter": "--filter"}
+                  "filter": "--filter", "bounds": "--bounds", "options": "--max-sims"}
+
+
+def _bounds(items: list[str]) -> list[float] | dict[str, list[float]]:
+    """``--bounds LO,HI`` (every force factor) or ``--bounds LABEL=LO:HI`` (repeatable)."""
+    def pair(text: str, sep: str) -> list[float]:
+        lo, mid, hi = text.partition(sep)
+        try:
+            return [float(lo), float(hi)] if mid else []
+        except ValueError:
+            return []
+    if len(items) == 1 and "=" not in items[0]:
+        out = pair(items[0], ",")
+        if out:
+            return out
+    per: dict[str, list[float]] = {}
+    for item in items:
+        label, sep, text = item.partition("=")
+        bounds = pair(text, ":") if sep and label.strip() else []
+        if not bounds:
+            raise InputError(f"{item!r} is neither LO,HI (every force factor) nor LABEL=LO:HI (e.g. frame=0.5:1.5, "
+                             "frame.onset=0:0.02)", key="--bounds")
+        per[label.strip()] = bounds
+    return per
 
 
 def _groups(text: str) -> tuple[list[str], dict[str, list[str]] | None]:
@@ -269,11 +293,17 @@ def _identify(args) -> int:
     from .identification.cases import MARKER as CASES, Cases
     from .identification.spec import is_spec, load_spec, problem_from_spec
     groups, split = _groups(args.groups) if args.groups is not None else (None, None)
-    flags = {"reference": args.reference, "scenario": args.scenario, "method": args.method, "workers": args.workers,
+    if args.method is not None:
+        raise InputError("is now --subproblem (the SQP's subproblem solver: slsqp or trust-constr; local or global "
+                         "is --global)", key="--method")
+    flags = {"reference": args.reference, "scenario": args.scenario, "subproblem": args.subproblem,
+             "workers": args.workers,
              "scheduler": args.scheduler, "out": args.out, "starts": args.starts, "fd_step": args.fd_step,
              "groups": groups, "split": split, "map": _mapping(args.map) if args.map else None,
              "x0": args.x0[0] if args.x0 and len(args.x0) == 1 else args.x0,
-             "variables": _variables(args.variables) if args.variables else None, "filter": args.filter}
+             "variables": _variables(args.variables) if args.variables else None, "filter": args.filter,
+             "bounds": _bounds(args.bounds) if args.bounds else None,
+             "options": {"MaxFunEvals": args.max_sims} if args.max_sims is not None else None}
     flags = validate({k: v for k, v in flags.items() if v is not None}, IDENTIFY, flags=IDENTIFY_FLAGS)
     if is_spec(args.spec_or_vehicle):
         spec = load_spec(args.spec_or_vehicle)
@@ -281,6 +311,8 @@ def _identify(args) -> int:
         if not args.reference:
             raise InputError("give --reference REF (or an identification spec TOML)", key="--reference")
         spec = {"vehicle": args.spec_or_vehicle}
+    if "options" in flags:  # --max-sims sets one key of the spec's [options]
+        flags["options"] = {**(spec.get("options") or {}), **flags["options"]}
     spec.update(flags)
     if args.global_search:
         spec["search"] = {**(spec.get("search") or {}), "global": True}
@@ -436,11 +468,19 @@ def _add_identify(sub) -> None:
     p.add_argument("--starts", type=int, help="Latin-hypercube starts in addition to x0")
     p.add_argument("--global", action="store_true", dest="global_search",
                    help="explore the bounds first (spec [search]), then polish the best basins with the SQP")
-    p.add_argument("--method", choices=["slsqp", "trust-constr"], help="SQP method (default slsqp)")
+    p.add_argument("--subproblem", choices=["slsqp", "trust-constr"],
+                   help="the SQP's subproblem solver (default slsqp)")
+    p.add_argument("--method", help=argparse.SUPPRESS)  # renamed --subproblem: refused, naming it
     p.add_argument("--workers", type=int, help="local processes (default one per core; 1 = serial)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the simulations on a Dask cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--fd-step", type=float, dest="fd_step",
                    help="relative forward-difference step (default: the noise study's, else 1e-2)")
+    p.add_argument("--bounds", action="append", metavar="LO,HI | LABEL=LO:HI",
+                   help="bounds of every force factor, or of one variable (repeatable; an onset in m or rad); "
+                        "default 0.1-2 for a force factor")
+    p.add_argument("--max-sims", type=int, dest="max_sims", metavar="N",
+                   help="the SQP's simulation budget per start (spec [options] MaxFunEvals; default 100 per "
+                        "variable)")
     p.add_argument("--out", help="output folder (default ./identify)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its history.csv without re-running")
     p.set_defaults(func=_identify)

@@ -1,6 +1,7 @@
 """Hostile input, as a careless user or a damaged disk produces it: every case ends in a one-line
 InputError (or a warning) that names the place and what is allowed; never a traceback, never a run."""
 
+import json
 import re
 import subprocess
 from pathlib import Path
@@ -519,7 +520,8 @@ def clean_or_valid(capsys, *args) -> str:
     return "error" if code else "valid"
 
 
-SPEC_KEYS = ["scenario", "groups", "accelerometers", "x0", "designs", "starts", "seed", "method", "workers",
+SPEC_KEYS = ["scenario", "groups", "accelerometers", "x0", "designs", "starts", "seed", "subproblem", "method",
+             "workers",
              "scheduler", "fd_step", "bounds", "split", "map", "weights", "constraints.velocity",
              "constraints.displacement", "constraints.peak_acceleration", "constraints.dynamic_crush", "constraints",
              "options.TolFun", "options.TolX", "options.TolCon", "options.MaxIter", "options.MaxFunEvals", "options",
@@ -544,8 +546,11 @@ FLAGS = {"--workers": ["-1", "0", "1", "2", "x", "1e3"], "--starts": ["-1", "0",
          "--groups": ["", ",", "a:b", "front", "front,x=rail", "x=", "=rail", "front,front", "x=rail+", "nope"],
          "--x0": ["1", "nan", "0", "1,1", "1,1,1", "x", "-1", "inf"],
          "--map": ["cg=cg: acceleration x", "x=y", "=", "cg="],
-         "--method": ["slsqp", "x"], "--out": ["", " "], "--scenario": ["frontal", "nope"], "--global": [None],
+         "--subproblem": ["slsqp", "trust-constr", "x"], "--method": ["slsqp", "x"],
+         "--out": ["", " "], "--scenario": ["frontal", "nope"], "--global": [None],
          "--variables": ["auto", "auto=force+onset", "auto=x", "front=force+onset", "front=auto"],
+         "--bounds": ["0.5,2", "2,0.5", "0.5", "x", "front=0.5:1.5", "front=a:b", "nope=0.5:1.5", "=0.5:1"],
+         "--max-sims": ["0", "1", "10", "x", "-1"],
          "--resume": [None]}
 DERIVE_FLAGS = {"--mass": ["1200 kg", "1e9 kg", "0 kg", "-5 kg", "1200", "x", "nan kg", "2 t"],
                 "--mass-on": ["rear", "front", "rear,rear", "nope", "", ","],
@@ -613,6 +618,25 @@ def test_any_spec_flag_or_table_is_a_clean_error_or_a_valid_run(capsys, tmp_path
             table.write_text("\n".join(",".join(c) for c in rows) + "\n")
         seen[clean_or_valid(capsys, "check", bad)] += 1
     assert seen["valid"] > 20 and seen["error"] > 200, seen  # both sides are exercised
+
+
+def test_bounds_and_a_budget_on_the_command_line_reach_the_run(capsys, tmp_path, tiny, monkeypatch):
+    """--bounds LABEL=LO:HI and --max-sims N are the spec's bounds and [options] MaxFunEvals."""
+    import hingebody.identification
+    car, ref = tiny
+    got = {}
+
+    def identify(problem, *, options, **kw):
+        got.update(lower=problem.lower.tolist(), upper=problem.upper.tolist(), budget=options.max_fev)
+        raise Reached
+    monkeypatch.setattr(hingebody.identification, "identify", identify)
+    args = ["identify", car, "--reference", ref, "--groups", "front", "--out", tmp_path / "o"]
+    assert clean_or_valid(capsys, *args, "--bounds", "front=0.5:1.5", "--max-sims", "7") == "valid"
+    assert got == {"lower": [0.5], "upper": [1.5], "budget": 7}
+    assert clean_or_valid(capsys, *args, "--bounds", "0.25,1.75") == "valid"
+    assert got["lower"] == [0.25] and got["upper"] == [1.75]
+    code, err = cli(capsys, *args, "--bounds", "front=1.5:0.5")
+    assert code == 2 and "--bounds" in err and "low is not below high" in err and ONE_LINE.match(err), err
 
 
 @pytest.mark.parametrize("body,needle", [
@@ -795,3 +819,50 @@ def test_any_barrier_is_an_input_error_or_a_model_that_runs(tmp_path_factory, ki
         model = CrashModel(v)
         assert_runnable(v.scenario())
         assert len(model.dofs) >= len(v.contacts)
+
+
+def test_the_renamed_subproblem_flag_and_key_name_their_new_name(capsys, tmp_path, tiny, stubbed):
+    """Issue 32 §4: --method (and the spec's method) was the SQP's subproblem solver, while the Python
+    method is local/global: one word, one meaning; the old spelling is refused, naming the new."""
+    car, ref = tiny
+    code, err = cli(capsys, "identify", car, "--reference", ref, "--method", "slsqp", "--out", tmp_path / "o")
+    assert code == 2 and "--method" in err and "--subproblem" in err and ONE_LINE.match(err), err
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'vehicle = "{car}"\nreference = "{ref}"\nmethod = "slsqp"\n')
+    code, err = cli(capsys, "identify", spec, "--out", tmp_path / "o")
+    assert code == 2 and "method: is now called 'subproblem'" in err and ONE_LINE.match(err), err
+    assert clean_or_valid(capsys, "identify", car, "--reference", ref, "--subproblem", "trust-constr",
+                          "--out", tmp_path / "o") == "valid"
+
+
+def test_a_reference_or_noise_study_of_another_scenario_is_warned_about(tmp_path, tiny):
+    """Issue 32 §4: a run-folder reference whose summary.json names another scenario, and a noise study
+    made at another scenario, each get one warning line naming it (and the run goes on)."""
+    import shutil
+
+    import hingebody as hb
+    from hingebody.errors import InputWarning
+    from hingebody.identification import make_problem
+    from hingebody.runfolder import write_run
+    car, ref = tiny
+    own = tmp_path / "car"
+    shutil.copytree(car, own)
+    vehicle = hb.load_vehicle(own)
+    run = tmp_path / "run"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        write_run(hb.CrashModel(vehicle).run({}), vehicle, run, pictures=False)
+    summary = json.loads((run / "summary.json").read_text())
+    asked = summary["scenario"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        make_problem(vehicle, hb.read_run(run))
+    assert not [w for w in caught if issubclass(w.category, InputWarning)]
+    (run / "summary.json").write_text(json.dumps(summary | {"scenario": "side_impact"}))
+    (own / "noise_study.json").write_text(json.dumps({"fd_step": 0.01, "scenario": "side_impact"}))
+    with pytest.warns(InputWarning) as caught:
+        make_problem(hb.load_vehicle(own), hb.read_run(run))
+    messages = [str(w.message) for w in caught]
+    assert any(f"reference was made at scenario side_impact, the problem runs {asked!r}" in m for m in messages)
+    assert any("noise study was made at scenario 'side_impact'" in m and "noise_study.json" in m for m in messages)
+    assert all("\n" not in m for m in messages)

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import json
 import uuid
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, expect
+from ..errors import InputError, InputWarning, expect
 from ..laws import Variation
 from ..trace import Trace
 from ..vehicle import Scenario, Vehicle
@@ -169,14 +170,15 @@ def split_groups(vehicle: Vehicle, splits: dict[str, list[str]]) -> Vehicle:
     return replace(vehicle, joints=joints, contacts=contacts)
 
 
-def fd_settings(fd_step, vehicle: Vehicle) -> tuple[float, float | None, str]:
+def fd_settings(fd_step, vehicle: Vehicle, scenario: str | None = None) -> tuple[float, float | None, str]:
     """``(relative FD step, relative noise level or None, where they came from)``.
 
     The one place where the noise study's figure is plugged in: ``fd_step`` is a number, or
     the path of a JSON file written by ``scripts/noise_study.py`` with keys ``"fd_step"``
     (relative step; a number or ``{group: step}``, the largest is used) and ``"noise"``.
     Without it, ``noise_study.json`` in the vehicle's folder is read when present, else
-    the default relative step of 1e-2.
+    the default relative step of 1e-2. A study made at another scenario than ``scenario`` is
+    used, with a one-line warning.
     """
     expect(fd_step, (int, float, str, Path), "fd_step", none=True)
     if isinstance(fd_step, (int, float)):
@@ -200,6 +202,11 @@ def fd_settings(fd_step, vehicle: Vehicle) -> tuple[float, float | None, str]:
     except (KeyError, TypeError, ValueError, AttributeError):
         raise InputError("expected a key 'fd_step' holding a number or {group: number}", file=str(path),
                          key="fd_step") from None
+    made = data.get("scenario") if isinstance(data, dict) else None
+    if scenario and isinstance(made, str) and made != scenario:
+        warnings.warn(str(InputError(f"the noise study was made at scenario {made!r}, the problem runs {scenario!r}; "
+                                     "its FD step is used as it is (scripts/noise_study.py makes one for this "
+                                     "scenario)", file=str(path), key="scenario")), InputWarning, stacklevel=3)
     try:
         return checked(step, FD_STEP, "fd_step"), checked(noise, NONNEGATIVE, "noise"), str(path)
     except InputError as e:
@@ -300,7 +307,8 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     targets = {a: make_target(a, reference, mapping.get(a), t_model, sc.speed, cfc) for a in names}
     w = _weights(names, args.get("weights") or {})
     cons = _constraints(_velocity_constraints(args.get("velocity"), names) + list(constraints or []), targets)
-    step, noise, origin = fd_settings(fd_step, vehicle)
+    step, noise, origin = fd_settings(fd_step, vehicle, sc.name)
+    _warn_if_made_elsewhere(reference, names, mapping, sc)
     criterion = make_criterion(objective, targets, t_model, w)
     unknown = sorted(set(fd_steps or {}) - {v.kind for v in kinds})
     if unknown:
@@ -308,6 +316,19 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     return Problem(vehicle, sc, [v.label for v in kinds], lower, upper, targets, w, cons, criterion, step, noise,
                    origin, splits, dict(source or {}), design=dict(args.get("design") or {}), variables=kinds,
                    fd_kinds=dict(fd_steps or {}))
+
+
+def _warn_if_made_elsewhere(reference: dict[str, Trace], names: list[str], mapping: dict[str, str],
+                            sc: Scenario) -> None:
+    """One line when a run-folder reference (its summary.json names the scenario) was made at another
+    scenario than the problem's: a reference of another crash fits nothing."""
+    made = {str(m) for a in names for k, tr in reference.items()
+            if (k.startswith(f"{mapping.get(a, a)}: ") or k == mapping.get(a))
+            and isinstance(m := tr.source.get("scenario"), str)}
+    if made and sc.name not in made:
+        warnings.warn(str(InputError(f"the reference was made at scenario {', '.join(sorted(made))}, the problem runs "
+                                     f"{sc.name!r}; give --scenario {sorted(made)[0]} if that is the crash it "
+                                     "recorded", key="scenario")), InputWarning, stacklevel=3)
 
 
 def _groups(vehicle: Vehicle, groups: list[str] | None, splits: dict[str, list[str]],

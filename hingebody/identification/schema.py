@@ -94,6 +94,14 @@ def speed(v: object) -> str:
     return str(v)
 
 
+def renamed(new: str) -> Check:
+    """A key that is now called ``new``: refused, naming it."""
+    def check(v: object) -> None:
+        raise Bad(f"is now called {new!r} (the SQP's subproblem solver: slsqp or trust-constr; local or global is "
+                  "[search] global / --global); allowed: " + new)
+    return check
+
+
 def flag(v: object) -> bool:
     if not isinstance(v, bool):
         raise Bad(f"{_show(v)} is not true or false; allowed: true, false")
@@ -307,7 +315,7 @@ CASE = Table({"name": name, "scenario": text, "reference": text, "map": CHANNELS
 IDENTIFY = Table({
     "vehicle": text, "reference": text, "scenario": text, "groups": NAMES, "accelerometers": NAMES, "x0": DESIGN,
     "designs": listof(DESIGN, "[x0-like design, ...]", least=0), "starts": integer(0, 10_000), "seed": SEED,
-    "method": choice(*METHODS), "workers": WORKERS, "scheduler": address,
+    "subproblem": choice(*METHODS), "method": renamed("subproblem"), "workers": WORKERS, "scheduler": address,
     "fd_step": either(FD_STEP, text), "bounds": BOUNDS, "out": text,
     "split": SPLIT, "map": CHANNELS, "weights": WEIGHTS, "constraints": CONSTRAINTS,
     "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS,

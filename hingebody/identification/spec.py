@@ -11,7 +11,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     designs = [[0.1, 0.2, 0.35, 0.45, 0.65]]
     starts = 0                           # Latin-hypercube starts
     seed = 0
-    method = "slsqp"                     # or "trust-constr"
+    subproblem = "slsqp"                 # the SQP's subproblem solver, or "trust-constr"
     workers = 2                          # default one per core; 1 = serial
     scheduler = "tcp://127.0.0.1:8786"   # Dask distributed
     fd_step = 0.01                       # or a noise-study JSON (see problem.fd_settings)
@@ -164,7 +164,7 @@ def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
     else:
         problem = _problem(spec, vehicle, spec, {**source, "reference path": spec["reference"]}, where)
     opts = spec.get("options") or {}
-    options = replace(default_options(problem), method=spec.get("method", "slsqp"),
+    options = replace(default_options(problem), method=spec.get("subproblem", "slsqp"),
                       **{OPTION_KEYS[k]: v for k, v in opts.items()})
     run = {k: spec[k] for k in RUN_KEYS if spec.get(k) is not None}
     run.update(_search(dict(spec.get("search") or {})))
