@@ -182,9 +182,16 @@ def _mapping(items: list[str]) -> dict[str, str]:
             raise InputError(f"model channel {model.strip()!r} is mapped twice; compare it with one reference "
                              "channel per run", key="--map")
         mapping[model.strip()] = ref.strip()
-    if not mapping:
-        raise InputError("give at least one --map MODEL_CHANNEL=REFERENCE_CHANNEL", key="--map")
     return mapping
+
+
+def _shared(names, reference: dict) -> dict[str, str]:
+    """Without --map: the x accelerations both sides name alike (two runs of one car, a run and its FE)."""
+    shared = {n: n for n in names if n.endswith(": acceleration x") and n in reference}
+    if not shared:
+        raise InputError("the model and the reference share no 'ACCELEROMETER: acceleration x' channel by name; "
+                         "give --map MODEL_CHANNEL=REFERENCE_CHANNEL (repeatable)", key="--map")
+    return shared
 
 
 COMPARISON = "comparison.json"  # every compare folder holds it
@@ -203,6 +210,7 @@ def _compare(args) -> int:
     model: dict[str, Trace] | CrashResult
     if run.is_dir() and (run / "traces.csv").is_file():
         model, label = read_run(run), str(run)
+        mapping = mapping or _shared(model, reference)
         try:
             saved = json.loads((run / "summary.json").read_text())
         except (OSError, ValueError):
@@ -214,6 +222,7 @@ def _compare(args) -> int:
         from .engine import simulate
         from .table import load_vehicle
         vehicle = load_vehicle(run)
+        mapping = mapping or _shared([f"{a.name}: acceleration x" for a in vehicle.accelerometers], reference)
         try:
             result = simulate(vehicle, args.scenario, progress=sys.stderr.isatty())
         except KeyError as e:
@@ -223,6 +232,8 @@ def _compare(args) -> int:
         problem = invalid_because(result)
         if problem:
             print(f"hingebody: INVALID RESULT: {problem}", file=sys.stderr)
+    if not args.map:
+        print(f"no --map: comparing the {len(mapping)} x accelerations both name alike")
     comparison = compare(model, reference, mapping)
     print(f"{label} vs {args.reference}")
     print(format_table(comparison))
@@ -435,9 +446,11 @@ def _add_compare(sub) -> None:
     p = sub.add_parser("compare", help="compare a run or a simulated vehicle with reference traces")
     p.add_argument("run_or_model", type=Path, metavar="RUN_OR_MODEL",
                    help="folder written by 'simulate --out' (traces.csv), or a vehicle TOML file or folder")
-    p.add_argument("reference", type=Path, metavar="REFERENCE", help="CSV file, EV5 folder or ISO-MME folder/.mme")
+    p.add_argument("reference", type=Path, metavar="REFERENCE",
+                   help="a 'simulate --out' run folder, CSV file, EV5 folder, ISO-MME folder/.mme or LS-DYNA binout")
     p.add_argument("--map", action="append", default=[], metavar="MODEL_CHANNEL=REFERENCE_CHANNEL",
-                   help="pair a model channel with a reference channel (repeatable)")
+                   help="pair a model channel with a reference channel (repeatable); default: the x accelerations "
+                        "both name alike")
     p.add_argument("--scenario", help="scenario when simulating a vehicle (default: the first)")
     p.add_argument("--out", help="folder for overlay plots and comparison.json (default: ./compare); replaced as "
                                  "a whole")

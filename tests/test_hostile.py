@@ -866,3 +866,18 @@ def test_a_reference_or_noise_study_of_another_scenario_is_warned_about(tmp_path
     assert any(f"reference was made at scenario side_impact, the problem runs {asked!r}" in m for m in messages)
     assert any("noise study was made at scenario 'side_impact'" in m and "noise_study.json" in m for m in messages)
     assert all("\n" not in m for m in messages)
+
+
+def test_compare_without_a_map_rates_the_accelerations_two_runs_share(capsys, tmp_path, tiny):
+    """Issue 32 §4: two runs of one car need no --map: the x accelerations both name alike are
+    compared; a vehicle whose accelerometers the reference does not name is refused before it runs."""
+    car, ref = tiny
+    for name, scale in (("a", []), ("b", ["--scale", "front=1.2"])):
+        assert main(["simulate", str(car), "--out", str(tmp_path / name), "--no-plots", *scale]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    assert "no --map: comparing the 1 x accelerations" in out
+    assert list(json.loads((tmp_path / "c" / "comparison.json").read_text())) == ["cg: acceleration x"]
+    code, err = cli(capsys, "compare", car, tmp_path / "nothing.csv", "--out", tmp_path / "d")
+    assert code == 2 and ONE_LINE.match(err), err
