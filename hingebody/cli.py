@@ -129,7 +129,9 @@ def _simulate(args) -> int:
     model = CrashModel(vehicle, scenario)
     try:
         model.group_scales(scales)
-    except (KeyError, ValueError) as e:
+    except InputError as e:
+        raise InputError(e.message, key="--scale") from None
+    except ValueError as e:  # a law a variation makes invalid
         raise InputError(str(e.args[0]), key="--scale") from None
     from .painters import Painters
     with Painters(model.scene, args.frames, args.gif) if args.out and not args.no_plots else nullcontext() as painters:

@@ -423,14 +423,15 @@ class CrashModel:
         known = {d.group for d in self.dofs} | {o.group for _, _, o in composites.values() if o is not None}
         unknown = sorted(set(var) - known)
         if unknown:
-            raise KeyError(f"unknown group(s) {', '.join(unknown)}; groups: {', '.join(sorted(known))}")
+            raise InputError(f"unknown group(s) {', '.join(unknown)}; groups: {', '.join(sorted(known))}",
+                             key="scales")
         lo, hi, allowed = RANGES["scale"]
         for g, v in var.items():
             for what, f in (("scale factor", v.force), ("stretch", v.stretch), ("unloading factor", v.unloading)):
                 if not (np.isfinite(f) and f > 0):
-                    raise ValueError(f"{what} of group '{g}' must be a positive number, got {f!r}")
+                    raise InputError(f"{what} of group '{g}' must be a positive number, got {f!r}", key="scales")
                 if not lo <= f <= hi:
-                    raise ValueError(f"{what} of group '{g}' is {f:g}; allowed: {allowed}")
+                    raise InputError(f"{what} of group '{g}' is {f:g}; allowed: {allowed}", key="scales")
         scale = np.array([var[d.group].force if d.group in var else 1.0 for d in self.dofs])
         changed = {g: v for g, v in var.items() if v.changes_laws}
         # a contact in series with a honeycomb or the other car's contact: its own law varied and scaled,

@@ -113,9 +113,17 @@ class CrashResult:
     barrier: dict = field(default_factory=lambda: dict(FULL_WALL))
 
     def __getitem__(self, key: str) -> np.ndarray:
-        if key == "time [s]":
+        """A channel by its name with its unit; without the unit, when one channel has that name."""
+        if key in ("time [s]", "time"):
             return self.time
-        return self.channels[key]
+        if key in self.channels or not isinstance(key, str):
+            return self.channels[key]
+        same = [n for n in self.channels if n.rsplit(" [", 1)[0] == key]
+        if len(same) == 1:
+            return self.channels[same[0]]
+        near = same or [n for n in self.channels if n.startswith(key.split(":")[0] + ":")][:12]
+        raise KeyError(f"no channel {key!r}; channels are named with their units, e.g. "
+                       f"{', '.join(map(repr, near or list(self.channels)[:6]))}")
 
     def keys(self) -> list[str]:
         return ["time [s]", *self.channels]

@@ -147,8 +147,10 @@ def test_group_scale_factor_is_physical(krash1):
     expected = 2 * base.acceleration("cg", cfc=None)[200]
     assert stiff.acceleration("cg", cfc=None)[200] == pytest.approx(expected, rel=1e-3)
     assert stiff.pulse["cg"]["dynamic crush [m]"] == pytest.approx(base.pulse["cg"]["dynamic crush [m]"] / 2, rel=0.01)
-    with pytest.raises(KeyError, match="unknown group"):
+    from hingebody.errors import InputError
+    with pytest.raises(InputError, match="scales: unknown group") as e:  # what the CLI reports (issue 32 §5)
         model.run({"bonnet": 1.2})
+    assert e.value.key == "scales"
     with pytest.raises(ValueError, match="positive"):
         model.run({"contact": -1.0})
     with pytest.raises(ValueError, match="allowed: 1e-3 to 1e3"):
@@ -332,3 +334,13 @@ def test_a_rebound_law_gives_back_its_stored_energy_as_rebound_speed(tmp_path, e
     k = max(law.rebound_stiffness, f_m / x_m, f_m ** 2 / (m * v0 ** 2))
     assert -run["B_pillar: velocity x [m/s]"][-1] == pytest.approx(np.sqrt(f_m ** 2 / k / m), rel=1e-3)
     assert run.summary["energy balance error [% of initial kinetic energy]"] < 0.01
+
+
+def test_a_channel_without_its_unit_resolves_when_one_has_that_name(krash1):
+    """Issue 32 §5: result["cg: acceleration x CFC60"] is the [g] channel; an unknown name fails
+    listing names with their units."""
+    r = CrashModel(krash1).run()
+    np.testing.assert_array_equal(r["cg: acceleration x CFC60"], r["cg: acceleration x CFC60 [g]"])
+    np.testing.assert_array_equal(r["time"], r["time [s]"])
+    with pytest.raises(KeyError, match=r"named with their units, e.g. 'cg: acceleration x \[g\]'"):
+        r["cg: accel"]

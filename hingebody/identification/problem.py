@@ -213,7 +213,7 @@ def fd_settings(fd_step, vehicle: Vehicle, scenario: str | None = None) -> tuple
         raise InputError(e.message, file=str(path), key=e.key) from None
 
 
-def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str | Scenario | None = None,
+def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | str | Path, *, scenario: str | Scenario | None = None,
                  groups: list[str] | None = None, splits: dict[str, list[str]] | None = None,
                  mapping: dict[str, str] | None = None, accelerometers: list[str] | None = None,
                  weights: dict[str, float] | None = None, bounds: dict | tuple | None = None,
@@ -225,10 +225,11 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
 
     Parameters
     ----------
-    vehicle : Vehicle
-        What :func:`hingebody.load_vehicle` returns.
-    reference : dict of str to Trace
-        What :func:`hingebody.read_reference` returns (a run folder, CSV, EV5 or ISO-MME test).
+    vehicle : Vehicle, str or Path
+        What :func:`hingebody.load_vehicle` returns, or the path it reads.
+    reference : dict of str to Trace, str or Path
+        What :func:`hingebody.read_reference` returns (a run folder, CSV, EV5 or ISO-MME test), or
+        the path it reads.
     scenario : str or Scenario, optional
         The crash to simulate; default the vehicle's first.
     groups : list of str, optional
@@ -278,8 +279,16 @@ def make_problem(vehicle: Vehicle, reference: dict[str, Trace], *, scenario: str
     --------
     >>> problem = make_problem(load_vehicle("vehicles/gcm"), read_run("out/ref"), scenario="ece_r33")  # doctest: +SKIP
     """
-    expect(vehicle, Vehicle, "vehicle")
-    expect(reference, dict, "reference")
+    expect(vehicle, (Vehicle, str, Path), "vehicle")
+    expect(reference, (dict, str, Path), "reference")
+    paths = {}
+    if not isinstance(vehicle, Vehicle):  # a path, as the CLI takes it
+        from ..table import load_vehicle
+        paths["vehicle path"], vehicle = str(vehicle), load_vehicle(vehicle)
+    if not isinstance(reference, dict):
+        from ..readers import read_reference
+        paths["reference path"], reference = str(reference), read_reference(reference)
+    source = {**paths, **(source or {})}
     expect(scenario, (str, Scenario), "scenario", none=True)
     expect(constraints, (list, tuple), "constraints", none=True)
     for i, c in enumerate(constraints or []):
