@@ -213,7 +213,8 @@ def fd_settings(fd_step, vehicle: Vehicle, scenario: str | None = None) -> tuple
         raise InputError(e.message, file=str(path), key=e.key) from None
 
 
-def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | str | Path, *, scenario: str | Scenario | None = None,
+def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | str | Path, *,
+                 scenario: str | Scenario | None = None,
                  groups: list[str] | None = None, splits: dict[str, list[str]] | None = None,
                  mapping: dict[str, str] | None = None, accelerometers: list[str] | None = None,
                  weights: dict[str, float] | None = None, bounds: dict | tuple | None = None,
