@@ -79,6 +79,22 @@ def _n(value: float, fmt: str) -> str:
     return f"{value:{fmt}}" if math.isfinite(value) else f"{'n/a':>{int(fmt.split('.')[0] or 0)}}"
 
 
+KERNELS = ("_tree", "_lawkernel", "_kinematics")  # the numba modules, compiled on first use and cached
+
+
+def _say_if_compiling() -> None:
+    """One line, once, when the compiled kernels are missing or older than their sources."""
+    pkg = Path(__file__).parent
+    if not os.access(pkg / "__pycache__", os.W_OK):  # numba caches elsewhere then; nothing to tell from here
+        return
+    for mod in KERNELS:
+        cached = list((pkg / "__pycache__").glob(f"{mod}.*.nbi"))
+        if not cached or max(f.stat().st_mtime for f in cached) < (pkg / f"{mod}.py").stat().st_mtime:
+            print("hingebody: compiling the hinge and tree kernels (numba): once, about 40 s; later runs reuse them",
+                  file=sys.stderr, flush=True)
+            return
+
+
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"hingebody: warning: {message}", file=sys.stderr)
 
@@ -337,7 +353,7 @@ def _identify(args) -> int:
         return _identify_cases(problem, run, options, args.resume)
     print(f"finite-difference step {problem.fd_step:.3g} (relative; from {problem.fd_source}), "
           f"{len(problem.groups)} variables: {', '.join(problem.groups)}")
-    res = identify(problem, options=options, resume=args.resume, progress=sys.stderr.isatty(), **run)
+    res = identify(problem, options=options, resume=args.resume, progress=True, **run)
     print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
     print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
@@ -360,7 +376,7 @@ def _identify_cases(cases, run: dict, options, resume: bool) -> int:
             raise InputError(f"{key}: further starts are a one-case identification's; allowed: x0, or --global "
                              "for several cases", key=key)
     run.pop("seed", None)
-    res = identify_cases(cases, options=options, resume=resume, progress=sys.stderr.isatty(), **run)
+    res = identify_cases(cases, options=options, resume=resume, progress=True, **run)
     print(f"{cases.vehicle.name}, {len(cases.problems)} cases: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nfev} points ({res.simulations['simulated']} crashes simulated), "
           f"{res.wall_time:.1f} s")
@@ -379,7 +395,7 @@ def _calibrate(args) -> int:
     spec_out = run.pop("out")
     out = check_out(args.out if args.out is not None else spec_out or "calibrate", marker=MARKER,
                     key="--out" if args.out is not None or spec_out is None else "out")  # before the references
-    res = calibrate(cal, de=de, options=options, out=out, resume=args.resume, progress=sys.stderr.isatty(), **run)
+    res = calibrate(cal, de=de, options=options, out=out, resume=args.resume, progress=True, **run)
     print(f"{cal.substitute.name}: multi-model Φ* {res.fun0:.4g} -> {res.fun:.4g} on {len(cal.of('calibration'))} "
           f"variants; single-model ({cal.single}) {res.single['fun0']:.4g} -> {res.single['fun']:.4g}; "
           f"{res.simulations['simulated']} simulations, {res.wall_time:.1f} s")
@@ -555,6 +571,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(e.code or 0)
     from .provenance import COMMAND
     token = COMMAND.set(["hingebody", *(sys.argv[1:] if argv is None else map(str, argv))])
+    if args.command in ("check", "simulate", "compare", "identify", "calibrate"):
+        _say_if_compiling()
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings

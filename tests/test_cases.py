@@ -56,6 +56,10 @@ def two_tests(tmp_path_factory):
     (folder / "spec.toml").write_text(SPEC)
     run = cli_run("identify", folder / "spec.toml", "--out", folder / "out")
     assert run.returncode == 0, run.stderr
+    # off a terminal (a pipe, as in a batch log) progress is a line at each phase and every 30 s (issue 32 §2)
+    lines = [ln for ln in run.stderr.splitlines() if ln.startswith("identify: ")]
+    assert lines and lines[0].startswith("identify: x0, iteration 0, simulations") and "of at most" in lines[0]
+    assert all("best F" in ln and " min" in ln for ln in lines)
     return folder, json.loads((folder / "out" / "result.json").read_text())
 
 

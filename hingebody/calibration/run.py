@@ -113,7 +113,7 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
         log: dict[str, list] = {}
         histories: dict = {}
         try:
-            with session(folder, cal.groups, description, resume, progress) as (on_iteration, bar):
+            with session(folder, cal.groups, description, resume, progress, what="calibrate") as (on_iteration, bar):
                 def record(label: str, row: dict) -> None:
                     log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation",
                                                                           "simulations")})

@@ -113,8 +113,9 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
     with work_folder(out, marker=MARKER, resume=resume) if out is not None else nullcontext() as folder:
         histories: dict = {}
         try:
+            planned = (options.budget(prob.n) + 1) * len(cases.problems) if method == "local" else None
             with session(folder, prob.groups, description, resume, progress,
-                         lambda x: outer(prob.variables, x)) as (record, bar):
+                         lambda x: outer(prob.variables, x), planned) as (record, bar):
                 with executor_for(workers, scheduler, executor) as ex:
                     evaluators = {}
                     for n, p in cases.problems.items():

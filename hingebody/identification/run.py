@@ -55,31 +55,48 @@ def starts_for(problem: Problem, x0, designs, starts: int, seed: int) -> list[tu
 
 
 class Progress:
-    """tqdm line: start, iteration, f, max violation, simulations, elapsed."""
+    """Progress of a run: on a terminal a tqdm line (start, iteration, F, max violation, best F,
+    simulations, elapsed); elsewhere (a batch log) a line at most every ``LOG_EVERY`` seconds and at
+    each phase change: phase, simulations done (of ``planned``), best F, elapsed and an estimate."""
 
-    def __init__(self, enabled: bool) -> None:
-        self.bar = None
-        if enabled:
+    LOG_EVERY = 30.0  # [s]
+
+    def __init__(self, enabled: bool, planned: int | None = None, what: str = "identify") -> None:
+        import sys
+        self.bar, self.what = None, what
+        self.log = enabled and not sys.stderr.isatty()
+        if enabled and not self.log:
             from tqdm import tqdm
-            self.bar = tqdm(bar_format="identify {postfix} [{elapsed}]", postfix="starting")
+            self.bar = tqdm(bar_format=what + " {postfix} [{elapsed}]", postfix="starting")
         self.state: dict[str, Any] = {"start": "", "it": 0, "f": float("nan"), "maxcv": 0.0, "best": float("inf")}
-        self.sims = 0
+        self.sims, self.planned = 0, planned
+        self.t0 = self.last = time.perf_counter()
 
     def iteration(self, label: str, row: dict) -> None:
+        phase = label != self.state["start"]  # a start, a polish, a round of the selection, the phase
         self.state.update(start=label, it=row["iteration"], f=row["f"], maxcv=row["max violation"])
         if row["max violation"] <= 1e-6:
             self.state["best"] = min(self.state["best"], row["f"])
-        self._show()
+        self._show(force=phase)
 
     def simulation(self, ev) -> None:
         self.sims += 1
         self._show()
 
-    def _show(self) -> None:
+    def _show(self, force: bool = False) -> None:
+        s = self.state
         if self.bar is not None:
-            s = self.state
             self.bar.set_postfix_str(f"{s['start']} it {s['it']} f {s['f']:.5g} max violation {s['maxcv']:.2g} "
                                      f"best F {s['best']:.5g} simulations {self.sims}")
+        elif self.log and (force or time.perf_counter() - self.last >= self.LOG_EVERY):
+            import sys
+            self.last = now = time.perf_counter()
+            elapsed = now - self.t0
+            done = f"{self.sims} of at most {self.planned}" if self.planned else f"{self.sims}"
+            left = (f", about {elapsed / self.sims * (self.planned - self.sims) / 60:.0f} min left at most"
+                    if self.planned and self.sims and self.planned > self.sims else "")
+            print(f"{self.what}: {s['start'] or 'starting'}, iteration {s['it']}, simulations {done}, best F "
+                  f"{s['best']:.5g}, {elapsed / 60:.1f} min{left}", file=sys.stderr, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
@@ -88,14 +105,14 @@ class Progress:
 
 @contextmanager
 def session(folder: Path | None, groups: list[str], description: dict, resume: bool, progress: bool,
-            convert=None):
+            convert=None, planned: int | None = None, what: str = "identify"):
     """``(record(label, row), progress bar)`` of a run: with ``folder``, its problem.json (refused
     on resume when it differs) and iterations.csv (x through ``convert``, into the user's units);
     closed at the end."""
     if folder is not None:
         check_problem(folder / "problem.json", description, resume)
     iterations = Iterations(folder / "iterations.csv", groups, convert) if folder else None
-    bar = Progress(progress)
+    bar = Progress(progress, planned, what)
 
     def record(label: str, row: dict) -> None:
         bar.iteration(label, row)
@@ -110,10 +127,11 @@ def session(folder: Path | None, groups: list[str], description: dict, resume: b
 
 
 @contextmanager
-def checkpointed(problem: Problem, folder: Path | None, description: dict, resume: bool, progress: bool):
+def checkpointed(problem: Problem, folder: Path | None, description: dict, resume: bool, progress: bool,
+                 planned: int | None = None):
     """``(history, record(label, row), progress bar)``: a :func:`session` and its history.csv."""
     with session(folder, problem.groups, description, resume, progress,
-                 lambda x: outer(problem.variables, x)) as (record, bar):
+                 lambda x: outer(problem.variables, x), planned) as (record, bar):
         history = History(folder / HISTORY, problem, resume) if folder else NoHistory()
         try:
             yield history, record, bar
@@ -224,7 +242,8 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
             chosen = _select(problem, folder, resume, options, select, workers, scheduler, executor, progress)
             full, problem = problem, chosen["problem"]
             points = [("selection", chosen["x"])]
-        with checkpointed(problem, folder, description, resume, progress) as (history, on_iteration, bar):
+        planned = options.budget(problem.n) * len(points) + 1 if method == "local" else None
+        with checkpointed(problem, folder, description, resume, progress, planned) as (history, on_iteration, bar):
             with executor_for(workers, scheduler, executor) as ex:
                 ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
                 raw = ev([np.ones(problem.n)])[0]
@@ -291,7 +310,7 @@ def _select(problem: Problem, folder: Path | None, resume: bool, options: Option
     if folder is not None:
         (folder / "selection").mkdir(exist_ok=True)
     history = History(folder / "selection" / HISTORY, problem, resume) if folder is not None else NoHistory()
-    bar = Progress(progress)
+    bar = Progress(progress, select.budget + 1)
     try:
         with executor_for(workers, scheduler, executor) as ex:
             ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
