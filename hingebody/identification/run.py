@@ -439,6 +439,9 @@ def _verdict(method: str, best: StartResult, others: list[StartResult], level: f
         message = f"local minimum ({best.label}): {best.message}"
         if above:
             message += f"; {note}: a better car may lie elsewhere in the bounds, try --global"
+        elif level is not None and best.success:
+            message = (f"fits the reference to its noise (F {best.fun:.4g} <= {level:.4g}, what its noise explains); "
+                       + message)
         return best.success, message
     message = f"global ({best.label}, {polished} of {candidates} candidates polished): {best.message}"
     if above:
