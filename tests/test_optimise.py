@@ -218,3 +218,15 @@ def test_the_surrogate_finds_the_global_well_from_a_hundred_points():
         surrogate.search(lambda ps, c=calls: [(c.append(tuple(p)) or _rastrigin(np.asarray(p)), 0.0) for p in ps],
                          lo, hi, n, seed=0, x0=np.ones(3))
     assert len(short) == 40 and long[:40] == short
+
+
+def test_options_take_seed_001s_names_and_scipys():
+    """Issue 32 §5: Table 2's names (TolFun, MaxIter, …) and scipy's spellings (ftol, maxiter, …) set
+    the same fields; an unknown one is refused, listing both."""
+    from hingebody.errors import InputError
+    from hingebody.identification.optimisers.sqp import Options
+    a = Options().with_names({"TolFun": 1e-3, "TolX": 0.2, "TolCon": 1e-5, "MaxIter": 7, "MaxFunEvals": 30})
+    b = Options().with_names({"ftol": 1e-3, "xtol": 0.2, "ctol": 1e-5, "maxiter": 7, "maxfev": 30})
+    assert a == b == Options(tol_fun=1e-3, tol_x=0.2, tol_con=1e-5, max_iter=7, max_fev=30)
+    with pytest.raises(InputError, match="unknown option 'maxiters'; allowed: TolFun.*maxiter"):
+        Options().with_names({"maxiters": 3})

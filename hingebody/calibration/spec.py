@@ -49,14 +49,12 @@
 from __future__ import annotations
 
 import tomllib
-from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
 from ..identification.optimisers import DEOptions, Options
 from ..identification.optimisers.sqp import FINE_TOL_FUN
 from ..identification.schema import CALIBRATE, validate
-from ..identification.spec import OPTION_KEYS
 from .variants import Calibration, Variant, latin_hypercube
 
 DE_KEYS = {"population": "population", "CR": "cr", "F": "f", "generations": "generations", "strategy": "strategy",
@@ -94,7 +92,7 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
     groups = data.get("groups") or list(substitute.meta.get("design_groups") or substitute.groups)
     _check_names(substitute, reference, data, groups, where)
     de = DEOptions(**{DE_KEYS[k]: v for k, v in data.get("de", {}).items()})
-    options = replace(Options(tol_fun=FINE_TOL_FUN), **{OPTION_KEYS[k]: v for k, v in data.get("options", {}).items()})
+    options = Options(tol_fun=FINE_TOL_FUN).with_names(data.get("options", {}))
     try:
         cal = Calibration(substitute, reference, data.get("scenario"), variants, list(groups), data.get("bounds"),
                           data.get("accelerometers"), data.get("objective", "hybrid"), data.get("velocity", False),

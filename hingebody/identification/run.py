@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from typing import Any
+from collections.abc import Mapping
 from concurrent.futures import Executor
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
@@ -22,6 +23,7 @@ from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
+from .schema import OPTIONS, validate
 from .selection import SelectOptions
 from .ratings import attainable, ratings
 from .variables import outer
@@ -164,9 +166,10 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         Further starts (local).
     starts : int
         Latin-hypercube starts beside x₀ (local; scipy.stats.qmc, ``seed``).
-    options : Options, optional
+    options : Options or dict, optional
         Seed 001's Table 2 criteria (TolFun, TolX, TolCon, MaxIter, MaxFunEvals) and the
-        subproblem solver.
+        subproblem solver; or a dict of them, by those names or scipy's (``ftol``, ``xtol``,
+        ``ctol``, ``maxiter``, ``maxfev``).
     executor, workers, scheduler
         Where the simulations run: any ``concurrent.futures.Executor``, else a Dask cluster at
         ``scheduler``, else a local process pool of ``workers`` (default one per core; 1: serial).
@@ -209,7 +212,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     >>> res.x, res.fun0, res.fun, res.basins  # doctest: +SKIP
     """
     expect(problem, Problem, "problem")
-    expect(options, Options, "options", none=True)
+    expect(options, (Options, Mapping), "options", none=True)
+    if isinstance(options, Mapping):  # {TolFun: …} or scipy's {ftol: …, maxiter: …}
+        options = default_options(problem).with_names(validate(dict(options), OPTIONS, section="options"))
     expect(search, SearchOptions, "search", none=True)
     expect(executor, Executor, "executor", none=True)
     if method not in METHODS:

@@ -286,7 +286,8 @@ VELOCITY = either(choice(False, "raw"), NONNEGATIVE, mapping(BOUND, '{ACCELEROME
 LIMITS = mapping(limits(NONNEGATIVE), "{ACCELEROMETER = [lower, upper], ...}", least=1)
 
 OPTIONS = Table({"TolFun": POSITIVE, "TolX": POSITIVE, "TolCon": NONNEGATIVE, "MaxIter": integer(1),
-                 "MaxFunEvals": integer(1)})
+                 "MaxFunEvals": integer(1),  # seed 001's Table 2 names, and scipy's spellings of them:
+                 "ftol": POSITIVE, "xtol": POSITIVE, "ctol": NONNEGATIVE, "maxiter": integer(1), "maxfev": integer(1)})
 CONSTRAINTS = Table({"velocity": VELOCITY, "displacement": mapping(BOUND, "{ACCELEROMETER = bound, ...}", least=1),
                      "peak_acceleration": LIMITS, "dynamic_crush": LIMITS})
 OBJECTIVE_KINDS = ("l1-acceleration", "normalised", "hybrid")  # Eq. 3.1 of seed 001, Eq. 26 and 28 of seed 000

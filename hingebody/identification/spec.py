@@ -66,7 +66,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     weight = 1.0                         # W_c in F = sum W_c F_c / N_c
     mass = 1650                          # [kg] the car at the test's mass (derive's ballast), mass_on = [BODY, ...]
     speed = "50 km/h"                    # the scenario at the test's speed
-    [options]                            # fmincon names of seed 001 Table 2
+    [options]                            # fmincon names of seed 001 Table 2 (or scipy's: ftol, xtol, ctol, maxiter, maxfev)
     TolFun = 0.01
     TolX = 0.1
     TolCon = 1e-6
@@ -91,8 +91,6 @@ from .schema import IDENTIFY, validate
 
 CONSTRAINT_KEYS = {"velocity": "velocity error", "displacement": "displacement error",
                    "peak_acceleration": "peak acceleration [g]", "dynamic_crush": "dynamic crush [m]"}
-OPTION_KEYS = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxIter": "max_iter",
-               "MaxFunEvals": "max_fev"}
 SEARCH_KEYS = {"global": "global", "strategy": "strategy", "points": "points", "polish": "polish",
                "distance": "distance", "MaxFunEvals": "polish_fev", "seed": "seed", "population": "population",
                "generations": "generations", "rounds": "rounds", "refine": "refine", "coarse": "coarse"}
@@ -164,8 +162,7 @@ def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
     else:
         problem = _problem(spec, vehicle, spec, {**source, "reference path": spec["reference"]}, where)
     opts = spec.get("options") or {}
-    options = replace(default_options(problem), method=spec.get("subproblem", "slsqp"),
-                      **{OPTION_KEYS[k]: v for k, v in opts.items()})
+    options = replace(default_options(problem), method=spec.get("subproblem", "slsqp")).with_names(opts)
     run = {k: spec[k] for k in RUN_KEYS if spec.get(k) is not None}
     run.update(_search(dict(spec.get("search") or {})))
     if select is not None:

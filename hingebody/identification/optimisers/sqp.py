@@ -47,7 +47,9 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from typing import Any
+from dataclasses import dataclass, replace, field
 
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
@@ -76,6 +78,23 @@ class Options:
 
     def budget(self, n: int) -> int:
         return self.max_fev if self.max_fev is not None else 100 * n
+
+    def with_names(self, options: Mapping[str, object]) -> Options:
+        """These options with ``{name: value}`` in seed 001's Table 2 names (TolFun, TolX, TolCon,
+        MaxIter, MaxFunEvals) or scipy's (ftol, xtol, ctol, maxiter, maxfev; ``method``)."""
+        from ...errors import InputError
+        fields: dict[str, Any] = {}
+        for k, v in options.items():
+            if k not in OPTION_NAMES:
+                raise InputError(f"unknown option {k!r}; allowed: {', '.join(OPTION_NAMES)}", key="options")
+            fields[OPTION_NAMES[k]] = v
+        return replace(self, **fields)
+
+
+# an option's seed 001 (fmincon) name and its scipy spelling, onto Options' fields
+OPTION_NAMES = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxIter": "max_iter",
+                "MaxFunEvals": "max_fev", "ftol": "tol_fun", "xtol": "tol_x", "ctol": "tol_con", "maxiter": "max_iter",
+                "maxfev": "max_fev", "method": "method"}
 
 
 @dataclass
