@@ -66,7 +66,7 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     weight = 1.0                         # W_c in F = sum W_c F_c / N_c
     mass = 1650                          # [kg] the car at the test's mass (derive's ballast), mass_on = [BODY, ...]
     speed = "50 km/h"                    # the scenario at the test's speed
-    [options]                            # fmincon names of seed 001 Table 2 (or scipy's: ftol, xtol, ctol, maxiter, maxfev)
+    [options]                            # seed 001 Table 2 (or scipy: ftol, xtol, ctol, maxiter, maxfev)
     TolFun = 0.01
     TolX = 0.1
     TolCon = 1e-6
