@@ -13,14 +13,14 @@ from scipy.optimize import OptimizeResult
 from ..errors import expect
 from ..files import work_folder
 from ..provenance import provenance
-from ..identification.checkpoint import History, NoHistory
-from ..identification.evaluate import Evaluator, executor_for
+from ..identification.evaluate import executor_for
 from ..identification.evaluate import ProblemFunction
 from ..identification.optimisers import DEOptions, Options, better, evolve, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
 from ..identification.run import Progress, enough_for_a_gradient, session
-from ..identification.arrays import ArrayEvaluator, array_constraints, array_problem, batch_for
-from .variants import Calibration, raw_constraints, references
+from ..identification.arrays import (ArrayEvaluator, array_constraints, array_problem, batch_for, model_evaluators,
+                                    raw_constraints)
+from .variants import Calibration, references
 
 LABELS = ("uncalibrated", "single", "multi")
 MARKER = "variants"  # every calibration folder holds it from the start
@@ -151,18 +151,14 @@ def _variants(cal: Calibration, folder: Path | None, ex, histories: dict, resume
     ``folder/variants/NAME`` (added to ``histories``, which the caller closes)."""
     refs = references(cal, folder / "references", ex) if folder else _references_in_memory(cal, ex)
     problems = {v.name: cal.variant_problem(v, *refs[v.name]) for v in cal.variants}
-    for n, p in problems.items():
-        if folder:
-            (folder / MARKER / n).mkdir(parents=True, exist_ok=True)
-        histories[n] = History(folder / MARKER / n / "history.csv", p, resume) if folder else NoHistory()
-    evaluators = {n: Evaluator(p, ex, histories[n], 10 ** 9, on_simulation=bar.simulation) for n, p in problems.items()}
-    return problems, evaluators
+    return problems, model_evaluators(problems, ex, histories, folder / MARKER if folder else None, resume,
+                                      bar.simulation)
 
 
 def _both_sets(cal: Calibration, problems: dict, evaluators: dict, de: DEOptions, options: Options,
                record) -> dict[str, dict]:
     """The multi-model calibration on the calibration variants, the single-model one on ``cal.single``."""
-    constraints = raw_constraints(problems, evaluators)
+    constraints = raw_constraints(problems, ArrayEvaluator(evaluators), "the uncalibrated substitute")
     sets = {"multi": [v.name for v in cal.of("calibration")], "single": [cal.single]}
     return {label: _calibrate_set(label, {n: problems[n] for n in names}, {n: evaluators[n] for n in names},
                                   {n: constraints[n] for n in names}, de, options, record)

@@ -25,11 +25,8 @@ from scipy.stats import qmc
 
 from ..errors import InputError, SimulationError
 from ..vehicle import Vehicle
-from ..identification.arrays import ArrayEvaluator, split
-from ..identification.evaluate import Evaluator
 from ..identification.hybrid import INTRUSION
-from ..identification.objective import resolve
-from ..identification.problem import Constraint, Problem, make_problem
+from ..identification.problem import Problem, make_problem
 
 SETS = ("calibration", "validation")
 
@@ -229,12 +226,3 @@ def references(cal: Calibration, folder: Path, executor, progress=None) -> dict[
         if progress:
             progress(v.name)
     return out
-
-
-def raw_constraints(problems: dict[str, Problem], evaluators: dict[str, Evaluator]) -> dict[str, list[Constraint]]:
-    """Each variant's constraints with "raw" bounds replaced by the uncalibrated substitute's values."""
-    ones = np.ones(next(iter(problems.values())).n)
-    raw = ArrayEvaluator(evaluators)([ones])[0]
-    if raw.failed:
-        raise SimulationError(f"the uncalibrated substitute fails: {raw.status}")
-    return {n: resolve(p.constraints, split(raw.measures, n)) for n, p in problems.items()}

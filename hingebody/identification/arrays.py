@@ -8,11 +8,13 @@ seed 000 objectives (Eq. 28).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
-from .evaluate import Evaluation, Evaluator
-from .objective import objective
+from .checkpoint import History, NoHistory
+from .evaluate import Evaluation, Evaluator, raw_model
+from .objective import objective, resolve
 from .optimisers.base import BudgetExhausted, max_violation
 from .problem import Constraint, Problem
 
@@ -124,6 +126,27 @@ def array_problem(problems: dict[str, Problem], squared: bool = False,
 def array_constraints(constraints: dict[str, list[Constraint]]) -> list[Constraint]:
     """Each variant's resolved constraints, renamed onto the merged measures."""
     return [replace(c, kind=f"{n}{SEP}{c.kind}") for n, cs in constraints.items() for c in cs]
+
+
+def model_evaluators(problems: dict[str, Problem], executor, histories: dict, folder: Path | None, resume: bool,
+                     on_simulation=None) -> dict[str, Evaluator]:
+    """One Evaluator a model on the shared ``executor``, its history in ``folder/NAME/history.csv``
+    (added to ``histories``, which the caller closes)."""
+    out = {}
+    for n, p in problems.items():
+        if folder is not None:
+            (folder / n).mkdir(parents=True, exist_ok=True)
+        histories[n] = History(folder / n / "history.csv", p, resume) if folder is not None else NoHistory()
+        out[n] = Evaluator(p, executor, histories[n], 10 ** 9, on_simulation=on_simulation)
+    return out
+
+
+def raw_constraints(problems: dict[str, Problem], evaluator: ArrayEvaluator,
+                    what: str = "the raw model (all factors 1)") -> dict[str, list[Constraint]]:
+    """Each model's constraints with "raw" bounds replaced by its own raw model's values (run through
+    ``evaluator``, which counts it)."""
+    raw = raw_model(evaluator, next(iter(problems.values())).n, what)
+    return {n: resolve(p.constraints, split(raw.measures, n)) for n, p in problems.items()}
 
 
 def batch_for(problem: Problem, evaluator, constraints: list[Constraint]):

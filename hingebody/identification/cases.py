@@ -21,14 +21,13 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from ..errors import InputError, SimulationError, expect
+from ..errors import InputError, expect
 from ..files import work_folder
 from ..provenance import provenance
 from ..vehicle import Vehicle
-from .arrays import ArrayEvaluator, array_constraints, array_problem, split
-from .checkpoint import History, NoHistory
-from .evaluate import Evaluator, ProblemFunction, executor_for
-from .objective import OBJECTIVE_FACTOR, error_table, objective, resolve
+from .arrays import ArrayEvaluator, array_constraints, array_problem, model_evaluators, raw_constraints, split
+from .evaluate import ProblemFunction, executor_for
+from .objective import OBJECTIVE_FACTOR, error_table, objective
 from .optimisers.search import SearchOptions
 from .optimisers.sqp import Options, solve
 from .problem import Problem
@@ -117,19 +116,11 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
             with session(folder, prob.groups, description, resume, progress,
                          lambda x: outer(prob.variables, x), planned) as (record, bar):
                 with executor_for(workers, scheduler, executor) as ex:
-                    evaluators = {}
-                    for n, p in cases.problems.items():
-                        if folder is not None:
-                            (folder / MARKER / n).mkdir(parents=True, exist_ok=True)
-                        histories[n] = History(folder / MARKER / n / "history.csv", p, resume) if folder \
-                            else NoHistory()
-                        evaluators[n] = Evaluator(p, ex, histories[n], 10 ** 9, on_simulation=bar.simulation)
+                    evaluators = model_evaluators(cases.problems, ex, histories,
+                                                  folder / MARKER if folder is not None else None, resume,
+                                                  bar.simulation)
                     arr = ArrayEvaluator(evaluators)
-                    raw = arr([np.ones(prob.n)])[0]
-                    if raw.failed:
-                        raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
-                    per_case = {n: resolve(p.constraints, split(raw.measures, n)) for n, p in cases.problems.items()}
-                    cons = array_constraints(per_case)
+                    cons = array_constraints(raw_constraints(cases.problems, arr))
                     fun = ProblemFunction(prob, cons, arr)
 
                     def recorded(label: str, row: dict) -> None:

@@ -200,6 +200,15 @@ class Evaluator:
         return [f.result() for f in futures]
 
 
+def raw_model(evaluator, n: int, what: str = "the raw model (all factors 1)") -> Evaluation:
+    """The run at every factor 1 (every onset 0) through ``evaluator`` (one model's or an array's);
+    SimulationError saying ``what`` fails, when it does."""
+    raw = evaluator([np.ones(n)])[0]
+    if raw.failed:
+        raise SimulationError(f"{what} fails: {raw.status}")
+    return raw
+
+
 TRACE_KINDS = {"velocity error": ("velocity", "vel"), "displacement error": ("displacement", "disp")}
 CONSTRAINT_SMOOTHING = 1e-3  # the constraints' |r| is rounded below this fraction of the reference's RMS
 

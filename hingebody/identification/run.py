@@ -13,11 +13,11 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
-from ..errors import InputError, SimulationError, expect
+from ..errors import InputError, expect
 from ..files import work_folder
 from ..provenance import provenance
 from .checkpoint import History, Iterations, NoHistory, check_problem
-from .evaluate import Evaluation, Evaluator, ProblemFunction, executor_for
+from .evaluate import Evaluation, Evaluator, ProblemFunction, executor_for, raw_model
 from .identifiability import identifiability
 from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
@@ -251,9 +251,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         with checkpointed(problem, folder, description, resume, progress, planned) as (history, on_iteration, bar):
             with executor_for(workers, scheduler, executor) as ex:
                 ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
-                raw = ev([np.ones(problem.n)])[0]
-                if raw.failed:
-                    raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
+                raw = raw_model(ev, problem.n)
                 constraints = resolve(problem.constraints, raw.measures)
                 fun = ProblemFunction(problem, constraints, ev)
 
@@ -319,9 +317,7 @@ def _select(problem: Problem, folder: Path | None, resume: bool, options: Option
     try:
         with executor_for(workers, scheduler, executor) as ex:
             ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
-            raw = ev([np.ones(problem.n)])[0]
-            if raw.failed:
-                raise SimulationError(f"the raw model (all factors 1) fails: {raw.status}")
+            raw = raw_model(ev, problem.n)
             fun = ProblemFunction(problem, resolve(problem.constraints, raw.measures), ev)
             kept, x, rounds = forward(problem, fun, ev, options, select, explained(problem), bar.iteration)
             simulations = len(ev.used)
@@ -385,9 +381,7 @@ def phase_model(coarse: Problem | None, folder: Path | None, resume: bool, ev: E
     try:
         cev = Evaluator(coarse, ev.executor, history, max_fev=10 ** 9, on_simulation=ev.on_simulation)
         cev.keep_traces = False  # the phase ranks candidates by F
-        raw = cev([np.ones(coarse.n)])[0]
-        if raw.failed:
-            raise SimulationError(f"the raw model at a {coarse.scenario.step:g} s step fails: {raw.status}")
+        raw = raw_model(cev, coarse.n, f"the raw model at a {coarse.scenario.step:g} s step")
         yield ProblemFunction(coarse, resolve(coarse.constraints, raw.measures), cev)
     finally:
         history.close()
