@@ -420,11 +420,8 @@ def _x0(text: str) -> list[float]:
 
 def parser() -> argparse.ArgumentParser:
     """The command line: one sub-command per job."""
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        ours = version("hingebody")
-    except PackageNotFoundError:  # run from a source tree that is not installed
-        ours = "unknown"
+    from .provenance import package_version
+    ours = package_version("hingebody") or "unknown"  # "unknown": a source tree that is not installed
     parser = _Parser(prog="hingebody", description="3-D plastic-hinge multibody vehicle crash models and their "
                      "identification; one sub-command per job.", epilog=EXIT_CODES,
                      formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -120,7 +120,8 @@ def derive(vehicle: str | Path, out: str | Path, *, mass: float | None = None, m
         if tv.mass is None:
             raise InputError("the test's header gives no test vehicle mass; give --mass", file=tv.source)
         mass = tv.mass
-    masses = ballast(v, mass, mass_on) if mass is not None and mass != v.mass else {}
+    car = at_mass(v, mass, mass_on) if mass is not None else v
+    masses = [b.name for b, o in zip(car.bodies, v.bodies) if b.mass != o.mass]  # the ballasted bodies
     if tv is not None and speed is None:
         if tv.speed is None:
             raise InputError("the test's header gives no impact speed; give --speed", file=tv.source)
@@ -133,10 +134,10 @@ def derive(vehicle: str | Path, out: str | Path, *, mass: float | None = None, m
     doc = tomlkit.parse(src.read_text(encoding="utf-8"))
     for entry in doc.get("body", []):
         if entry.get("name") in masses:
-            b = v.body(entry["name"])
-            entry["mass"] = float(masses[b.name])
+            b = car.body(entry["name"])
+            entry["mass"] = float(b.mass)
             entry["cog"] = [float(c) for c in b.cog]
-            entry["inertia"] = [[float(x) for x in row] for row in b.inertia * (masses[b.name] / b.mass)]
+            entry["inertia"] = [[float(x) for x in row] for row in b.inertia]
             entry.pop("density", None)
     scenarios = doc["scenario"]
     first = next(iter(scenarios))

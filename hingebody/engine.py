@@ -47,13 +47,13 @@ from ._treestate import Closure, TreeKinematics
 from .barriers import Barrier, place
 from .errors import InputError, SimulationError, expect
 from .laws import HingeLaw, LawBank, Variation, applied, in_series, varied
+from .provenance import ENGINE_VARIABLE
 from .result import CrashResult, RawRun, build_result
 from .vehicle import RANGES, Contact, Scenario, ScenarioError, Vehicle
 
 OV = exu.OutputVariableType
 POSE_EVERY = 10  # steps between recorded body poses (pictures, animations)
 ENGINES = ("redundant", "tree")  # rigid bodies and joint constraints; minimal (joint) coordinates
-ENGINE_VARIABLE = "HINGEBODY_ENGINE"  # the environment's choice of engine where none is given
 TREE_OBJECT = "generic"  # the tree engine's exudyn object: "generic" (ObjectGenericODE2) or "kinematic tree"
 
 

@@ -16,7 +16,7 @@ from importlib.metadata import PackageNotFoundError, version
 from contextvars import ContextVar
 from pathlib import Path
 
-ENGINE_VARIABLE = "HINGEBODY_ENGINE"
+ENGINE_VARIABLE = "HINGEBODY_ENGINE"  # the environment's choice of engine where none is given (engine.py reads it)
 COMMAND: ContextVar[list[str] | None] = ContextVar("command", default=None)  # the CLI's argv, set by cli.main
 
 
@@ -41,11 +41,18 @@ def checksum(path: str | Path) -> str | None:
     return h.hexdigest()
 
 
-def _version(package: str) -> str | None:
+def package_version(package: str) -> str | None:
+    """The installed version of ``package``; None when it is not installed (a source tree)."""
     try:
         return version(package)
     except PackageNotFoundError:
         return None
+
+
+def vehicle_files(vehicle) -> str | None:
+    """What a vehicle was read from: its folder (a ``vehicle.toml`` with its tables), or its TOML file."""
+    src = Path(vehicle.source) if vehicle.source else None
+    return None if src is None else str(src.parent if src.name == "vehicle.toml" else src)
 
 
 def provenance(files: Mapping[str, object] | None = None, engine: str | None = None) -> dict:
@@ -55,7 +62,7 @@ def provenance(files: Mapping[str, object] | None = None, engine: str | None = N
     from . import __version__
     argv = COMMAND.get() or ([Path(sys.argv[0]).name, *sys.argv[1:]] if sys.argv and sys.argv[0] else [])
     return {
-        "hingebody": _version("hingebody") or __version__, "exudyn": _version("exudyn"),
+        "hingebody": package_version("hingebody") or __version__, "exudyn": package_version("exudyn"),
         "python": platform.python_version(),
         "engine": engine or f"{os.environ.get(ENGINE_VARIABLE) or 'tree'} (asked for)",
         "command": shlex.join(argv) if argv else None,

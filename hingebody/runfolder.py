@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .provenance import provenance
+from .provenance import provenance, vehicle_files
 from .files import atomic_folder, check_out, json_ready
 from .painters import Painters
 from .result import CrashResult
@@ -49,12 +49,6 @@ def summary_dict(result: CrashResult) -> dict:
                         **({"variations": result.variations} if result.variations else {}), "pulse": result.pulse})
 
 
-def _vehicle_files(vehicle: Vehicle) -> str | None:
-    """The vehicle's folder (a ``vehicle.toml`` with its tables), or its TOML file."""
-    src = Path(vehicle.source) if vehicle.source else None
-    return None if src is None else str(src.parent if src.name == "vehicle.toml" else src)
-
-
 def write_run(result: CrashResult, vehicle: Vehicle, out: str | Path, *, pictures: bool = True,
               frames_ms: list[float] | None = None, gif: bool = False, painters: Painters | None = None) -> list[Path]:
     """Write ``traces.csv``, ``hinges.csv``, ``cells.csv``, ``summary.json`` and plots into ``out``;
@@ -77,7 +71,7 @@ def write_run(result: CrashResult, vehicle: Vehicle, out: str | Path, *, picture
             rows, cols = result.cells.shape[1:]
             _csv(tmp / "cells.csv", {"time [s]": result.time, **{
                 f"cell r{r + 1}c{c + 1} force [N]": result.cells[:, r, c] for r in range(rows) for c in range(cols)}})
-            summary = summary_dict(result) | {"provenance": provenance({"vehicle": _vehicle_files(vehicle)},
+            summary = summary_dict(result) | {"provenance": provenance({"vehicle": vehicle_files(vehicle)},
                                                                      result.summary.get("engine"))}
             (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         finally:

@@ -12,7 +12,7 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import expect
 from ..files import work_folder
-from ..provenance import provenance
+from ..provenance import provenance, vehicle_files
 from ..identification.evaluate import executor_for
 from ..identification.evaluate import ProblemFunction
 from ..identification.optimisers import DEOptions, Options, better, evolve, solve
@@ -136,8 +136,8 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
         res = _result(cal, problems[cal.single], runs, de, options, log, errors=variant_errors(cal, problems, measures),
                       predictions=pred, r2=r2_table(pred), simulations=simulations,
                       wall_time=time.perf_counter() - t_start)
-        res["provenance"] = provenance({"substitute": cal.substitute.source, "spec": cal.source.get("spec"),
-                                        **({"reference vehicle": cal.reference_vehicle.source}
+        res["provenance"] = provenance({"substitute": vehicle_files(cal.substitute), "spec": cal.source.get("spec"),
+                                        **({"reference vehicle": vehicle_files(cal.reference_vehicle)}
                                            if cal.reference_vehicle else {}),
                                         **{f"reference {v.name}": v.reference for v in cal.variants if v.reference}})
         if folder is not None:

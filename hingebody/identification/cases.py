@@ -13,6 +13,7 @@ simulations checkpointed in ``cases/NAME/history.csv``.
 from __future__ import annotations
 
 import time
+from functools import cached_property
 from concurrent.futures import Executor
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
@@ -23,7 +24,7 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import InputError, expect
 from ..files import work_folder
-from ..provenance import provenance
+from ..provenance import provenance, vehicle_files
 from ..vehicle import Vehicle
 from .arrays import ArrayEvaluator, array_constraints, array_problem, model_evaluators, raw_constraints, split
 from .evaluate import ProblemFunction, executor_for
@@ -66,7 +67,7 @@ class Cases:
     def first(self) -> Problem:
         return next(iter(self.problems.values()))
 
-    @property
+    @cached_property
     def norms(self) -> dict[str, float]:
         """N_c: Eq. 3.1 of a model that carries nothing, per case."""
         return {n: OBJECTIVE_FACTOR * sum(p.weights[a] * float(np.abs(t.acc).sum()) for a, t in p.targets.items())
@@ -150,7 +151,7 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
             wall_time=time.perf_counter() - t_start, problem=description)
         if phase is not None:
             res["global"] = phase
-        res["provenance"] = provenance({"vehicle": cases.source.get("vehicle path") or cases.vehicle.source,
+        res["provenance"] = provenance({"vehicle": cases.source.get("vehicle path") or vehicle_files(cases.vehicle),
                                         "spec": cases.source.get("spec"),
                                         **{f"reference {n}": p.source.get("reference path")
                                            for n, p in cases.problems.items()}})

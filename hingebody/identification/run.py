@@ -15,7 +15,7 @@ from scipy.stats import qmc
 
 from ..errors import InputError, expect
 from ..files import work_folder
-from ..provenance import provenance
+from ..provenance import provenance, vehicle_files
 from .checkpoint import History, Iterations, NoHistory, check_problem
 from .evaluate import Evaluation, Evaluator, ProblemFunction, executor_for, raw_model
 from .identifiability import identifiability
@@ -300,8 +300,8 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
 def inputs(problem: Problem) -> dict[str, object]:
     """The files a problem was made from, for its provenance: vehicle, reference, spec."""
     src = problem.source
-    return {"vehicle": src.get("vehicle path") or problem.vehicle.source, "reference": src.get("reference path"),
-            "spec": src.get("spec")}
+    return {"vehicle": src.get("vehicle path") or vehicle_files(problem.vehicle),
+            "reference": src.get("reference path"), "spec": src.get("spec")}
 
 
 def _select(problem: Problem, folder: Path | None, resume: bool, options: Options, select: SelectOptions,

@@ -20,7 +20,7 @@ the one tried, F before and after, kept or not, and the simulations it took.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -79,7 +79,6 @@ class Subspace:
     fun: object
     keep: list[int]
     base: np.ndarray
-    constraints: list = field(default_factory=list)
 
     def embed(self, p) -> np.ndarray:
         x = self.base.copy()

@@ -85,7 +85,7 @@ from ..units import quantity
 from .optimisers import Options, SearchOptions
 from .cases import Cases
 from .selection import SelectOptions, candidates
-from .problem import Constraint, Problem, make_problem
+from .problem import Constraint, Problem, make_problem, split_groups
 from .run import default_options
 from .schema import IDENTIFY, validate
 
@@ -153,12 +153,13 @@ def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
     vehicle = load_vehicle(spec["vehicle"])
     source = {"vehicle path": spec["vehicle"], **({"spec": where} if where else {})}
     problem: Problem | Cases
-    select = _selection(spec, vehicle, where)
+    split = split_groups(vehicle, spec["split"]) if spec.get("split") else vehicle  # the groups the variables know
+    select = _selection(spec, split, where)
     if spec.get("case"):
         if select is not None:
             raise InputError("variables auto selects on one case; allowed: kinds per group with [[case]] tables",
                              file=where, key="variables.auto")
-        problem = _cases(spec, vehicle, source, where)
+        problem = _cases(spec, vehicle, split, source, where)
     else:
         problem = _problem(spec, vehicle, spec, {**source, "reference path": spec["reference"]}, where)
     opts = spec.get("options") or {}
@@ -170,10 +171,11 @@ def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
     return problem, run, options
 
 
-def _selection(spec: dict, vehicle, where: str | None) -> SelectOptions | None:
-    """``[variables] auto``: the candidates (every design group's valid kinds among those named) put
-    into ``spec["variables"]``, and the selection's options from ``[select]``; None without auto."""
-    from .problem import _groups, split_groups
+def _selection(spec: dict, split, where: str | None) -> SelectOptions | None:
+    """``[variables] auto``: the candidates (every design group's valid kinds among those named) of
+    the vehicle with its split groups (``split``) put into ``spec["variables"]``, and the selection's
+    options from ``[select]``; None without auto."""
+    from .problem import _groups
     auto = (spec.get("variables") or {}).get("auto")
     if auto is None:
         if spec.get("select"):
@@ -183,7 +185,6 @@ def _selection(spec: dict, vehicle, where: str | None) -> SelectOptions | None:
     data = dict(spec.get("select") or {})
     fit = data.pop("MaxFunEvals", None)
     select = SelectOptions(kinds=tuple(auto), fit_fev=fit, **data)
-    split = split_groups(vehicle, spec.get("split") or {}) if spec.get("split") else vehicle
     try:
         groups = _groups(split, spec.get("groups"), spec.get("split") or {})
     except InputError as e:
@@ -213,11 +214,11 @@ def _problem(spec: dict, vehicle, case: dict, source: dict, where: str | None, s
         raise InputError(e.message, file=where, key=e.key) from None
 
 
-def _cases(spec: dict, vehicle, source: dict, where: str | None) -> Cases:
+def _cases(spec: dict, vehicle, split, source: dict, where: str | None) -> Cases:
     """Each [[case]]: the spec's scenario, map, accelerometers, weights and constraints unless the
-    case gives its own; the car at the case's mass (:func:`hingebody.derive.at_mass`) and speed."""
+    case gives its own; the car at the case's mass (:func:`hingebody.derive.at_mass`) and speed;
+    ``split``, the vehicle with its split groups, is the identified car."""
     from ..derive import at_mass
-    from .problem import split_groups
     problems, weights = {}, {}
     for i, case in enumerate(spec["case"]):
         key = f"case[{i}]"
@@ -241,8 +242,7 @@ def _cases(spec: dict, vehicle, source: dict, where: str | None) -> Cases:
         except InputError as e:
             raise InputError(f"case {name!r}: {e.message}", file=e.file, key=e.key) from None
         weights[name] = case.get("weight", 1.0)
-    base = split_groups(vehicle, spec.get("split") or {}) if spec.get("split") else vehicle
-    return Cases(problems, base, weights, source)
+    return Cases(problems, split, weights, source)
 
 
 def _search(data: dict) -> dict:
