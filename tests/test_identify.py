@@ -445,9 +445,15 @@ def test_a_new_identification_over_an_earlier_one_leaves_the_old_or_the_new_neve
         return "new"
     shutil.copytree(out, tmp_path / "keep")
     rnd = random.Random(20)
-    for delay in [rnd.uniform(0.2, 1.2) for _ in range(3)] + [0.5]:  # the last one kills it mid-run
+    for delay in [rnd.uniform(0.2, 1.2) for _ in range(3)] + [None]:  # the last one kills it mid-run
         proc = _cli(specs["new"], "--out", out, start_new_session=True)
-        time.sleep(delay * whole)
+        if delay is None:  # mid-run: once its first simulation is in the history beside the folder
+            deadline = time.time() + 120
+            while proc.poll() is None and time.time() < deadline and not any(
+                    h.read_text().count("\n") > 1 for h in tmp_path.glob(".out.hingebody-new-*/history.csv")):
+                time.sleep(0.02)
+        else:
+            time.sleep(delay * whole)
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
