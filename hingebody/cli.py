@@ -391,11 +391,11 @@ def _calibrate(args) -> int:
     from .files import check_out
     from .calibration.run import MARKER, calibrate
     from .calibration.spec import load_calibration
-    cal, de, options, run = load_calibration(args.spec)
+    cal, strategy, options, run = load_calibration(args.spec)
     spec_out = run.pop("out")
     out = check_out(args.out if args.out is not None else spec_out or "calibrate", marker=MARKER,
                     key="--out" if args.out is not None or spec_out is None else "out")  # before the references
-    res = calibrate(cal, de=de, options=options, out=out, resume=args.resume, progress=True, **run)
+    res = calibrate(cal, strategy=strategy, options=options, out=out, resume=args.resume, progress=True, **run)
     print(f"{cal.substitute.name}: multi-model Φ* {res.fun0:.4g} -> {res.fun:.4g} on {len(cal.of('calibration'))} "
           f"variants; single-model ({cal.single}) {res.single['fun0']:.4g} -> {res.single['fun']:.4g}; "
           f"{res.simulations['simulated']} simulations, {res.wall_time:.1f} s")

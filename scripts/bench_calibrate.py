@@ -137,8 +137,8 @@ def array(args) -> None:
     print("x multi  = " + ", ".join(f"{g} {v:.4f}" for g, v in res["x"].items()))
     print("x single = " + ", ".join(f"{g} {v:.4f}" for g, v in res["single"]["x"].items()))
     for label, part in (("multi", res), ("single", res["single"])):
-        de_run = part["de"]
-        rows = res["iterations"][f"{label} DE"]
+        de_run = part["phase"]
+        rows = res["iterations"][f"{label} de"]
         print(f"{label}-model DE: {de_run['generations']} generations, {de_run['points']} points, "
               f"{de_run['message']}; polish: {(part.get('polish') or {}).get('message', 'none')}")
         print("  generation: best Φ* " + ", ".join(f"{r['iteration']}: {r['f']:.4f}" for r in rows))

@@ -38,7 +38,7 @@ import numpy as np
 
 import hingebody as hb
 from hingebody.identification import make_problem
-from hingebody.identification.optimisers import SearchOptions
+from hingebody.identification.optimisers import DEOptions, ScreenOptions, SearchOptions, SurrogateOptions
 from hingebody.identification.run import identify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,11 +46,13 @@ NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_sub
 GROUPS = ("body", "frame", "bumper", "subframe", "bumper_subframe")
 METHODS = {
     "local": ("local", None),
-    "screen": ("global", SearchOptions(strategy="screen", points=64, polish=3, rounds=1, refine=None)),
-    "de": ("global", SearchOptions(strategy="de", polish=2)),  # the default: NP 48, 12 then 24 generations
-    "de1": ("global", SearchOptions(strategy="de", polish=2, rounds=1, refine=None)),  # one round, no refinement
-    "surrogate": ("global", SearchOptions(strategy="surrogate", points=160, polish=2)),
-    "lowfi": ("global", SearchOptions(strategy="de", polish=2, coarse=2)),  # the phase at a 0.2 ms step
+    "screen": ("global", SearchOptions(strategy=ScreenOptions(points=64), polish=3, rounds=1, refine=None)),
+    "de": ("global", SearchOptions(strategy=DEOptions(generations=12), polish=2)),  # NP 48, 12 then 24 generations
+    "de1": ("global", SearchOptions(strategy=DEOptions(generations=12), polish=2, rounds=1, refine=None)),
+    "surrogate": ("global", SearchOptions(strategy=SurrogateOptions(points=160), polish=2)),
+    "lowfi": ("global", SearchOptions(strategy=DEOptions(generations=12), polish=2, coarse=2)),  # phase at 0.2 ms
+    "screen40": ("global", SearchOptions(strategy=ScreenOptions(points=40), polish=4)),
+    "de24": ("global", SearchOptions(strategy=DEOptions(population=24, generations=6), polish=3)),
 }
 
 

@@ -44,3 +44,39 @@ def kill_after_lines(proc, path: Path, lines: int, timeout: float = 120.0) -> No
     assert proc.poll() is None, "the run ended before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+
+
+@pytest.fixture
+def toy_strategy():
+    """A strategy registered by a test (issue 31 §3): ``toy`` evaluates x₀ and ``points`` seeded uniform
+    points in one batch; ``calls`` counts its runs. Unregistered afterwards."""
+    from dataclasses import dataclass
+
+    import numpy as np
+    from scipy.optimize import OptimizeResult
+
+    from hingebody.identification.optimisers import strategies
+
+    @dataclass
+    class ToyOptions:
+        points: int = 3
+
+        def check(self) -> None:
+            if self.points < 1:
+                raise ValueError(f"points {self.points}: at least 1")
+    calls = []
+
+    @strategies.register("toy", ToyOptions)
+    def toy(batch, lower, upper, x0, options, *, seed=0, round=0, on_generation=None):
+        """x₀ and uniform points."""
+        rng = np.random.default_rng(seed + round)
+        u = rng.random((options.points, len(lower)))
+        points = [np.asarray(x0, dtype=float)] + list(lower + u * (upper - lower))
+        values = batch(points)
+        calls.append(len(points))
+        i = min(range(len(points)), key=lambda k: (values[k][1] > 0, values[k][0]))
+        return OptimizeResult(x=points[i], fun=values[i][0], maxcv=values[i][1], nit=1, message="toy")
+    try:
+        yield ToyOptions, calls
+    finally:
+        del strategies.REGISTRY["toy"]

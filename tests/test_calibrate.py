@@ -287,9 +287,9 @@ def _vehicles(folder: Path) -> Path:
 def calibrated(tmp_path_factory):
     folder = tmp_path_factory.mktemp("calibrate")
     spec = _vehicles(folder)
-    cal, de, options, run = load_calibration(spec)
+    cal, strategy, options, run = load_calibration(spec)
     out = folder / "out"
-    return spec, cal, calibrate(cal, de=de, options=options, workers=2, out=out), out
+    return spec, cal, calibrate(cal, strategy=strategy, options=options, workers=2, out=out), out
 
 
 def test_the_reference_is_the_substitute_at_the_true_factors(tmp_path):
@@ -307,7 +307,7 @@ def test_multi_model_calibration_recovers_the_true_factors(calibrated):
     assert res.fun < 0.05 * res.fun0
     assert res.x["frame"] == pytest.approx(TRUE["frame"], rel=0.01), res.x
     assert res.x["firewall"] == pytest.approx(TRUE["firewall"], rel=0.05), res.x
-    assert res.de["x"]["frame"] == pytest.approx(TRUE["frame"], rel=0.05)  # DE alone, before the polish
+    assert res.phase["x"]["frame"] == pytest.approx(TRUE["frame"], rel=0.05)  # DE alone, before the polish
     # the design variants were simulated as references and cached in the output folder
     for v in cal.variants:
         assert (out / "references" / v.name / "traces.csv").is_file()
@@ -364,8 +364,9 @@ def test_a_seeded_calibration_gives_the_same_numbers_serial_and_on_the_pool(tmp_
     spec = _vehicles(tmp_path)
     small = SPEC.replace("population = 8\ngenerations = 5", "population = 6\ngenerations = 2")
     spec.write_text(small.replace("MaxFunEvals = 20", "MaxFunEvals = 8").replace("n = 3\n", "n = 2\n"))
-    cal, de, options, _ = load_calibration(spec)
-    runs = [calibrate(cal, de=de, options=options, workers=w, out=tmp_path / f"w{w}", report=False) for w in (1, 2)]
+    cal, strategy, options, _ = load_calibration(spec)
+    runs = [calibrate(cal, strategy=strategy, options=options, workers=w, out=tmp_path / f"w{w}", report=False)
+            for w in (1, 2)]
     for key in ("x", "fun", "nfev", "predictions", "r2", "errors"):
         assert json.dumps(json_ready(runs[0][key])) == json.dumps(json_ready(runs[1][key])), key
     assert runs[0].single["x"] == runs[1].single["x"] and runs[0].x != runs[0].x0  # and it moved
@@ -431,12 +432,12 @@ def test_de_finds_the_hybrid_optimum_the_sqp_misses(tmp_path):
     38.0 g at 0.8 to 29.0 g at 1.0 and rises again (a stronger front stops the car earlier, seed
     000 §5), so Φ* falls from 1.0 towards 1.1 and the SQP from x₀ = 1 walks away from 0.8. DE
     (population 8, 4 generations) finds 0.8; its polish lands on it."""
-    from hingebody.identification import SearchOptions, identify
+    from hingebody.identification import DEOptions, SearchOptions, identify
     problem = _one_element_problem("hybrid")
     sqp = identify(problem, workers=1, report=False)
     assert abs(sqp.x["front_structure"] - 0.8) > 0.1
     res = identify(problem, method="global", workers=1, out=tmp_path,
-                   search=SearchOptions(strategy="de", polish=1, seed=1, de=DEOptions(population=8, generations=4)))
+                   search=SearchOptions(strategy=DEOptions(population=8, generations=4), polish=1, seed=1))
     assert res["global"]["x"]["front_structure"] == pytest.approx(0.8, rel=0.05)
     assert res.x["front_structure"] == pytest.approx(0.8, rel=0.01)
     assert res.fun < 0.05 * res.fun0
@@ -500,8 +501,27 @@ def test_one_model_against_several_tests_in_their_own_scenarios(tmp_path):
             from hingebody.runfolder import write_run
             write_run(hb.CrashModel(ref, f"{mph}mph").run(), ref, tmp_path / f"test{mph}", pictures=False)
     (tmp_path / "spec.toml").write_text(MULTI_SCENARIO_SPEC)
-    cal, de, options, _ = load_calibration(tmp_path / "spec.toml")
-    res = calibrate(cal, de=de, options=options, workers=2, out=tmp_path / "out")
+    cal, strategy, options, _ = load_calibration(tmp_path / "spec.toml")
+    res = calibrate(cal, strategy=strategy, options=options, workers=2, out=tmp_path / "out")
     assert res.x["frame"] == pytest.approx(TRUE["frame"], rel=0.02), res.x
     assert res.x["firewall"] == pytest.approx(TRUE["firewall"], rel=0.05), res.x
     assert res.fun < 0.1 * res.fun0
+
+
+def test_a_strategy_registered_in_a_test_calibrates_from_the_spec_and_the_api(tmp_path, toy_strategy):
+    """Issue 31 §3: a strategy registered outside the package is chosen by name in a calibration spec
+    (its settings in a table named after it) and by its options in the API, and runs the phase."""
+    options_cls, calls = toy_strategy
+    spec = _vehicles(tmp_path)
+    small = SPEC.replace("[de]\npopulation = 8\ngenerations = 5", "[toy]\npoints = 2").replace("n = 3\n", "n = 1\n")
+    spec.write_text(small.replace("workers = 2\n", 'workers = 2\nstrategy = "toy"\npolish = false\n'))
+    cal, strategy, options, run = load_calibration(spec)
+    assert strategy == options_cls(points=2) and run["polish"] is False
+    res = calibrate(cal, strategy=strategy, options=options, report=False, **run)
+    assert res.phase["strategy"] == "toy" and res.polish is None and calls == [3, 3]  # multi, single
+    res = calibrate(cal, strategy="toy", options=options, polish=False, report=False, workers=2)
+    assert res.strategy == {"name": "toy", "options": {"points": 3}} and calls[-1] == 4
+    spec.write_text(small.replace("workers = 2\n", 'workers = 2\nstrategy = "de"\n'))
+    with pytest.raises(InputError, match="the settings of strategy 'toy', but strategy is 'de'") as e:
+        load_calibration(spec)
+    assert e.value.key == "toy"

@@ -117,11 +117,11 @@ def _cases(folder):
 def test_global_and_dask_work_for_several_cases_as_for_one(two_tests):
     """--global (a 9-point screen, one polish) finds the factors too; on a Dask cluster the local
     identification ends at the process pool's x, bit for bit."""
-    from hingebody.identification import SearchOptions
+    from hingebody.identification import ScreenOptions, SearchOptions
     from hingebody.identification.cases import identify_cases
     folder, res = two_tests
     cases, options = _cases(folder)
-    glob = identify_cases(cases, method="global", search=SearchOptions(strategy="screen", points=8, polish=1),
+    glob = identify_cases(cases, method="global", search=SearchOptions(strategy=ScreenOptions(points=8), polish=1),
                           options=options, workers=2, report=False)
     assert glob.x == pytest.approx(TRUE, rel=1e-3) and glob["global"]["strategy"] == "screen"
     distributed = pytest.importorskip("distributed")

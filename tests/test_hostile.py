@@ -488,9 +488,10 @@ def stubbed(monkeypatch):
         assert isinstance(kw.get("starts", 0), int) and kw.get("starts", 0) >= 0
         raise Reached
 
-    def calibrate(cal, *, de, options, **kw):
-        assert isinstance(cal, Calibration) and isinstance(de, DEOptions) and isinstance(options, Options)
-        de.check()
+    def calibrate(cal, *, strategy, options, **kw):
+        assert isinstance(cal, Calibration) and isinstance(strategy, DEOptions) and isinstance(options, Options)
+        strategy.check()
+        assert isinstance(kw.get("polish", True), bool)
         raise Reached
     def identify_cases(cases, *, options, **kw):
         from hingebody.identification.cases import Cases
@@ -561,7 +562,7 @@ TABLE_CELLS = ["", "x", "nan", "-1", "0", "1e400", "1 kg", '"', "a:b", "front", 
                "prismatic", "rigid", "universal", "5 mm"]
 CAL_KEYS = ["scenario", "groups", "bounds", "accelerometers", "velocity", "single", "fd_step", "workers", "scheduler",
             "out", "de.population", "de.CR", "de.F", "de.generations", "de.strategy", "de.tol", "de.penalty",
-            "de.polish", "options.MaxFunEvals", "latin_hypercube.n", "latin_hypercube.calibration",
+            "polish", "strategy", "options.MaxFunEvals", "latin_hypercube.n", "latin_hypercube.calibration",
             "latin_hypercube.factors", "latin_hypercube.mass", "objective.kind", "substitute", "nope"]
 
 

@@ -22,7 +22,8 @@ import pytest
 
 import hingebody as hb
 from hingebody.errors import InputError, SimulationError
-from hingebody.identification import Options, SearchOptions, evaluate, identify, make_problem, split_groups
+from hingebody.identification import (DEOptions, Options, ScreenOptions, SearchOptions, SurrogateOptions, evaluate,
+                                      identify, load_spec, make_problem, problem_from_spec, split_groups)
 from hingebody.identification.evaluate import SerialExecutor
 from hingebody.identification.objective import measures, objective
 from hingebody.identification.problem import coarsened
@@ -206,8 +207,8 @@ def test_dask_local_cluster_gives_the_process_pool_x(recovery):
     assert res.x == pool.x
 
 
+SCREEN_COARSE = SearchOptions(strategy=ScreenOptions(points=12), polish=2, coarse=2)  # the phase at 0.2 ms
 FAR = {"firewall": 0.7, "frame": 1.35}  # from x0 = 1 the SQP ends in another valley (firewall 0.29)
-GLOBAL = '[search]\nglobal = true\nstrategy = "screen"\npoints = 12\npolish = 2\n'  # a 13-point screen, 2 polishes
 
 
 @pytest.fixture(scope="module")
@@ -217,7 +218,7 @@ def far(krash5, tmp_path_factory):
     problem = make_problem(krash5, hb.read_run(ref), groups=list(FAR))
     local = identify(problem, workers=2, report=False)
     out = tmp_path_factory.mktemp("far_global")
-    search = SearchOptions(strategy="screen", points=12, polish=2)
+    search = SearchOptions(strategy=ScreenOptions(points=12), polish=2)
     glob = identify(problem, method="global", search=search, workers=2, out=out)
     return ref, problem, local, glob, out
 
@@ -244,7 +245,7 @@ def test_a_second_round_runs_its_whole_phase_after_the_first_rounds_polishes(far
     """A 2-point screen and one polish that do not fit leave the second round a whole phase: it is
     not cut short by the first round's polish budget, and it polishes a start of its own."""
     _, problem, local, _, _ = far
-    search = SearchOptions(strategy="screen", points=2, polish=1, rounds=2)
+    search = SearchOptions(strategy=ScreenOptions(points=2), polish=1, rounds=2)
     res = identify(problem, method="global", search=search, workers=2, report=False)
     assert [s["start"] for s in res.starts] == ["x0", "basin 1", "basin 2"]  # basin 2: the second round's
     assert "3 of 3 candidates polished" in res.message and not res.success
@@ -275,7 +276,7 @@ def test_global_with_a_coarse_phase_finds_the_far_car(far, tmp_path):
     phase/history.csv and only the polishes' in history.csv."""
     _, problem, _, _, _ = far
     out = tmp_path / "coarse"
-    res = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2, coarse=2),
+    res = identify(problem, method="global", search=SCREEN_COARSE,
                    workers=2, out=out, report=False)
     for g, v in FAR.items():
         assert res.x[g] == pytest.approx(v, rel=0.01)
@@ -285,7 +286,7 @@ def test_global_with_a_coarse_phase_finds_the_far_car(far, tmp_path):
         assert sum(1 for _ in fh) - 1 == 13  # x₀ = 1 (the raw model too) and 12 screen points
     with open(out / "history.csv") as fh:
         assert sum(1 for _ in fh) - 1 == res.simulations["simulated"]
-    again = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2, coarse=2),
+    again = identify(problem, method="global", search=SCREEN_COARSE,
                      workers=2, out=out, resume=True, report=False)  # both histories replay: nothing is run again
     assert again.x == res.x and again.simulations["simulated"] == 0
     with open(out / "phase" / "history.csv") as fh:
@@ -305,18 +306,39 @@ def test_global_from_a_near_start_is_the_local_identification(recovery):
     polish ends where plain identify does, bit for bit, and fits, so nothing else is polished; the
     fit goes on to the finer TolFun from there and can only end lower."""
     problem, local, _ = recovery
-    glob = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2), workers=2,
-                    report=False)
+    glob = identify(problem, method="global", search=SearchOptions(strategy=ScreenOptions(points=12), polish=2),
+                    workers=2, report=False)
     assert [s["start"] for s in glob.starts] == ["x0", "x0, refined"] and glob.success
     assert glob.starts[0]["x"] == local.x and glob.starts[1]["x0"] == local.x
     assert glob.fun <= local.fun
 
 
-@pytest.mark.parametrize("rows", [5, 25])  # killed in the screen (13 points) and in the first polish
-def test_global_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, far, tmp_path, rows):
-    ref, _, _, glob, _ = far
+STRATEGY_KEYS = {"screen": "points = 12", "de": "population = 6\ngenerations = 2", "surrogate": "points = 12"}
+
+
+def _search(strategy: str) -> SearchOptions:
+    """Each built-in strategy at a size the far car affords in a test (the spec's STRATEGY_KEYS)."""
+    settings = {"screen": ScreenOptions(points=12), "de": DEOptions(population=6, generations=2),
+                "surrogate": SurrogateOptions(points=12)}[strategy]
+    return SearchOptions(strategy=settings, polish=2)
+
+
+@pytest.fixture(scope="module")
+def pool_runs(far):
+    """The far car identified with each built-in strategy on the process pool (the screen's is ``far``'s)."""
+    _, problem, _, glob, _ = far
+    return {"screen": glob} | {k: identify(problem, method="global", search=_search(k), workers=2, report=False)
+                               for k in ("de", "surrogate")}
+
+
+@pytest.mark.parametrize("strategy, rows", [("screen", 5), ("screen", 25), ("de", 9), ("surrogate", 9)])
+def test_global_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, far, pool_runs, tmp_path, strategy,
+                                                                   rows):
+    """Killed in the phase (the screen also in a polish) and resumed: every strategy's x bit for bit."""
+    ref = far[0]
     spec = tmp_path / "spec.toml"
-    spec.write_text(f'vehicle = "{krash5_file}"\nreference = "{ref}"\ngroups = ["firewall", "frame"]\n' + GLOBAL)
+    spec.write_text(f'vehicle = "{krash5_file}"\nreference = "{ref}"\ngroups = ["firewall", "frame"]\n'
+                    f'[search]\nglobal = true\nstrategy = "{strategy}"\n{STRATEGY_KEYS[strategy]}\npolish = 2\n')
     out = tmp_path / "killed"
     proc = _cli(spec, "--workers", "2", "--out", out, start_new_session=True)
     history = out / "history.csv"
@@ -326,17 +348,18 @@ def test_global_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, 
     _, stderr = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, stderr
     res = json.loads((out / "result.json").read_text())
-    assert res["x"] == glob.x  # bit for bit
-    assert res["simulations"]["replayed"] >= done - 2
+    assert res["x"] == pool_runs[strategy].x  # bit for bit
+    assert res["global"]["strategy"] == strategy and res["simulations"]["replayed"] >= done - 2
 
 
-def test_dask_gives_the_pools_global_x(far):
+def test_dask_gives_the_pools_global_x_for_every_strategy(far, pool_runs):
     distributed = pytest.importorskip("distributed")
-    _, problem, _, glob, _ = far
+    _, problem, _, _, _ = far
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
-        res = identify(problem, method="global", search=SearchOptions(strategy="screen", points=12, polish=2),
-                       scheduler=c.scheduler_address, report=False)
-    assert res.x == glob.x
+        for strategy, pool in pool_runs.items():
+            res = identify(problem, method="global", search=_search(strategy), scheduler=c.scheduler_address,
+                           report=False)
+            assert res.x == pool.x, strategy
 
 
 def test_split_group_at_equal_factors_is_the_same_car(krash5):
@@ -562,3 +585,19 @@ def test_the_worked_case_against_test_10146_reads_as_its_comments_say():
     assert kinds["rails.unloading"] == "unloading" and kinds["firewall.onset"] == "onset" and len(kinds) == 12
     assert problem.scales(problem.lower)["firewall.onset"] == -0.03125  # 150 mm of clearance to take from
     assert [c.accelerometer for c in problem.constraints] == ["crossmember_left", "crossmember_right"]
+
+
+def test_a_strategy_registered_in_a_test_identifies_from_the_spec_and_the_api(far, krash5_file, tmp_path,
+                                                                             toy_strategy):
+    """Issue 31 §3: a strategy registered outside the package is a name in a spec's [search] (its
+    settings as [search] keys) and an options object in the API; the phase it runs is reported."""
+    options_cls, calls = toy_strategy
+    ref, problem, _, _, _ = far
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'vehicle = "{krash5_file}"\nreference = "{ref}"\ngroups = ["firewall", "frame"]\n'
+                    '[search]\nglobal = true\nstrategy = "toy"\npoints = 5\npolish = 1\nrounds = 1\n')
+    _, run, _ = problem_from_spec(load_spec(spec))
+    assert run["method"] == "global" and run["search"].strategy == options_cls(points=5)
+    res = identify(problem, method="global", search=SearchOptions(strategy=options_cls(points=5), polish=1, rounds=1),
+                   workers=2, report=False)
+    assert res["global"]["strategy"] == "toy" and res["global"]["message"] == "toy" and calls == [6]

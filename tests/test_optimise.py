@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from hingebody.identification.objective import OBJECTIVE_FACTOR
-from hingebody.identification.optimisers import (Bound, DEOptions, Options, Point, SearchOptions, Traces, better,
-                                          distinct, minimize, solve)
+from hingebody.identification.optimisers import (Bound, DEOptions, Options, Point, ScreenOptions, SearchOptions,
+                                                 SurrogateOptions, Traces, better, distinct, minimize, solve)
 from hingebody.identification.optimisers import surrogate
 from hingebody.identification.optimisers.sqp import Model, subproblem
 
@@ -118,7 +118,8 @@ def test_local_sqp_ends_in_a_well_that_the_global_method_leaves():
     for strategy in found:
         for seed in range(3):
             calls: list = []
-            search = SearchOptions(strategy=strategy, points=64, polish=3, seed=seed, de=DEOptions(generations=12))
+            settings = ScreenOptions(points=64) if strategy == "screen" else DEOptions(generations=12)
+            search = SearchOptions(strategy=settings, polish=3, seed=seed)
             phase, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
                                       Options(tol_fun=1e-8))
             best = min(results, key=lambda r: r.fun)
@@ -142,7 +143,8 @@ def test_global_method_finds_the_constrained_minimum_outside_the_starts_basin():
     lo, hi, x0 = np.full(2, 0.1), np.full(2, 2.0), np.array([1.7, 1.3])
     local = solve(fun, x0, lo, hi, 1e-4, bounds, Options(tol_fun=1e-9))
     assert local.x == pytest.approx(b, abs=1e-3)
-    _, results = minimize(fun, x0, lo, hi, 1e-4, bounds, SearchOptions(points=32, polish=3), Options(tol_fun=1e-9))
+    search = SearchOptions(strategy=DEOptions(generations=12), polish=3)
+    _, results = minimize(fun, x0, lo, hi, 1e-4, bounds, search, Options(tol_fun=1e-9))
     best = min(results, key=lambda r: (r.maxcv > 1e-6, r.fun))
     assert best.x == pytest.approx([0.75, 0.75], abs=1e-3)
     assert best.fun == pytest.approx(0.245, abs=1e-5) and best.maxcv <= 1e-6
@@ -164,8 +166,7 @@ def test_a_further_round_retraces_the_first_and_finds_the_well_that_the_first_mi
 
     def run(seed: int, rounds: int):
         calls: list = []
-        search = SearchOptions(points=16, polish=1, seed=seed, rounds=rounds, de=DEOptions(population=12,
-                                                                                            generations=3))
+        search = SearchOptions(strategy=DEOptions(population=12, generations=3), polish=1, seed=seed, rounds=rounds)
         _, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
                               Options(tol_fun=1e-8), enough=lambda r: r.fun < 1e-6)
         return min(results, key=lambda r: r.fun), calls
@@ -184,7 +185,7 @@ def test_the_first_fit_is_polished_on_to_a_finer_tolfun():
     """With TolFun 0.3 the polish that first gets F under 0.5 stops at F 0.068 in the global well;
     the refinement (TolFun 1e-3) goes on from there to 2.5e-4, at the well's floor."""
     lo, hi = np.full(3, 0.1), np.full(3, 2.0)
-    search = SearchOptions(points=16, polish=1, seed=0, de=DEOptions(population=12, generations=3))
+    search = SearchOptions(strategy=DEOptions(population=12, generations=3), polish=1, seed=0)
     phase, results = minimize(_analytic(_rastrigin), np.ones(3), lo, hi, 1e-4, [], search, Options(tol_fun=0.3),
                               enough=lambda r: r.fun < 0.5)
     fit, refined = results[-2:]
@@ -204,7 +205,7 @@ def test_the_surrogate_finds_the_global_well_from_a_hundred_points():
     found = []
     for seed in range(6):
         calls: list = []
-        search = SearchOptions(strategy="surrogate", points=96, polish=3, seed=seed)
+        search = SearchOptions(strategy=SurrogateOptions(points=96), polish=3, seed=seed)
         _, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
                               Options(tol_fun=1e-8))
         best = min(results, key=lambda r: r.fun)
@@ -230,3 +231,110 @@ def test_options_take_seed_001s_names_and_scipys():
     assert a == b == Options(tol_fun=1e-3, tol_x=0.2, tol_con=1e-5, max_iter=7, max_fev=30)
     with pytest.raises(InputError, match="unknown option 'maxiters'; allowed: TolFun.*maxiter"):
         Options().with_names({"maxiters": 3})
+
+
+# ---------------------------------------------------------------- every registered strategy (issue 31 §3)
+BUILT_IN = ("screen", "de", "surrogate")
+A12, B12 = np.linspace(0.4, 0.7, 12), np.full(12, 1.1)  # the 12-dimensional two-basin function's minima
+
+
+def _two_basins_12(x):
+    """12 variables: a narrow basin around x₀'s neighbour B12 (F 0.5) and the global one around A12 (F 0)."""
+    return float(min(np.sum((x - A12) ** 2), 4.0 * np.sum((x - B12) ** 2) + 0.5))
+
+
+def _global(strategy, f, n, x0, seed=0, calls=None, bounds=(), values=None, enough=None):
+    lo, hi = np.full(n, 0.1), np.full(n, 2.0)
+
+    def fun(points, traces=False):
+        if calls is not None:
+            calls.extend(tuple(p) for p in points)
+        return [Point(np.array(p), f(np.asarray(p)), values(p) if values else {}) for p in points]
+    return minimize(fun, x0, lo, hi, 1e-4, list(bounds), SearchOptions(strategy=strategy, polish=3, seed=seed),
+                    Options(tol_fun=1e-9), enough=enough)
+
+
+@pytest.mark.parametrize("strategy", BUILT_IN)
+def test_every_strategy_finds_the_constrained_minimum_and_the_12_dimensional_basin(strategy):
+    """Each registered strategy with its default settings, under the global method: the constrained
+    two-basin function's minimum (0.75, 0.75), F 0.245, from a start in the other basin; and in 12
+    dimensions the global basin around A12 from x₀ = 1 in B12's (where the SQP alone stays, F 0.5)."""
+    a, b = np.array([0.4, 0.4]), np.array([1.6, 1.2])
+    _, results = _global(strategy, lambda p: float(min(np.sum((p - a) ** 2), np.sum((p - b) ** 2) + 0.5)), 2,
+                         np.array([1.7, 1.3]), bounds=[Bound("sum", lower=1.5)],
+                         values=lambda p: {"sum": float(p[0] + p[1])})
+    best = min(results, key=lambda r: (r.maxcv > 1e-6, r.fun))
+    assert best.x == pytest.approx([0.75, 0.75], abs=1e-3) and best.fun == pytest.approx(0.245, abs=1e-5)
+    local = solve(_analytic(_two_basins_12), np.ones(12), np.full(12, 0.1), np.full(12, 2.0), 1e-4, [],
+                  Options(tol_fun=1e-9))
+    assert local.fun == pytest.approx(0.5, abs=1e-4)
+    calls: list = []
+    _, results = _global(strategy, _two_basins_12, 12, np.ones(12), calls=calls)
+    best = min(results, key=lambda r: r.fun)
+    assert best.x == pytest.approx(A12, abs=2e-3) and best.fun < 1e-5
+    assert len(calls) < 20_000
+
+
+@pytest.mark.parametrize("strategy", BUILT_IN)
+def test_every_strategy_finds_the_bowls_global_well(strategy):
+    """The 64-well bowl from x₀ = 1 (the SQP alone ends a well away, F > 0.5): the global method with
+    each strategy's defaults finds the global well, F 0, for at least 2 of 3 seeds."""
+    found = 0
+    for seed in range(3):
+        _, results = _global(strategy, _rastrigin, 3, np.ones(3), seed=seed)
+        best = min(results, key=lambda r: r.fun)
+        found += bool(np.max(np.abs(best.x - RASTRIGIN_MIN)) < 1e-3 and best.fun < 1e-5)
+    assert found >= 2
+
+
+@pytest.mark.parametrize("strategy", BUILT_IN)
+def test_every_strategy_retraces_its_path_after_a_kill(strategy):
+    """What ``--resume`` relies on: a run killed halfway (its batch callable dies) and run again with
+    the finished points answered from a cache asks for the uninterrupted run's points in its order
+    and ends with its x, bit for bit."""
+    def run(fun):
+        return _global(strategy, fun, 3, np.ones(3), enough=lambda r: r.fun < 1e-6)
+    full: list = []
+    _, whole = run(_counting(_rastrigin, full))
+    cache: dict = {}
+
+    def dying(f, after):
+        def g(x):
+            if len(cache) >= after:
+                raise KeyboardInterrupt
+            return cache.setdefault(tuple(x), f(x))
+        return g
+    with pytest.raises(KeyboardInterrupt):
+        run(_counting(dying(_rastrigin, len(set(full)) // 2), []))
+    resumed: list = []
+    _, again = run(_counting(lambda x: cache[tuple(x)] if tuple(x) in cache else _rastrigin(x), resumed))
+    assert resumed == full
+    assert [r.x.tolist() for r in again] == [r.x.tolist() for r in whole]
+
+
+def _counting(f, calls: list):
+    def g(x):
+        calls.append(tuple(x))
+        return f(x)
+    return lambda x: g(np.asarray(x))
+
+
+def test_a_strategy_registered_here_is_selectable_by_name(toy_strategy):
+    """A strategy registered outside the package (conftest's toy) is a name like the built-in ones:
+    SearchOptions by name or by its options, the schema's [search] keys, a clear error otherwise."""
+    from hingebody.errors import InputError
+    from hingebody.identification.schema import SEARCH, Table, validate
+    options_cls, calls = toy_strategy
+    phase, _ = _global("toy", _rastrigin, 3, np.ones(3))
+    assert phase.message == "toy" and calls == [4]
+    _global(options_cls(points=7), _rastrigin, 3, np.ones(3))
+    assert calls[-1] == 8
+    checked = validate({"search": {"strategy": "toy", "points": 5}}, Table({"search": SEARCH}))
+    assert checked["search"] == {"strategy": "toy", "points": 5}
+    with pytest.raises(InputError, match="strategy 'toy' takes points") as e:
+        validate({"search": {"strategy": "toy", "population": 5}}, Table({"search": SEARCH}))
+    assert e.value.key == "search.population"
+    with pytest.raises(InputError, match="points 0: at least 1"):
+        validate({"search": {"strategy": "toy", "points": 0}}, Table({"search": SEARCH}))
+    with pytest.raises(ValueError, match="'nope' is not registered; allowed: .*toy"):
+        SearchOptions(strategy="nope").check()

@@ -68,10 +68,10 @@ def test_the_selection_keeps_what_the_truth_varied_and_recovers_it(selected):
 def test_a_global_identification_explores_the_kept_variables_from_where_the_selection_ended(selected, tmp_path):
     """--global after the selection: the screen and polish run on the kept variables only, and end
     where the local identification did (the selection replays: same candidates, same rounds)."""
-    from hingebody.identification import SearchOptions, identify, load_spec, problem_from_spec
+    from hingebody.identification import ScreenOptions, SearchOptions, identify, load_spec, problem_from_spec
     folder, res, _ = selected
     problem, run, options = problem_from_spec(load_spec(folder / "spec.toml"))
-    glob = identify(problem, method="global", search=SearchOptions(strategy="screen", points=8, polish=1),
+    glob = identify(problem, method="global", search=SearchOptions(strategy=ScreenOptions(points=8), polish=1),
                     options=options, select=run["select"], workers=2, report=False)
     assert glob.selection["kept"] == res["selection"]["kept"] and set(glob.x) == set(res["x"])
     assert glob["global"]["strategy"] == "screen"

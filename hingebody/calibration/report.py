@@ -226,11 +226,11 @@ def plot_scatter(res, path: Path) -> Path:
 
 
 def plot_generations(res, path: Path) -> Path:
-    """The objective of the best point per DE generation and SQP iteration, multi- and single-model."""
+    """The objective of the best point per generation of the phase and SQP iteration, multi- and single-model."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for k, (label, rows) in enumerate(res["iterations"].items()):
-        ax.plot([r["simulations"] for r in rows], [r["f"] for r in rows], "o-" if "DE" in label else "x--",
+        ax.plot([r["simulations"] for r in rows], [r["f"] for r in rows], "x--" if label.endswith("polish") else "o-",
                 color=f"C{k // 2}", ms=3, label=label)
     ax.set_xlabel("simulations")
     ax.set_ylabel("objective Φ* (seed 000 Eq. 28)")

@@ -15,7 +15,7 @@ from ..files import work_folder
 from ..provenance import provenance, vehicle_files
 from ..identification.evaluate import executor_for
 from ..identification.evaluate import ProblemFunction
-from ..identification.optimisers import DEOptions, Options, better, evolve, solve
+from ..identification.optimisers import Options, SearchOptions, better, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
 from ..identification.run import Progress, enough_for_a_gradient, session
 from ..identification.arrays import (ArrayEvaluator, array_constraints, array_problem, batch_for, model_evaluators,
@@ -26,9 +26,9 @@ LABELS = ("uncalibrated", "single", "multi")
 MARKER = "variants"  # every calibration folder holds it from the start
 
 
-def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: dict, de: DEOptions,
-                   options: Options, record) -> dict:
-    """DE on one set of variants, then the SQP polish from DE's best; the better of the two."""
+def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: dict, search: SearchOptions,
+                   polish: bool, options: Options, record) -> dict:
+    """The strategy (seed 000: DE) on one set of variants, then the SQP polish from its best; the better of the two."""
     arr = ArrayEvaluator(evaluators)
     prob, cons = array_problem(problems), array_constraints(constraints)
     batch = batch_for(prob, arr, cons)
@@ -36,13 +36,22 @@ def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: di
     fun0 = batch([x0])[0][0]
     sims0 = arr.simulations
     t0 = time.perf_counter()
-    res = evolve(batch, prob.lower, prob.upper, de, x0=x0,
-                 on_generation=lambda row: record(f"{label} DE", row | {"simulations": arr.simulations - sims0}))
-    out = {"variants": list(problems), "fun0": fun0, "de": {"x": prob.scales(res.x), "fun": res.fun, "maxcv": res.maxcv,
-           "generations": res.nit, "points": res.nfev, "message": res.message, "penalty": res.penalty,
-           "simulations": arr.simulations - sims0, "wall [s]": time.perf_counter() - t0}}
-    x, fun, maxcv, message, success = res.x, res.fun, res.maxcv, f"DE: {res.message}", res.success
-    if de.polish:  # on Φ*², which is smooth where Φ* has a cone (a perfect fit)
+    entry, settings = search.phase()
+    asked = [0]
+
+    def counted(points):
+        asked[0] += len(points)
+        return batch(points)
+    res = entry.run(counted, prob.lower, prob.upper, x0, settings, seed=search.seed, round=0,
+                    on_generation=lambda row: record(f"{label} {entry.name}",
+                                                     row | {"simulations": arr.simulations - sims0}))
+    out = {"variants": list(problems), "fun0": fun0,
+           "phase": {"strategy": entry.name, "x": prob.scales(res.x), "fun": res.fun, "maxcv": res.maxcv,
+                     "generations": res.nit, "points": asked[0], "message": res.message,
+                     "simulations": arr.simulations - sims0, "wall [s]": time.perf_counter() - t0}}
+    x, fun, maxcv, message = res.x, res.fun, res.maxcv, res.message
+    success = bool(res.get("success", True))
+    if polish:  # on Φ*², which is smooth where Φ* has a cone (a perfect fit)
         arr.max_fev = len(arr.used) + options.budget(prob.n)
         t1, s1 = time.perf_counter(), arr.simulations
         squared = array_problem(problems, squared=True)
@@ -63,21 +72,25 @@ def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: di
     return out
 
 
-def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options | None = None,
+def calibrate(cal: Calibration, *, strategy: str | object = "de", polish: bool = True, options: Options | None = None,
               executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
               out: str | Path | None = None, resume: bool = False, progress: bool = False,
               report: bool = True) -> OptimizeResult:
     """Calibrate a substitute on many variants and on one, and predict every variant with both.
 
-    Seed 000 §4.6–4.7 and Fig. 15: differential evolution then the SQP polish, on the calibration
-    variants at once (multi-model) and on ``cal.single`` alone (single-model).
+    Seed 000 §4.6–4.7 and Fig. 15: differential evolution (or another registered strategy) then
+    the SQP polish, on the calibration variants at once (multi-model) and on ``cal.single`` alone
+    (single-model).
 
     Parameters
     ----------
     cal : Calibration
         The first of what :func:`hingebody.calibration.load_calibration` reads from a spec.
-    de : DEOptions, optional
-        Population, CR, F, generations, seed (seed 000's by default).
+    strategy : str or a strategy's options
+        The global phase (:mod:`hingebody.identification.optimisers.strategies`): "de" (seed 000's
+        population, CR, F; ``DEOptions(generations=12)`` to set them), or another registered name.
+    polish : bool
+        The SQP from the phase's best point (seed 000 §4.5).
     options : Options, optional
         The polish's SQP settings; default Table 2's with TolFun 1e-8.
     executor, workers, scheduler, out, resume, progress, report
@@ -93,20 +106,22 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
 
     Examples
     --------
-    >>> cal, de, options, _ = load_calibration("vehicles/gcm_lumped/calibrate.toml")  # doctest: +SKIP
-    >>> res = calibrate(cal, de=de, options=options, out="out/cal")  # doctest: +SKIP
+    >>> cal, strategy, options, run = load_calibration("vehicles/gcm_lumped/calibrate.toml")  # doctest: +SKIP
+    >>> res = calibrate(cal, strategy=strategy, options=options, out="out/cal", **run)  # doctest: +SKIP
     >>> {target: r2["multi"]["R2"] for target, r2 in res.r2.items()}  # doctest: +SKIP
     """
     from .report import predictions, r2_table, variant_errors, write_calibration
     expect(cal, Calibration, "cal")
-    expect(de, DEOptions, "de", none=True)
+    search = _search(strategy)
     expect(options, Options, "options", none=True)
     expect(executor, Executor, "executor", none=True)
-    de, options = de or DEOptions(), options or Options(tol_fun=FINE_TOL_FUN)
-    if de.polish:
+    options = options or Options(tol_fun=FINE_TOL_FUN)
+    if polish:
         enough_for_a_gradient(options.budget(len(cal.groups)), len(cal.groups), "options.MaxFunEvals")
     t_start = time.perf_counter()
-    description = {**cal.describe(), "de": vars(de), "sqp": vars(options)}
+    entry, settings = search.phase()
+    description = {**cal.describe(), "strategy": entry.name, entry.name: vars(settings), "polish": polish,
+                   "sqp": vars(options)}
     with work_folder(out, marker=MARKER, resume=resume) if out is not None else nullcontext() as folder:
         if folder is not None:
             (folder / MARKER).mkdir(exist_ok=True)  # first: it marks the folder as a calibration's
@@ -120,7 +135,7 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
                     on_iteration(label, row)
                 with executor_for(workers, scheduler, executor) as ex:
                     problems, evaluators = _variants(cal, folder, ex, histories, resume, bar)
-                    runs = _both_sets(cal, problems, evaluators, de, options, record)
+                    runs = _both_sets(cal, problems, evaluators, search, polish, options, record)
                     ones = np.ones(len(cal.groups))
                     at = dict(zip(LABELS, ArrayEvaluator(evaluators)([ones, runs["single"]["x"], runs["multi"]["x"]])))
                     details = (evaluators[cal.single].detail([ones, runs["multi"]["x"]], "result")
@@ -133,7 +148,8 @@ def calibrate(cal: Calibration, *, de: DEOptions | None = None, options: Options
         simulations = {"simulated": sum(ev.simulations for ev in evaluators.values()),
                        "replayed": sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values()),
                        "multi": runs["multi"]["simulations"], "single": runs["single"]["simulations"]}
-        res = _result(cal, problems[cal.single], runs, de, options, log, errors=variant_errors(cal, problems, measures),
+        res = _result(cal, problems[cal.single], runs, search, options, log,
+                      errors=variant_errors(cal, problems, measures),
                       predictions=pred, r2=r2_table(pred), simulations=simulations,
                       wall_time=time.perf_counter() - t_start)
         res["provenance"] = provenance({"substitute": vehicle_files(cal.substitute), "spec": cal.source.get("spec"),
@@ -155,31 +171,43 @@ def _variants(cal: Calibration, folder: Path | None, ex, histories: dict, resume
                                       bar.simulation)
 
 
-def _both_sets(cal: Calibration, problems: dict, evaluators: dict, de: DEOptions, options: Options,
-               record) -> dict[str, dict]:
+def _both_sets(cal: Calibration, problems: dict, evaluators: dict, search: SearchOptions, polish: bool,
+               options: Options, record) -> dict[str, dict]:
     """The multi-model calibration on the calibration variants, the single-model one on ``cal.single``."""
     constraints = raw_constraints(problems, ArrayEvaluator(evaluators), "the uncalibrated substitute")
     sets = {"multi": [v.name for v in cal.of("calibration")], "single": [cal.single]}
     return {label: _calibrate_set(label, {n: problems[n] for n in names}, {n: evaluators[n] for n in names},
-                                  {n: constraints[n] for n in names}, de, options, record)
+                                  {n: constraints[n] for n in names}, search, polish, options, record)
             for label, names in sets.items()}
 
 
-def _result(cal: Calibration, nominal, runs: dict, de: DEOptions, options: Options, log: dict, *, errors: dict,
+def _result(cal: Calibration, nominal, runs: dict, search: SearchOptions, options: Options, log: dict, *, errors: dict,
             predictions: list, r2: dict, simulations: dict, wall_time: float) -> OptimizeResult:
     multi, single = runs["multi"], runs["single"]
     ones = np.ones(len(cal.groups))
     return OptimizeResult(
         x=nominal.scales(multi["x"]), fun=multi["fun"], fun0=multi["fun0"], success=multi["success"],
-        message=multi["message"], nit=multi["de"]["generations"], nfev=multi["de"]["points"], maxcv=multi["maxcv"],
-        x0=nominal.scales(ones), de=multi["de"], polish=multi.get("polish"),
+        message=multi["message"], nit=multi["phase"]["generations"], nfev=multi["phase"]["points"],
+        maxcv=multi["maxcv"], x0=nominal.scales(ones), phase=multi["phase"], polish=multi.get("polish"),
         single={"x": nominal.scales(single["x"]), "fun": single["fun"], "fun0": single["fun0"],
-                "maxcv": single["maxcv"], "message": single["message"], "de": single["de"],
+                "maxcv": single["maxcv"], "message": single["message"], "phase": single["phase"],
                 "polish": single.get("polish"), "variant": cal.single},
         errors=errors, predictions=predictions, r2=r2,
         iterations={k: [{**r, "x": nominal.scales(r["x"])} for r in v] for k, v in log.items()},
-        de_options=vars(de), options=vars(options), simulations=simulations, wall_time=wall_time,
+        strategy={"name": search.name, "options": vars(search.phase()[1])}, options=vars(options),
+        simulations=simulations, wall_time=wall_time,
         problem=cal.describe())
+
+
+def _search(strategy: str | object) -> SearchOptions:
+    """The calibration's strategy, by name or by its options; a clear error for anything else."""
+    from ..errors import InputError
+    try:
+        search = SearchOptions(strategy=strategy)
+        search.check()
+    except ValueError as e:
+        raise InputError(str(e), key="strategy") from None
+    return search
 
 
 def _references_in_memory(cal: Calibration, ex) -> dict:

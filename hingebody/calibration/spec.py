@@ -31,7 +31,9 @@
     factors = {frame = [0.8, 1.25], subframe = [0.8, 1.25], bumper = [0.8, 1.25]}
     mass = [1500.0, 1900.0]
     scenarios = ["us_ncap", "ece_r33"]       # load cases in turn (default: the top-level scenario)
-    [de]                                     # identify.optimisers.DEOptions
+    strategy = "de"                          # the global phase (identification.optimisers.strategies)
+    polish = true                            # the SQP from the phase's best point
+    [de]                                     # the strategy's settings, in its table (DEOptions)
     population = 48
     CR = 0.9
     F = 0.8
@@ -40,7 +42,6 @@
     tol = 0.01
     seed = 0
     penalty = 10.0                           # default 10·f(x₀)
-    polish = true
     [options]                                # the SQP polish: seed 001 Table 2 names
     TolFun = 1e-8                            # default here, on Φ*² (0.01 and below; Eq. 3.1: O(10))
     MaxFunEvals = 60
@@ -52,17 +53,16 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from ..identification.optimisers import DEOptions, Options
+from ..identification.optimisers import Options, strategies
 from ..identification.optimisers.sqp import FINE_TOL_FUN
 from ..identification.schema import CALIBRATE, validate
 from .variants import Calibration, Variant, latin_hypercube
 
-DE_KEYS = {"population": "population", "CR": "cr", "F": "f", "generations": "generations", "strategy": "strategy",
-           "tol": "tol", "seed": "seed", "penalty": "penalty", "polish": "polish"}
 
 
-def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options, dict]:
-    """(Calibration, DE options, SQP options, run keywords: workers, scheduler, out) from a spec."""
+def load_calibration(path: str | Path) -> tuple[Calibration, object, Options, dict]:
+    """(Calibration, the strategy's options, SQP options, run keywords: polish, workers, scheduler,
+    out) from a spec."""
     from ..table import load_vehicle
     path = Path(path)
     where = str(path)
@@ -91,7 +91,8 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
                                     lhs.get("scenarios"))
     groups = data.get("groups") or list(substitute.meta.get("design_groups") or substitute.groups)
     _check_names(substitute, reference, data, groups, where)
-    de = DEOptions(**{DE_KEYS[k]: v for k, v in data.get("de", {}).items()})
+    chosen = data.get("strategy", "de")
+    strategy = strategies.options_from(chosen, data["strategy_options"])
     options = Options(tol_fun=FINE_TOL_FUN).with_names(data.get("options", {}))
     try:
         cal = Calibration(substitute, reference, data.get("scenario"), variants, list(groups), data.get("bounds"),
@@ -102,9 +103,9 @@ def load_calibration(path: str | Path) -> tuple[Calibration, DEOptions, Options,
                           reference_intrusion=dict(data.get("reference_intrusion") or {}))
     except InputError as e:
         raise InputError(str(e), file=where) from None
-    run = {k: data[k] for k in ("workers", "scheduler") if data.get(k) is not None}
+    run = {k: data[k] for k in ("polish", "workers", "scheduler") if data.get(k) is not None}
     run["out"] = base / data["out"] if data.get("out") else None
-    return cal, de, options, run
+    return cal, strategy, options, run
 
 
 def _check_names(substitute, reference, data: dict, groups: list[str], where: str) -> None:

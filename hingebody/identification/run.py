@@ -20,7 +20,7 @@ from .checkpoint import History, Iterations, NoHistory, check_problem
 from .evaluate import Evaluation, Evaluator, ProblemFunction, executor_for, raw_model
 from .identifiability import identifiability
 from .objective import error_table, explained, objective, resolve
-from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize
+from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize, stalled
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
 from .schema import OPTIONS, validate
@@ -159,7 +159,8 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         "local": the SQP from x₀ and the further starts. "global": first explore the bounds
         (``search``, :mod:`.optimisers.search`), then polish the best distinct candidates.
     search : SearchOptions, optional
-        The global phase: strategy ("screen" or "de"), points, polishes, their budget.
+        The global method: its strategy (a registered name or its options, :mod:`.optimisers.strategies`),
+        polishes, their budget.
     x0 : float, sequence or dict, optional
         The start: one factor for every group, one per group, or {group: factor}; default 1.
     designs : list, optional
@@ -364,8 +365,8 @@ def _result(problem: Problem, ev: Evaluator, method: str, best: StartResult, fou
 
 
 def _search_summary(search: SearchOptions) -> dict:
-    out = {k: v for k, v in vars(search).items() if k != "de"}
-    return out | ({"de": vars(search.de)} if search.strategy == "de" else {})
+    entry, settings = search.phase()
+    return vars(search) | {"strategy": entry.name, "options": vars(settings)}
 
 
 @contextmanager
@@ -410,10 +411,11 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator | Any, x0: np.
     try:
         phase, results = minimize(fun, x0, problem.lower, problem.upper, problem.steps, fun.constraints, search,
                                   options, on_iteration, before_polish, lambda r: _fits(r, level, options.tol_con),
-                                  before_phase, phase_fun)
+                                  before_phase, phase_fun, stalled(level, search.patience)
+                                  if level is not None and search.patience else None)
     finally:
         ev.keep_traces = True
-    summary = {"strategy": search.strategy, "x": problem.scales(phase.x), "fun": phase.fun, "maxcv": phase.maxcv,
+    summary = {"strategy": search.name, "x": problem.scales(phase.x), "fun": phase.fun, "maxcv": phase.maxcv,
                "generations": phase.nit, "message": phase.message, **cost,
                "candidates": [{"x": problem.scales(x), "fun": f} for x, f in phase.candidates]}
     if phase_fun is not None:

@@ -17,8 +17,8 @@ from typing import Any
 from pathlib import Path
 
 from ..errors import InputError
-from .optimisers.de import STRATEGIES as DE_STRATEGIES
-from .optimisers.search import STRATEGIES as SEARCH_STRATEGIES
+from .optimisers import strategies
+from .optimisers.search import SearchOptions
 from .optimisers.sqp import METHODS
 from ..laws import VARIABLES as VARIABLE_KINDS
 
@@ -235,7 +235,7 @@ def checked(value: object, check: Check, key: str) -> Any:
     return None if value is None else validate({key: value}, Table({key: check}))[key]
 
 
-def validate(data: dict, table: Table, *, file: str | None = None, section: str | None = None,
+def validate(data: dict, table: Table | Check, *, file: str | None = None, section: str | None = None,
              flags: Mapping[str, str] | None = None) -> dict[str, Any]:
     """``data`` checked against ``table``; InputError naming ``file`` and the key (``section.key``;
     or the flag ``flags`` maps the key to) on the first mistake. Keys starting with '_' pass."""
@@ -297,11 +297,62 @@ OBJECTIVE = either(choice(*OBJECTIVE_KINDS), Table({
     "peak": name, "intrusion": mapping(name, '{POINT = "HINGE", ...}'),
     "gamma": mapping(NONNEGATIVE, "{peak = weight, POINT = weight, ...}"), "intrusion_floor": length,
     "reference": mapping(number(), '{"MEASURE: NAME" = value, ...}', text)}))
-SEARCH = Table({"global": flag, "strategy": choice(*SEARCH_STRATEGIES), "points": integer(1, 100_000),
-                "polish": integer(1, 1000), "distance": number(0, 1, above=True, below=True),
-                "MaxFunEvals": integer(1), "seed": SEED, "population": integer(5, 100_000),
-                "generations": integer(1, 100_000), "rounds": integer(1, 10), "refine": POSITIVE,
-                "coarse": integer(1, 16)})
+def registered(v: object) -> str:
+    """A strategy's name, among those registered when the spec is read (:mod:`.optimisers.strategies`)."""
+    if not isinstance(v, str) or v not in strategies.names():
+        raise Bad(f"{_show(v)} is not a registered strategy; allowed: {', '.join(map(repr, strategies.names()))}")
+    return v
+
+
+def _typed(default: object) -> Check:
+    """A setting's check by its default's type (the options' own check() tells the range)."""
+    if isinstance(default, bool):
+        return flag
+    if isinstance(default, int):
+        return integer(-2 ** 31)
+    if isinstance(default, str):
+        return text
+    return number()  # a float, or None for "computed" (a penalty)
+
+
+def strategy_settings(chosen: str, values: Mapping, *, where: tuple[str, ...] = (), also: tuple[str, ...] = ()) -> dict:
+    """Strategy ``chosen``'s settings {spec name: value}: each a key of its options (``also``: the
+    table's other keys, named in the message) of its default's type, then its options' check()."""
+    defaults = strategies.fields(chosen)
+    out = {}
+    for k, x in values.items():
+        if k not in defaults:
+            allowed = ", ".join([*also, *defaults]) or "none"
+            raise Bad(f"unknown key (strategy {chosen!r} takes {', '.join(defaults) or 'no settings'}); allowed: "
+                      f"{allowed}", (*where, str(k)))
+        try:
+            out[k] = _at(_typed(defaults[k]), x, k)
+        except Bad as e:
+            raise Bad(e.message, (*where, *e.path)) from None
+    try:
+        strategies.options_from(chosen, out)
+    except (ValueError, TypeError) as e:
+        first = str(e).split(" ")[0]
+        path = (*where, first) if first in out else where
+        raise Bad(f"{e}; allowed: the range strategy {chosen!r} takes", path) from None
+    return out
+
+
+SEARCH_OWN = {"global": flag, "strategy": registered, "polish": integer(1, 1000),
+              "distance": number(0, 1, above=True, below=True), "MaxFunEvals": integer(1), "seed": SEED,
+              "rounds": integer(1, 10), "refine": POSITIVE, "coarse": integer(1, 16), "patience": integer(0, 1000)}
+
+
+def SEARCH(v: object) -> dict:  # noqa: N802 (a check, named as the other sections are)
+    """The global method's keys (``SEARCH_OWN``), and the chosen strategy's settings as further keys."""
+    if not isinstance(v, Mapping):
+        raise Bad(f"{_show(v)} is not a table; allowed: a table with keys {', '.join(SEARCH_OWN)}")
+    own = Table(SEARCH_OWN)({k: x for k, x in v.items() if k in SEARCH_OWN})
+    chosen = own.get("strategy", SearchOptions().name)
+    return own | strategy_settings(chosen, {k: x for k, x in v.items() if k not in SEARCH_OWN},
+                                   also=tuple(SEARCH_OWN))
+
+
 SELECT = Table({"budget": integer(2), "gain": number(0, 1, above=True, below=True),
                 "distinct": number(0, 1, above=True, below=True), "probe": number(0, 0.5, above=True),
                 "MaxFunEvals": integer(1)})
@@ -322,9 +373,6 @@ IDENTIFY = Table({
     "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS,
     "filter": FILTER, "case": listof(CASE, "[[case]] tables", least=1), "select": SELECT})
 
-DE = Table({"population": integer(5, 100_000), "CR": number(0, 1), "F": number(0, 2, above=True),
-            "generations": integer(1, 100_000), "strategy": choice(*DE_STRATEGIES), "tol": POSITIVE, "seed": SEED,
-            "penalty": POSITIVE, "polish": flag})
 VARIANT = Table({"name": name, "set": choice("calibration", "validation"),
                  "factors": mapping(FACTOR, "{GROUP = factor, ...}"), "mass": number(1, 1e6), "reference": text,
                  "scenario": text, "map": CHANNELS}, required=("name",))
@@ -332,9 +380,30 @@ LATIN_HYPERCUBE = Table({"n": integer(1, 10_000), "calibration": integer(0, 10_0
                          "factors": mapping(pair(FACTOR), "{GROUP = [low, high], ...}"),
                          "mass": pair(number(1, 1e6)),
                          "scenarios": listof(text, "[SCENARIO, ...]", unique=True, least=1)})
-CALIBRATE = Table({
+CALIBRATE_KEYS = Table({
     "substitute": text, "reference_vehicle": text, "scenario": text, "groups": NAMES, "bounds": BOUNDS,
     "accelerometers": NAMES, "objective": OBJECTIVE, "velocity": VELOCITY, "single": text, "fd_step": FD_STEP,
     "workers": WORKERS, "scheduler": address, "out": text, "variant": listof(VARIANT, "[[variant]] tables", least=0),
-    "latin_hypercube": LATIN_HYPERCUBE, "de": DE, "options": OPTIONS,
+    "latin_hypercube": LATIN_HYPERCUBE, "strategy": registered, "polish": flag, "options": OPTIONS,
     "reference_intrusion": mapping(name, '{POINT = "HINGE", ...}', least=1)}, required=("substitute",))
+CALIBRATION_STRATEGY = "de"  # seed 000 §4.6's
+
+
+def CALIBRATE(v: object) -> dict:  # noqa: N802
+    """A calibration spec: its keys, and the chosen strategy's settings in the table named after it
+    (``[de]``), returned under ``strategy_options``."""
+    if not isinstance(v, Mapping):
+        raise Bad(f"{_show(v)} is not a table; allowed: a calibration spec")
+    tables = [k for k in v if k in strategies.names()]
+    out = CALIBRATE_KEYS({k: x for k, x in v.items() if k not in tables})
+    chosen = out.get("strategy", CALIBRATION_STRATEGY)
+    for k in tables:
+        if k != chosen:
+            raise Bad(f"the settings of strategy {k!r}, but strategy is {chosen!r}; allowed: a [{chosen}] table", (k,))
+        if isinstance(v[k], Mapping) and "polish" in v[k]:
+            raise Bad("is now the top-level key polish (the SQP after any strategy); allowed: polish = true or "
+                      "false at the top", (k, "polish"))
+        if not isinstance(v[k], Mapping):
+            raise Bad(f"{_show(v[k])} is not a table; allowed: [{k}] with its settings", (k,))
+    out["strategy_options"] = strategy_settings(chosen, v.get(chosen, {}), where=(chosen,))
+    return out

@@ -82,7 +82,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..units import quantity
-from .optimisers import Options, SearchOptions
+from .optimisers import Options, SearchOptions, strategies
 from .cases import Cases
 from .selection import SelectOptions, candidates
 from .problem import Constraint, Problem, make_problem, split_groups
@@ -91,9 +91,9 @@ from .schema import IDENTIFY, validate
 
 CONSTRAINT_KEYS = {"velocity": "velocity error", "displacement": "displacement error",
                    "peak_acceleration": "peak acceleration [g]", "dynamic_crush": "dynamic crush [m]"}
-SEARCH_KEYS = {"global": "global", "strategy": "strategy", "points": "points", "polish": "polish",
-               "distance": "distance", "MaxFunEvals": "polish_fev", "seed": "seed", "population": "population",
-               "generations": "generations", "rounds": "rounds", "refine": "refine", "coarse": "coarse"}
+SEARCH_KEYS = {"polish": "polish", "distance": "distance", "MaxFunEvals": "polish_fev", "seed": "seed",
+               "rounds": "rounds", "refine": "refine", "coarse": "coarse",
+               "patience": "patience"}  # [search] keys onto SearchOptions
 RUN_KEYS = ("x0", "designs", "starts", "seed", "workers", "scheduler", "out")
 
 
@@ -248,7 +248,7 @@ def _cases(spec: dict, vehicle, split, source: dict, where: str | None) -> Cases
 def _search(data: dict) -> dict:
     """``identify``'s method and search keyword arguments from the (validated) [search] table."""
     glob = data.pop("global", False)
-    de = {k: data.pop(k) for k in ("population", "generations") if k in data}
-    search = SearchOptions(**{SEARCH_KEYS[k]: v for k, v in data.items()})
-    search.de = replace(search.de, **de)  # the global phase's DE defaults, with the spec's population and generations
+    chosen = data.pop("strategy", SearchOptions().name)
+    settings = strategies.options_from(chosen, {k: v for k, v in data.items() if k not in SEARCH_KEYS})
+    search = SearchOptions(strategy=settings, **{SEARCH_KEYS[k]: v for k, v in data.items() if k in SEARCH_KEYS})
     return {"method": "global" if glob else "local", "search": search}

@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 from scipy.optimize import OptimizeResult, differential_evolution
 from scipy.stats import qmc
+
+from .strategies import register
 
 STRATEGIES = ("best1bin", "rand1bin", "currenttobest1bin", "best2bin", "rand2bin", "randtobest1bin")
 
@@ -31,6 +34,7 @@ STRATEGIES = ("best1bin", "rand1bin", "currenttobest1bin", "best2bin", "rand2bin
 class DEOptions:
     """Seed 000 §4.5's settings by default; every one overridable (spec ``[de]``)."""
 
+    SPEC_NAMES: ClassVar[dict[str, str]] = {"CR": "cr", "F": "f"}  # the spec's names of fields
     population: int = 48  # NP
     cr: float = 0.9  # crossover ratio (scipy: recombination)
     f: float = 0.8  # weighting factor (scipy: mutation)
@@ -39,7 +43,6 @@ class DEOptions:
     tol: float = 0.01  # scipy's relative convergence of the population's energies
     seed: int = 0
     penalty: float | None = None  # P of the constraint penalty; None: 10·f(x₀)
-    polish: bool = True  # hand the best point to the SQP (a calibration's; see .sqp.solve)
 
     def check(self) -> None:
         if self.population < 5:
@@ -50,6 +53,18 @@ class DEOptions:
             raise ValueError(f"strategy {self.strategy!r}; allowed: {', '.join(STRATEGIES)}")
         if self.generations < 1:
             raise ValueError(f"generations {self.generations}: at least 1")
+        if self.penalty is not None and not self.penalty > 0:
+            raise ValueError(f"penalty {self.penalty}: > 0, or none for 10·f(x₀)")
+
+
+@register("de", DEOptions)
+def phase(batch, lower, upper, x0, options: DEOptions, *, seed: int = 0, round: int = 0,
+          on_generation=None) -> OptimizeResult:
+    """Differential evolution, its population holding x₀; a round to ``2**round`` times the generations."""
+    res = evolve(batch, lower, upper, replace(options, seed=seed, generations=options.generations * 2 ** round),
+                 x0=x0, on_generation=on_generation)
+    res.message = f"DE: {res.message}"
+    return res
 
 
 def initial_population(lower: np.ndarray, upper: np.ndarray, options: DEOptions, x0=None) -> np.ndarray:

@@ -29,27 +29,27 @@ beside the answer.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from scipy.optimize import OptimizeResult
-from scipy.stats import qmc
 
+from . import strategies
 from .base import key, max_violation, rank
-from .de import DEOptions, evolve
 from .sqp import Options, StartResult, solve
-from .surrogate import search as surrogate_search
 
-STRATEGIES = ("screen", "de", "surrogate")
 BASIN_BAND = 0.2  # another basin is reported when its F is within this fraction of the best F
+STALL_FALL = 0.2  # a polish whose best F fell by less than this fraction over ``patience`` iterations stalls ...
+STALL_ABOVE = 2.0  # ... while it is above this multiple of what the reference's noise explains
 
 
 @dataclass
 class SearchOptions:
-    """The global phase's settings (spec ``[search]``)."""
+    """The global method's settings (spec ``[search]``). ``strategy``: a registered strategy's name
+    (:mod:`.strategies`: its default options) or its options, e.g. ``ScreenOptions(points=12)``."""
 
-    strategy: str = "de"  # chosen by scripts/bench_global.py: DE recovered more far truths than the screen
-    points: int = 64  # screen: Latin-hypercube points; surrogate: simulations of the phase
+    strategy: str | object = "de"
     polish: int = 2  # distinct candidates the SQP polishes
     distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
     polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
@@ -57,21 +57,32 @@ class SearchOptions:
     refine: float | None = 1e-3  # TolFun of a last SQP from the first fit (None: none)
     seed: int = 0
     coarse: int = 1  # the phase's model runs at this multiple of the solver step (1: the polish's model)
-    de: DEOptions = field(default_factory=lambda: DEOptions(generations=12))
+    patience: int = 3  # a polish stalled this many iterations is paused (:func:`stalled`); 0: never
+
+    def phase(self) -> tuple[strategies.Strategy, Any]:
+        """The strategy and its options."""
+        if isinstance(self.strategy, str):
+            entry = strategies.strategy(self.strategy)
+            return entry, entry.options()
+        return strategies.of(self.strategy), self.strategy
+
+    @property
+    def name(self) -> str:
+        return self.phase()[0].name
 
     def check(self) -> None:
-        if self.strategy not in STRATEGIES:
-            raise ValueError(f"strategy {self.strategy!r}; allowed: {', '.join(STRATEGIES)}")
-        if self.points < 1 or self.polish < 1 or self.rounds < 1:
-            raise ValueError(f"points {self.points}, polish {self.polish} and rounds {self.rounds}: at least 1 each")
+        _, settings = self.phase()
+        settings.check()
+        if self.polish < 1 or self.rounds < 1:
+            raise ValueError(f"polish {self.polish} and rounds {self.rounds}: at least 1 each")
         if not 0 < self.distance < 1:
             raise ValueError(f"distance {self.distance}: a fraction of the bound range in (0, 1)")
         if not 1 <= self.coarse <= 16:
             raise ValueError(f"coarse {self.coarse}: a whole multiple of the solver step, 1 to 16")
+        if self.patience < 0:
+            raise ValueError(f"patience {self.patience}: iterations >= 0 (0: a polish is never paused)")
         if self.refine is not None and not self.refine > 0:
             raise ValueError(f"refine {self.refine}: a TolFun > 0, or None")
-        if self.strategy == "de":
-            self.de.check()
 
     def budget(self, n: int) -> int:
         return self.polish_fev if self.polish_fev is not None else 40 * n
@@ -80,46 +91,57 @@ class SearchOptions:
 def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: SearchOptions, x0: np.ndarray,
             on_generation=None, round: int = 0) -> OptimizeResult:
     """The global phase on the batch callable ``fun`` (:mod:`.base`) under ``bounds``, its ``round``
-    (0 first): DE to ``2**round`` times the generations, the surrogate to ``2**round`` times the
-    points, the screen over ``round + 1`` Latin hypercubes. Returns x, fun, maxcv of the best point,
-    nit (generations or batches; 0 for a screen) and message."""
+    (0 first): the strategy's run (:mod:`.strategies`) with ``2**round`` times its budget. Returns
+    x, fun, maxcv of the best point, nit and message."""
     options.check()
+    entry, settings = options.phase()
 
     def batch(points):
         return [(p.f, max_violation(bounds, p.values)) for p in fun(points)]
-    if options.strategy == "de":
-        de = DEOptions(**{**vars(options.de), "seed": options.seed, "polish": False,
-                          "generations": options.de.generations * 2 ** round})
-        res = evolve(batch, lower, upper, de, x0=x0, on_generation=on_generation)
-        return OptimizeResult(x=res.x, fun=res.fun, maxcv=res.maxcv, nit=res.nit, message=f"DE: {res.message}")
-    if options.strategy == "surrogate":
-        return surrogate_search(batch, lower, upper, options.points * 2 ** round, options.seed, x0, on_generation)
-    u = np.vstack([qmc.LatinHypercube(d=len(lower), seed=options.seed + r).random(options.points)
-                   for r in range(round + 1)])  # the rounds before: cached
-    points = [np.asarray(x0, dtype=float)] + list(lower + u * (upper - lower))
-    values = batch(points)
-    i = min(range(len(points)), key=lambda k: rank(values[k][0], values[k][1], 0.0))
-    if on_generation:
-        on_generation({"iteration": 1, "x": points[i], "f": values[i][0], "max violation": values[i][1],
-                       "elapsed [s]": 0.0})
-    return OptimizeResult(x=points[i], fun=values[i][0], maxcv=values[i][1], nit=0,
-                          message=f"screen of {len(points)} points")
+    return entry.run(batch, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float), x0, settings,
+                     seed=options.seed, round=round, on_generation=on_generation)
+
+
+def stalled(level: float, patience: int):
+    """``stop(rows)`` for :func:`.sqp.solve`: a polish has stalled when, over its last ``patience``
+    iterations, its best F fell by less than ``STALL_FALL`` while its trust region did not grow
+    (the model keeps it short, not the region's size) and F is still above ``STALL_ABOVE`` times
+    ``level`` (what the reference's noise explains): it lies in another valley, or crawls."""
+    def stop(rows: list[dict]) -> str | None:
+        if len(rows) <= patience:
+            return None
+        f = [r["f"] for r in rows]  # each row is the centre after an iteration
+        now, then = min(f), min(f[:-patience])
+        growing = rows[-1]["trust radius"] > rows[-1 - patience]["trust radius"]
+        if now > STALL_ABOVE * level and now > (1.0 - STALL_FALL) * then and not growing:
+            return (f"stalled: F {then:.4g} -> {now:.4g} in {patience} iterations, {now / level:.1f}x what the "
+                    "reference's noise explains")
+        return None
+    return stop
 
 
 def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float | np.ndarray, bounds: list,
              search: SearchOptions, options: Options, on_iteration=None, before_polish=None,
-             enough=None, before_phase=None, phase_fun=None) -> tuple[OptimizeResult, list[StartResult]]:
-    """The global method on the batch callable ``fun``: :func:`explore` from ``x0``, then the SQP
-    (:func:`.sqp.solve`) from the best distinct candidates in order, until ``enough(result)``;
-    then, while none is enough, for ``search.rounds`` rounds in all, a longer phase and its new
-    candidates. The first result that is enough is polished on to TolFun ``search.refine``
-    (``phase["refined"]`` 1). ``phase_fun`` (default ``fun``) is the batch callable of the phase:
-    a cheaper model of the same problem, whose F only ranks the candidates.
-    ``before_phase()`` and ``before_polish()`` are called before each phase and each polish (to
-    set their budgets); ``on_iteration(label,
-    row)`` gets the phase's rows and the polishes' iterations. Returns the phase (x, fun, maxcv,
-    nit, message, ``candidates``: the polish starts as (x, F)) and the polishes' StartResults."""
+             enough=None, before_phase=None, phase_fun=None, stop=None) -> tuple[OptimizeResult, list[StartResult]]:
+    """The global method on the batch callable ``fun``:
+
+    1. the SQP (:func:`.sqp.solve`) from ``x0``, on plain identify's path; ``enough(result)`` (a
+       fit) ends the run there;
+    2. then, round by round (``search.rounds``): :func:`explore`, and the SQP from its best
+       ``search.polish`` candidates that lie apart from every start and end tried, in order,
+       until one is enough;
+    3. when none is, the best of the polishes that ``stop(rows)`` ended early goes on without it
+       (its path replayed from the cache).
+
+    ``stop`` (:func:`stalled`) ends a polish of steps 1–2 early. The first result that is enough
+    is polished on to TolFun ``search.refine`` (``phase["refined"]`` 1). ``phase_fun`` (default
+    ``fun``) is the batch callable of the phase: a cheaper model of the same problem, whose F only
+    ranks the candidates. ``before_phase()`` and ``before_polish()`` are called before each phase
+    and each polish (to set their budgets); ``on_iteration(label, row)`` gets the phase's rows and
+    the polishes' iterations. Returns the phase (x, fun, maxcv, nit, message, ``candidates``: the
+    polish starts as (x, F)) and the polishes' StartResults."""
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    span = upper - lower
     seen: dict = {}
 
     def recording(points, traces=False):
@@ -128,39 +150,55 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
             seen.setdefault(key(p.x), p)
         return out
     results: list[StartResult] = []
-    candidates: list = []  # chosen for a polish, round by round
     options = replace(options, max_fev=search.budget(len(lower)))  # each polish's MaxFunEvals
+
+    def polish(x: np.ndarray, label: str, early=stop) -> bool:
+        if before_polish:
+            before_polish()
+        results.append(solve(fun, x, lower, upper, fd_step, bounds, options, label, on_iteration, early))
+        return bool(enough and enough(results[-1]))
+
+    def refined() -> tuple[OptimizeResult, list[StartResult]]:
+        if search.refine is not None:  # the fit, on to a finer TolFun than the search's
+            if before_polish:
+                before_polish()
+            fit = results[-1]
+            results.append(solve(fun, fit.x, lower, upper, fd_step, bounds, replace(options, tol_fun=search.refine),
+                                 f"{fit.label}, refined", on_iteration))
+            phase["refined"] = 1
+        return phase, results
+    start = np.clip(np.asarray(x0, dtype=float), lower, upper)
+    phase = OptimizeResult(x=start, fun=np.nan, maxcv=np.nan, nit=0, message="not run: the polish from x0 fits")
+    candidates: list = [(start, np.nan)]
+    phase["candidates"] = candidates
+    if polish(start, "x0"):
+        candidates[0] = (start, results[0].fun0)
+        return refined()
+    candidates[0] = (start, results[0].fun0)
     for r in range(search.rounds if enough else 1):  # without a test of fit, nothing calls for another
         if before_phase:
             before_phase()
-        phase = explore(recording, lower, upper, bounds, search, x0,
-                        on_iteration and (lambda row: on_iteration(search.strategy, row)), r)
+        phase = explore(recording, lower, upper, bounds, search, start,
+                        on_iteration and (lambda row: on_iteration(search.name, row)), r)
+        phase["candidates"] = candidates
         done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
                                                     key(p.x)))
-        start = seen[key(np.clip(x0, lower, upper))]  # the local method's start is polished first
-        tried = [p.x for p in candidates] + [res.x for res in results]  # starts and ends of the rounds before
-        span = upper - lower
+        tried = [x for x, _ in candidates] + [res.x for res in results]  # starts and ends before
         chosen: list = []
-        for p in ([start] if r == 0 else []) + done:
+        for p in done:
             if all(np.max(np.abs(p.x - t) / span) >= search.distance for t in tried + [c.x for c in chosen]):
                 chosen.append(p)
-                if len(chosen) == search.polish + (r == 0):
+                if len(chosen) == search.polish:
                     break
-        candidates += chosen
-        phase["candidates"] = [(q.x, q.f) for q in candidates]
+        candidates += [(p.x, p.f) for p in chosen]
         for p in chosen:
-            if before_polish:
-                before_polish()
-            label = "x0" if not results else f"basin {len(results)}"
-            results.append(solve(fun, p.x, lower, upper, fd_step, bounds, options, label, on_iteration))
-            if enough and enough(results[-1]):
-                if search.refine is not None:  # the fit, on to a finer TolFun than the search's
-                    if before_polish:
-                        before_polish()
-                    results.append(solve(fun, results[-1].x, lower, upper, fd_step, bounds,
-                                         replace(options, tol_fun=search.refine), f"{label}, refined", on_iteration))
-                    phase["refined"] = 1
-                return phase, results
+            if polish(p.x, f"basin {len(results)}"):
+                return refined()
+    paused = [res for res in results if res.message.startswith("stopped")]
+    if paused:
+        best = min(paused, key=lambda res: rank(res.fun, res.maxcv, options.tol_con))
+        if polish(best.x0, f"{best.label}, continued", early=None):
+            return refined()
     return phase, results
 
 

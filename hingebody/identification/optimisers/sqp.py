@@ -282,12 +282,19 @@ class _Counted:
         return self.fun(points, traces)
 
 
+class _Stopped(Exception):
+    """The caller's ``stop`` ended the run early (its reason)."""
+
+
 def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: float | np.ndarray, bounds: list,
-          options: Options, label: str = "x0", on_iteration=None) -> StartResult:
+          options: Options, label: str = "x0", on_iteration=None, stop=None) -> StartResult:
     """Minimise ``fun`` from ``x0`` within ``lower`` ≤ x ≤ ``upper`` and the ``bounds`` on its
     measures (:class:`.base.Bound`), with relative FD step ``fd_step`` (one, or one per variable).
     ``on_iteration(label, row)`` gets each iteration's {"iteration", "x", "f", "max violation",
-    "simulations", "elapsed [s]", "status", "trust radius"}."""
+    "simulations", "elapsed [s]", "status", "trust radius"}; ``stop(rows)``, called after each,
+    may end the run early with a reason (a string; the run is not a success). The path depends
+    only on the values returned, so a run with a larger budget, or without ``stop``, retraces a
+    shorter one."""
     if options.method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {options.method!r}")
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -302,6 +309,9 @@ def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: fl
         iterations.append(row)
         if on_iteration:
             on_iteration(label, row)
+        why = stop(iterations) if stop else None
+        if why:
+            raise _Stopped(why)
 
     box = _Box(fun, bounds, lower, upper, fd_step)
     x = np.clip(np.array(x0, dtype=float), lower, upper)
@@ -311,11 +321,12 @@ def solve(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step: fl
         record(centre, centre.status, radius)
         fun0 = iterations[0]["f"]
         x, ok, message = _trust_region(box, centre, model, options, record, iterations)
-    except BudgetExhausted:
+    except (BudgetExhausted, _Stopped) as e:
         if not iterations:
             raise
         fun0 = iterations[0]["f"]
-        ok, message = False, f"MaxFunEvals ({options.budget(len(x))} simulations) reached"
+        ok, message = False, (f"stopped: {e}" if isinstance(e, _Stopped) else
+                              f"MaxFunEvals ({options.budget(len(x))} simulations) reached")
         x = min((r for r in iterations if not r["status"].startswith("failed")),
                 key=lambda r: rank(r["f"], r["max violation"], options.tol_con), default=iterations[0])["x"]
     p = fun([x])[0]  # finished: answered from the cache

@@ -16,6 +16,7 @@ values returned, so a run with more ``evaluations`` retraces a shorter one from 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import RBFInterpolator
@@ -23,9 +24,29 @@ from scipy.optimize import OptimizeResult
 from scipy.spatial.distance import cdist
 from scipy.stats import qmc
 
+from .strategies import register
+
 WEIGHTS = (0.95, 0.8, 0.5, 0.3)  # one batch: exploit, …, explore (Regis & Shoemaker's cycle)
 CANDIDATES = 300  # random candidates per dimension and kind (perturbed, uniform) each batch
 RADIUS = (0.2, 0.2 / 2 ** 5)  # the perturbation σ (fraction of the bound range): first and smallest
+
+
+@dataclass
+class SurrogateOptions:
+    """``points`` simulations a round, in batches of four."""
+
+    points: int = 160
+
+    def check(self) -> None:
+        if self.points < 1:
+            raise ValueError(f"points {self.points}: at least 1")
+
+
+@register("surrogate", SurrogateOptions)
+def phase(batch, lower, upper, x0, options: SurrogateOptions, *, seed: int = 0, round: int = 0,
+          on_generation=None) -> OptimizeResult:
+    """Regis & Shoemaker's radial-basis search of F; a round to ``2**round`` times the points."""
+    return search(batch, lower, upper, options.points * 2 ** round, seed, x0, on_generation)
 
 
 def search(batch, lower, upper, evaluations: int, seed: int = 0, x0=None, on_generation=None) -> OptimizeResult:
