@@ -45,6 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_subframe": 1.1}
 GROUPS = ("body", "frame", "bumper", "subframe", "bumper_subframe")
 METHODS = {
+    "default": ("global", SearchOptions()),  # the shipped default
     "local": ("local", None),
     "screen": ("global", SearchOptions(strategy=ScreenOptions(points=64), polish=3, rounds=1, refine=None)),
     "de": ("global", SearchOptions(strategy=DEOptions(generations=12), polish=2)),  # NP 48, 12 then 24 generations
@@ -52,6 +53,8 @@ METHODS = {
     "surrogate": ("global", SearchOptions(strategy=SurrogateOptions(points=160), polish=2)),
     "lowfi": ("global", SearchOptions(strategy=DEOptions(generations=12), polish=2, coarse=2)),  # phase at 0.2 ms
     "screen40": ("global", SearchOptions(strategy=ScreenOptions(points=40), polish=4)),
+    "screen40b": ("global", SearchOptions(strategy=ScreenOptions(points=40), polish=4, box=0.25)),
+    "de24b": ("global", SearchOptions(strategy=DEOptions(population=24, generations=6), polish=3, box=0.25)),
     "de24": ("global", SearchOptions(strategy=DEOptions(population=24, generations=6), polish=3)),
 }
 

@@ -119,7 +119,7 @@ def test_local_sqp_ends_in_a_well_that_the_global_method_leaves():
         for seed in range(3):
             calls: list = []
             settings = ScreenOptions(points=64) if strategy == "screen" else DEOptions(generations=12)
-            search = SearchOptions(strategy=settings, polish=3, seed=seed)
+            search = SearchOptions(strategy=settings, polish=3, seed=seed, box=1.0)
             phase, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
                                       Options(tol_fun=1e-8))
             best = min(results, key=lambda r: r.fun)
@@ -143,7 +143,7 @@ def test_global_method_finds_the_constrained_minimum_outside_the_starts_basin():
     lo, hi, x0 = np.full(2, 0.1), np.full(2, 2.0), np.array([1.7, 1.3])
     local = solve(fun, x0, lo, hi, 1e-4, bounds, Options(tol_fun=1e-9))
     assert local.x == pytest.approx(b, abs=1e-3)
-    search = SearchOptions(strategy=DEOptions(generations=12), polish=3)
+    search = SearchOptions(strategy=DEOptions(generations=12), polish=3, box=1.0)
     _, results = minimize(fun, x0, lo, hi, 1e-4, bounds, search, Options(tol_fun=1e-9))
     best = min(results, key=lambda r: (r.maxcv > 1e-6, r.fun))
     assert best.x == pytest.approx([0.75, 0.75], abs=1e-3)
@@ -166,7 +166,8 @@ def test_a_further_round_retraces_the_first_and_finds_the_well_that_the_first_mi
 
     def run(seed: int, rounds: int):
         calls: list = []
-        search = SearchOptions(strategy=DEOptions(population=12, generations=3), polish=1, seed=seed, rounds=rounds)
+        search = SearchOptions(strategy=DEOptions(population=12, generations=3), polish=1, seed=seed, rounds=rounds,
+                               box=1.0)
         _, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
                               Options(tol_fun=1e-8), enough=lambda r: r.fun < 1e-6)
         return min(results, key=lambda r: r.fun), calls
@@ -185,7 +186,7 @@ def test_the_first_fit_is_polished_on_to_a_finer_tolfun():
     """With TolFun 0.3 the polish that first gets F under 0.5 stops at F 0.068 in the global well;
     the refinement (TolFun 1e-3) goes on from there to 2.5e-4, at the well's floor."""
     lo, hi = np.full(3, 0.1), np.full(3, 2.0)
-    search = SearchOptions(strategy=DEOptions(population=12, generations=3), polish=1, seed=0)
+    search = SearchOptions(strategy=DEOptions(population=12, generations=3), polish=1, seed=0, box=1.0)
     phase, results = minimize(_analytic(_rastrigin), np.ones(3), lo, hi, 1e-4, [], search, Options(tol_fun=0.3),
                               enough=lambda r: r.fun < 0.5)
     fit, refined = results[-2:]
@@ -205,7 +206,7 @@ def test_the_surrogate_finds_the_global_well_from_a_hundred_points():
     found = []
     for seed in range(6):
         calls: list = []
-        search = SearchOptions(strategy=SurrogateOptions(points=96), polish=3, seed=seed)
+        search = SearchOptions(strategy=SurrogateOptions(points=96), polish=3, seed=seed, box=1.0)
         _, results = minimize(_analytic(_rastrigin, calls), np.ones(3), lo, hi, 1e-4, [], search,
                               Options(tol_fun=1e-8))
         best = min(results, key=lambda r: r.fun)
@@ -250,7 +251,7 @@ def _global(strategy, f, n, x0, seed=0, calls=None, bounds=(), values=None, enou
         if calls is not None:
             calls.extend(tuple(p) for p in points)
         return [Point(np.array(p), f(np.asarray(p)), values(p) if values else {}) for p in points]
-    return minimize(fun, x0, lo, hi, 1e-4, list(bounds), SearchOptions(strategy=strategy, polish=3, seed=seed),
+    return minimize(fun, x0, lo, hi, 1e-4, list(bounds), SearchOptions(strategy=strategy, polish=3, seed=seed, box=1.0),
                     Options(tol_fun=1e-9), enough=enough)
 
 

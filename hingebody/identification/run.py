@@ -421,7 +421,7 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator | Any, x0: np.
     if phase_fun is not None:
         summary |= {"coarse step [s]": phase_fun.problem.scenario.step,
                     "coarse simulations": len(phase_fun.evaluator.used)}
-    return summary, results, len(phase.candidates) + phase.get("refined", 0)
+    return summary, results, len(phase.candidates) + phase.get("refined", 0) + phase.get("continued", 0)
 
 
 def _fits(r: StartResult, level: float | None, tol_con: float) -> bool:

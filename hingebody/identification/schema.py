@@ -340,7 +340,8 @@ def strategy_settings(chosen: str, values: Mapping, *, where: tuple[str, ...] = 
 
 SEARCH_OWN = {"global": flag, "strategy": registered, "polish": integer(1, 1000),
               "distance": number(0, 1, above=True, below=True), "MaxFunEvals": integer(1), "seed": SEED,
-              "rounds": integer(1, 10), "refine": POSITIVE, "coarse": integer(1, 16), "patience": integer(0, 1000)}
+              "rounds": integer(1, 10), "refine": POSITIVE, "coarse": integer(1, 16), "patience": integer(0, 1000),
+              "box": number(0, 1, above=True)}
 
 
 def SEARCH(v: object) -> dict:  # noqa: N802 (a check, named as the other sections are)

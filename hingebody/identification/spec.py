@@ -46,16 +46,17 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     intrusion = {firewall = "dash"}      # Eq. 31: final deformation of these hinges
     gamma = {peak = 1.0, firewall = 1.0}
     reference = {"intrusion [m]: firewall" = 0.017}   # target values a file reference lacks
-    [search]                             # the global phase (identify --global; hingebody.identification.search)
-    global = true                        # explore the bounds, then polish the best basins (default false)
-    strategy = "screen"                  # or "de" (differential evolution), "surrogate" (an RBF model of F)
-    points = 64                          # screen: Latin-hypercube points; surrogate: simulations
-    polish = 3                           # distinct candidates the SQP polishes
+    [search]                             # the global method (identify --global; identification.optimisers.search)
+    global = true                        # x0 first, then a phase and the SQP from its best candidates (default false)
+    strategy = "de"                      # a registered strategy: "de", "screen", "surrogate" (optimisers.strategies)
+    population = 24                      # the strategy's settings as further keys: de's population, generations,
+    generations = 6                      # CR, F, tol, penalty; the screen's and the surrogate's points
+    box = 0.25                           # the phase explores x0 +- this fraction of the bound range
+    polish = 3                           # distinct candidates the SQP polishes a round
     distance = 0.1                       # closer candidates (fraction of the bound range) are one basin
     MaxFunEvals = 200                    # per polish (default 40 per group)
+    patience = 3                         # a polish stalled this many iterations is paused (0: never)
     seed = 0
-    population = 48                      # de: NP
-    generations = 12                     # de: at most
     rounds = 2                           # while no polish fits: a phase of twice the budget, its new candidates
     refine = 1e-3                        # TolFun of a last SQP from the first fit
     coarse = 1                           # the phase at this multiple of the solver step (low fidelity)
@@ -93,7 +94,7 @@ CONSTRAINT_KEYS = {"velocity": "velocity error", "displacement": "displacement e
                    "peak_acceleration": "peak acceleration [g]", "dynamic_crush": "dynamic crush [m]"}
 SEARCH_KEYS = {"polish": "polish", "distance": "distance", "MaxFunEvals": "polish_fev", "seed": "seed",
                "rounds": "rounds", "refine": "refine", "coarse": "coarse",
-               "patience": "patience"}  # [search] keys onto SearchOptions
+               "patience": "patience", "box": "box"}  # [search] keys onto SearchOptions
 RUN_KEYS = ("x0", "designs", "starts", "seed", "workers", "scheduler", "out")
 
 
@@ -248,7 +249,9 @@ def _cases(spec: dict, vehicle, split, source: dict, where: str | None) -> Cases
 def _search(data: dict) -> dict:
     """``identify``'s method and search keyword arguments from the (validated) [search] table."""
     glob = data.pop("global", False)
-    chosen = data.pop("strategy", SearchOptions().name)
-    settings = strategies.options_from(chosen, {k: v for k, v in data.items() if k not in SEARCH_KEYS})
+    default = SearchOptions()
+    chosen = data.pop("strategy", default.name)
+    settings = strategies.options_from(chosen, {k: v for k, v in data.items() if k not in SEARCH_KEYS},
+                                       base=default.phase()[1] if chosen == default.name else None)
     search = SearchOptions(strategy=settings, **{SEARCH_KEYS[k]: v for k, v in data.items() if k in SEARCH_KEYS})
     return {"method": "global" if glob else "local", "search": search}

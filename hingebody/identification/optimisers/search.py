@@ -1,35 +1,32 @@
-"""The global phase of an identification: explore the bounds, then let the SQP polish the best basins.
+"""The global method of an identification: the SQP from x₀, a phase that explores, the SQP from its best candidates.
 
-``strategy``:
-
-- ``"screen"``: one batch of ``points`` Latin-hypercube points over the bounds (and the start);
-- ``"de"``: differential evolution over the bounds (seed 000 §4.5, :mod:`.de`; the start
-  is the first member of the population);
-- ``"surrogate"``: ``points`` simulations chosen on a radial-basis model of F fitted to the
-  ones before (:mod:`.surrogate`).
-
-The phase may run on a cheaper model than the polish (``coarse``: the identification's
-low-fidelity phase at a multiple of the solver step; ``minimize(phase_fun=…)``).
-
-Every point of the phase is a simulation like any other: cached, appended to ``history.csv``
-and replayed on ``--resume``. The phase's points, in order of merit (feasible first, then F),
-are the candidates. The SQP (:func:`.sqp.solve`, ``polish_fev`` simulations at most each)
-starts first from x₀, as the local method would, then from the best ``polish`` candidates that
-lie at least ``distance`` apart from x₀ and from each other (∞-norm, as a fraction of each
-group's bound range), until one fits (``enough``). When none does, a further round
-(``rounds``) runs the phase again with twice its budget — DE twice the generations, the
-surrogate twice the points, both retracing the first ones from the cache; the screen a further
-Latin hypercube — and polishes its best candidates
-that lie apart from every start and end already polished. The first polish that fits goes on
-to a finer TolFun (``refine``, 1e-3 against seed 001's 0.01: a fit at the noise level can
-still lie in a long shallow valley where 0.01 stops short). The polished minima that end apart
-and fit almost as well as the best (F within ``BASIN_BAND``) are the other basins, reported
-beside the answer.
+1. **x₀ first.** The SQP (:func:`.sqp.solve`) starts from x₀ on plain identify's path; a fit
+   (``enough``: F within what the reference's noise explains) ends the run there, at plain
+   identify's cost plus the refinement.
+2. **The phase** explores x₀ ± ``box`` of the bound range (within the bounds) with a registered
+   strategy (:mod:`.strategies`; default DE with NP 24 for 6 generations). It may run on a
+   cheaper model (``coarse``: the low-fidelity phase; ``minimize(phase_fun=…)``). Every point is
+   a simulation like any other: cached, appended to ``history.csv``, replayed on ``--resume``.
+3. **The candidates:** the phase's points in order of merit (feasible first, then F), the first
+   ``polish`` that lie ``distance`` apart (∞-norm, fraction of the bound range) from x₀, from
+   each other and from every iterate of the polishes before (a start near another's path would
+   follow it into the same valley). Each starts the SQP; the first that fits ends the run.
+4. **Paused polishes.** A polish of steps 1 and 3 that stalls (:func:`stalled`: its F fell by
+   less than a fifth in ``patience`` iterations while its trust region did not grow, F still
+   above twice the noise level) is paused: it lies in another valley or crawls, and the
+   simulations go to the next candidate instead.
+5. **Rounds.** While nothing fits, a further round (``rounds``) runs the phase with twice its
+   budget (retracing the first from the cache) and polishes its new candidates. Then the best
+   paused polish goes on to its end, its path replayed from the cache at no cost.
+6. **The answer.** The first fit goes on to a finer TolFun (``refine``, 1e-3: a fit at the
+   noise level can still lie in a long shallow valley where seed 001's 0.01 stops short). The
+   polished minima that end apart and fit almost as well as the best (F within ``BASIN_BAND``)
+   are the other basins, reported beside the answer.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -37,6 +34,7 @@ from scipy.optimize import OptimizeResult
 
 from . import strategies
 from .base import key, max_violation, rank
+from .de import DEOptions
 from .sqp import Options, StartResult, solve
 
 BASIN_BAND = 0.2  # another basin is reported when its F is within this fraction of the best F
@@ -46,11 +44,12 @@ STALL_ABOVE = 2.0  # ... while it is above this multiple of what the reference's
 
 @dataclass
 class SearchOptions:
-    """The global method's settings (spec ``[search]``). ``strategy``: a registered strategy's name
-    (:mod:`.strategies`: its default options) or its options, e.g. ``ScreenOptions(points=12)``."""
+    """The global method's settings (spec ``[search]``). ``strategy``: a registered strategy's
+    options, e.g. ``ScreenOptions(points=12)``, or its name (:mod:`.strategies`: the strategy's own
+    defaults; the global method's default is DE with NP 24 for 6 generations)."""
 
-    strategy: str | object = "de"
-    polish: int = 2  # distinct candidates the SQP polishes
+    strategy: str | object = field(default_factory=lambda: DEOptions(population=24, generations=6))
+    polish: int = 3  # distinct candidates the SQP polishes a round
     distance: float = 0.1  # closer candidates (∞-norm, fraction of the bound range) are one basin
     polish_fev: int | None = None  # MaxFunEvals of each polish; default 40·n
     rounds: int = 2  # phases, each with twice the budget of the one before, while no polish fits
@@ -58,6 +57,7 @@ class SearchOptions:
     seed: int = 0
     coarse: int = 1  # the phase's model runs at this multiple of the solver step (1: the polish's model)
     patience: int = 3  # a polish stalled this many iterations is paused (:func:`stalled`); 0: never
+    box: float = 0.25  # the phase explores x₀ ± this fraction of the bound range, within the bounds (1: all)
 
     def phase(self) -> tuple[strategies.Strategy, Any]:
         """The strategy and its options."""
@@ -79,6 +79,8 @@ class SearchOptions:
             raise ValueError(f"distance {self.distance}: a fraction of the bound range in (0, 1)")
         if not 1 <= self.coarse <= 16:
             raise ValueError(f"coarse {self.coarse}: a whole multiple of the solver step, 1 to 16")
+        if not 0 < self.box <= 1:
+            raise ValueError(f"box {self.box}: a fraction of the bound range in (0, 1]")
         if self.patience < 0:
             raise ValueError(f"patience {self.patience}: iterations >= 0 (0: a polish is never paused)")
         if self.refine is not None and not self.refine > 0:
@@ -95,10 +97,13 @@ def explore(fun, lower: np.ndarray, upper: np.ndarray, bounds: list, options: Se
     x, fun, maxcv of the best point, nit and message."""
     options.check()
     entry, settings = options.phase()
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    reach = options.box * (upper - lower)
+    x0 = np.clip(np.asarray(x0, dtype=float), lower, upper)
 
     def batch(points):
         return [(p.f, max_violation(bounds, p.values)) for p in fun(points)]
-    return entry.run(batch, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float), x0, settings,
+    return entry.run(batch, np.maximum(lower, x0 - reach), np.minimum(upper, x0 + reach), x0, settings,
                      seed=options.seed, round=round, on_generation=on_generation)
 
 
@@ -128,13 +133,14 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     1. the SQP (:func:`.sqp.solve`) from ``x0``, on plain identify's path; ``enough(result)`` (a
        fit) ends the run there;
     2. then, round by round (``search.rounds``): :func:`explore`, and the SQP from its best
-       ``search.polish`` candidates that lie apart from every start and end tried, in order,
-       until one is enough;
+       ``search.polish`` candidates that lie apart from every polish's path, in order, until one
+       is enough;
     3. when none is, the best of the polishes that ``stop(rows)`` ended early goes on without it
        (its path replayed from the cache).
 
-    ``stop`` (:func:`stalled`) ends a polish of steps 1–2 early. The first result that is enough
-    is polished on to TolFun ``search.refine`` (``phase["refined"]`` 1). ``phase_fun`` (default
+    ``stop`` (:func:`stalled`) ends a polish of steps 1–2 early (``phase["continued"]`` 1 when step
+    3 ran). The first result that is enough is polished on to TolFun ``search.refine``
+    (``phase["refined"]`` 1). ``phase_fun`` (default
     ``fun``) is the batch callable of the phase: a cheaper model of the same problem, whose F only
     ranks the candidates. ``before_phase()`` and ``before_polish()`` are called before each phase
     and each polish (to set their budgets); ``on_iteration(label, row)`` gets the phase's rows and
@@ -183,7 +189,7 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
         phase["candidates"] = candidates
         done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
                                                     key(p.x)))
-        tried = [x for x, _ in candidates] + [res.x for res in results]  # starts and ends before
+        tried = [x for x, _ in candidates] + [row["x"] for res in results for row in res.iterations]  # every path
         chosen: list = []
         for p in done:
             if all(np.max(np.abs(p.x - t) / span) >= search.distance for t in tried + [c.x for c in chosen]):
@@ -197,6 +203,7 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     paused = [res for res in results if res.message.startswith("stopped")]
     if paused:
         best = min(paused, key=lambda res: rank(res.fun, res.maxcv, options.tol_con))
+        phase["continued"] = 1
         if polish(best.x0, f"{best.label}, continued", early=None):
             return refined()
     return phase, results

@@ -91,10 +91,12 @@ def fields(name: str) -> dict[str, Any]:
     return {spelled.get(f.name, f.name): getattr(cls(), f.name) for f in dataclasses.fields(cls)}
 
 
-def options_from(name: str, values: Mapping[str, Any]) -> object:
-    """Strategy ``name``'s options from checked ``{spec name: value}`` (:func:`fields`), checked."""
+def options_from(name: str, values: Mapping[str, Any], base: object | None = None) -> object:
+    """Strategy ``name``'s options from checked ``{spec name: value}`` (:func:`fields`) over ``base``
+    (default: its options' defaults), checked."""
     cls = strategy(name).options
     spec_names = getattr(cls, "SPEC_NAMES", {})
-    out = cls(**{spec_names.get(k, k): v for k, v in values.items()})
+    out = dataclasses.replace(base if base is not None else cls(),
+                              **{spec_names.get(k, k): v for k, v in values.items()})
     out.check()
     return out
