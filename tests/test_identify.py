@@ -242,13 +242,27 @@ def test_global_finds_the_far_car_that_the_local_sqp_misses_and_says_so(far):
 
 
 def test_a_second_round_runs_its_whole_phase_after_the_first_rounds_polishes(far):
-    """A 2-point screen and one polish that do not fit leave the second round a whole phase: it is
-    not cut short by the first round's polish budget, and it polishes a start of its own."""
+    """A 2-point screen (seed 1) whose one candidate does not fit leaves the second round a whole
+    phase: it is not cut short by the first round's polish budget, its own candidate fits."""
     _, problem, local, _, _ = far
-    search = SearchOptions(strategy=ScreenOptions(points=2), polish=1, rounds=2)
+    search = SearchOptions(strategy=ScreenOptions(points=2), polish=1, rounds=2, seed=1)
     res = identify(problem, method="global", search=search, workers=2, report=False)
-    assert [s["start"] for s in res.starts] == ["x0", "basin 1", "basin 2"]  # basin 2: the second round's
-    assert "3 of 3 candidates polished" in res.message and not res.success
+    assert [s["start"] for s in res.starts] == ["x0", "basin 1", "basin 2", "basin 2, refined"]
+    assert res.starts[1]["fun"] > res.fun_explained and res.success  # basin 2: the second round's
+
+
+def test_when_nothing_fits_the_best_paused_polish_goes_on_from_where_it_stopped(far):
+    """Over the whole bounds (seed 0) the x₀ polish stalls in the other valley and is paused, and
+    neither round's candidate fits: the best paused polish goes on without the pause, retracing its
+    first iterations from the cache (no simulation twice), and the run is no success."""
+    _, problem, local, _, _ = far
+    search = SearchOptions(strategy=ScreenOptions(points=2), polish=1, rounds=2, box=1.0)
+    res = identify(problem, method="global", search=search, workers=2, report=False)
+    starts = {s["start"]: s for s in res.starts}
+    assert list(starts) == ["x0", "basin 1", "basin 2", "x0, continued"]
+    assert starts["x0"]["message"].startswith("stopped: stalled") and starts["x0, continued"]["x0"] == local.x0
+    assert starts["x0, continued"]["x"] == local.x  # plain identify's end: its path, continued
+    assert not res.success and res.simulations["simulated"] == res.simulations["optimiser"]
 
 
 def test_a_coarse_phase_keeps_the_references_samples_and_ranks_by_the_same_physics(far, krash5):
@@ -580,7 +594,7 @@ def test_the_worked_case_against_test_10146_reads_as_its_comments_say():
     assert {a: t.reference for a, t in problem.targets.items()} == {
         "crossmember_left": "093", "crossmember_right": "094", "engine_top": "095"}
     assert {t.cfc for t in problem.targets.values()} == {20} and run["method"] == "global"
-    assert run["search"].strategy == "de" and run["search"].rounds == 1
+    assert run["search"].name == "de" and run["search"].rounds == 1
     kinds = {v.label: v.kind for v in problem.variables}
     assert kinds["rails.unloading"] == "unloading" and kinds["firewall.onset"] == "onset" and len(kinds) == 12
     assert problem.scales(problem.lower)["firewall.onset"] == -0.03125  # 150 mm of clearance to take from

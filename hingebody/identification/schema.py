@@ -304,15 +304,17 @@ def registered(v: object) -> str:
     return v
 
 
-def _typed(default: object) -> Check:
-    """A setting's check by its default's type (the options' own check() tells the range)."""
+def _typed(default: object, meta: Mapping) -> Check:
+    """A setting's check by its default's type and its field's ``range`` metadata (the options'
+    own check() judges the rest)."""
+    lo, hi = meta.get("range", (-math.inf, math.inf))
     if isinstance(default, bool):
         return flag
     if isinstance(default, int):
-        return integer(-2 ** 31)
+        return integer(int(max(lo, -2 ** 31)), int(min(hi, 2 ** 31 - 1)))
     if isinstance(default, str):
         return text
-    return number()  # a float, or None for "computed" (a penalty)
+    return number(lo, hi, above=bool(meta.get("above")))  # a float, or None for "computed" (a penalty)
 
 
 def strategy_settings(chosen: str, values: Mapping, *, where: tuple[str, ...] = (), also: tuple[str, ...] = ()) -> dict:
@@ -326,7 +328,7 @@ def strategy_settings(chosen: str, values: Mapping, *, where: tuple[str, ...] = 
             raise Bad(f"unknown key (strategy {chosen!r} takes {', '.join(defaults) or 'no settings'}); allowed: "
                       f"{allowed}", (*where, str(k)))
         try:
-            out[k] = _at(_typed(defaults[k]), x, k)
+            out[k] = _at(_typed(*defaults[k]), x, k)
         except Bad as e:
             raise Bad(e.message, (*where, *e.path)) from None
     try:

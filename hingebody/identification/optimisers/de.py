@@ -16,9 +16,10 @@ outside the parallel map.)
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import numpy as np
@@ -35,14 +36,14 @@ class DEOptions:
     """Seed 000 §4.5's settings by default; every one overridable (spec ``[de]``)."""
 
     SPEC_NAMES: ClassVar[dict[str, str]] = {"CR": "cr", "F": "f"}  # the spec's names of fields
-    population: int = 48  # NP
-    cr: float = 0.9  # crossover ratio (scipy: recombination)
-    f: float = 0.8  # weighting factor (scipy: mutation)
-    generations: int = 30  # scipy: maxiter
+    population: int = field(default=48, metadata={"range": (5, 100_000)})  # NP
+    cr: float = field(default=0.9, metadata={"range": (0, 1)})  # crossover ratio (scipy: recombination)
+    f: float = field(default=0.8, metadata={"range": (0, 2), "above": True})  # weighting factor (scipy: mutation)
+    generations: int = field(default=30, metadata={"range": (1, 100_000)})  # scipy: maxiter
     strategy: str = "best1bin"  # seed 000 names none; scipy's default
-    tol: float = 0.01  # scipy's relative convergence of the population's energies
-    seed: int = 0
-    penalty: float | None = None  # P of the constraint penalty; None: 10·f(x₀)
+    tol: float = field(default=0.01, metadata={"range": (0, math.inf), "above": True})  # scipy's convergence
+    seed: int = field(default=0, metadata={"range": (0, 2 ** 32 - 1)})
+    penalty: float | None = field(default=None, metadata={"range": (0, math.inf), "above": True})  # None: 10·f(x₀)
 
     def check(self) -> None:
         if self.population < 5:

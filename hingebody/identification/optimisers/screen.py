@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import OptimizeResult
@@ -16,7 +16,7 @@ from .strategies import register
 class ScreenOptions:
     """``points`` Latin-hypercube points (scipy.stats.qmc) a round."""
 
-    points: int = 64
+    points: int = field(default=64, metadata={"range": (1, 100_000)})
 
     def check(self) -> None:
         if self.points < 1:

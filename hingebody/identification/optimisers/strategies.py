@@ -14,9 +14,9 @@ the shorter one; ``on_generation(row)`` gets {"iteration", "x", "f", "max violat
 
 Adding one is one file that registers it, and one line in docs/identification.md::
 
-    @dataclass
+    @dataclass  # dataclasses.dataclass, field
     class MyOptions:
-        points: int = 100
+        points: int = field(default=100, metadata={"range": (1, 100_000)})
         def check(self) -> None: ...
 
     @register("mine", MyOptions)
@@ -83,20 +83,21 @@ def of(options: object) -> Strategy:
                      + ", ".join(s.options.__name__ for s in REGISTRY.values()))
 
 
-def fields(name: str) -> dict[str, Any]:
-    """A strategy's settings as a spec writes them, {spec name: default}: the dataclass fields, under
-    the names its ``SPEC_NAMES`` ({spec name: field}) gives them."""
+def fields(name: str) -> dict[str, tuple[Any, Mapping]]:
+    """A strategy's settings as a spec writes them, {spec name: (default, metadata)}: the dataclass
+    fields, under the names its ``SPEC_NAMES`` ({spec name: field}) gives them; a field's metadata
+    may give its ``range`` (lo, hi) and ``above`` (lo excluded), which the spec's check reads."""
     cls = strategy(name).options
     spelled = {f: k for k, f in getattr(cls, "SPEC_NAMES", {}).items()}
-    return {spelled.get(f.name, f.name): getattr(cls(), f.name) for f in dataclasses.fields(cls)}
+    return {spelled.get(f.name, f.name): (getattr(cls(), f.name), f.metadata) for f in dataclasses.fields(cls)}
 
 
-def options_from(name: str, values: Mapping[str, Any], base: object | None = None) -> object:
+def options_from(name: str, values: Mapping[str, Any], base: Any = None) -> Any:
     """Strategy ``name``'s options from checked ``{spec name: value}`` (:func:`fields`) over ``base``
     (default: its options' defaults), checked."""
     cls = strategy(name).options
     spec_names = getattr(cls, "SPEC_NAMES", {})
-    out = dataclasses.replace(base if base is not None else cls(),
+    out: Any = dataclasses.replace(base if base is not None else cls(),
                               **{spec_names.get(k, k): v for k, v in values.items()})
     out.check()
     return out

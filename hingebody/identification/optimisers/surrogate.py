@@ -16,7 +16,7 @@ values returned, so a run with more ``evaluations`` retraces a shorter one from 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import RBFInterpolator
@@ -35,7 +35,7 @@ RADIUS = (0.2, 0.2 / 2 ** 5)  # the perturbation σ (fraction of the bound range
 class SurrogateOptions:
     """``points`` simulations a round, in batches of four."""
 
-    points: int = 160
+    points: int = field(default=160, metadata={"range": (1, 100_000)})
 
     def check(self) -> None:
         if self.points < 1:
