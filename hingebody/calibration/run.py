@@ -18,6 +18,7 @@ from ..identification.evaluate import ProblemFunction
 from ..identification.optimisers import Options, SearchOptions, better, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
 from ..identification.run import Progress, enough_for_a_gradient, session
+from ..identification.schema import CALIBRATION_STRATEGY
 from ..identification.arrays import (ArrayEvaluator, array_constraints, array_problem, batch_for, model_evaluators,
                                     raw_constraints)
 from .variants import Calibration, references
@@ -72,7 +73,8 @@ def _calibrate_set(label: str, problems: dict, evaluators: dict, constraints: di
     return out
 
 
-def calibrate(cal: Calibration, *, strategy: str | object = "de", polish: bool = True, options: Options | None = None,
+def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY, polish: bool = True,
+              options: Options | None = None,
               executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
               out: str | Path | None = None, resume: bool = False, progress: bool = False,
               report: bool = True) -> OptimizeResult:

@@ -55,7 +55,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..identification.optimisers import Options, strategies
 from ..identification.optimisers.sqp import FINE_TOL_FUN
-from ..identification.schema import CALIBRATE, validate
+from ..identification.schema import CALIBRATE, CALIBRATION_STRATEGY, validate
 from .variants import Calibration, Variant, latin_hypercube
 
 
@@ -91,7 +91,7 @@ def load_calibration(path: str | Path) -> tuple[Calibration, object, Options, di
                                     lhs.get("scenarios"))
     groups = data.get("groups") or list(substitute.meta.get("design_groups") or substitute.groups)
     _check_names(substitute, reference, data, groups, where)
-    chosen = data.get("strategy", "de")
+    chosen = data.get("strategy", CALIBRATION_STRATEGY)
     strategy = strategies.options_from(chosen, data["strategy_options"])
     options = Options(tol_fun=FINE_TOL_FUN).with_names(data.get("options", {}))
     try:

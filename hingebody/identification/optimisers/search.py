@@ -177,10 +177,10 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
     phase = OptimizeResult(x=start, fun=np.nan, maxcv=np.nan, nit=0, message="not run: the polish from x0 fits")
     candidates: list = [(start, np.nan)]
     phase["candidates"] = candidates
-    if polish(start, "x0"):
-        candidates[0] = (start, results[0].fun0)
-        return refined()
+    fits = polish(start, "x0")
     candidates[0] = (start, results[0].fun0)
+    if fits:
+        return refined()
     for r in range(search.rounds if enough else 1):  # without a test of fit, nothing calls for another
         if before_phase:
             before_phase()

@@ -43,10 +43,6 @@ class Strategy:
     options: type
     run: Callable[..., Any]
 
-    @property
-    def summary(self) -> str:
-        return (self.run.__doc__ or "").strip().split("\n")[0]
-
 
 REGISTRY: dict[str, Strategy] = {}
 
