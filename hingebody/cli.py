@@ -218,8 +218,10 @@ COMPARISON = "comparison.json"  # every compare folder holds it
 def _compare(args) -> int:
     from .files import atomic_folder, check_out
     from .files import json_ready
-    from .metrics import compare, format_table, plot_overlays
-    from .readers import read_reference, read_run
+    from .metrics import compare, format_table
+    from .overlays import plot_overlays
+    from .charts import barrier_force
+    from .readers import read_reference, read_run, traces_from_result
     mapping = _mapping(args.map)
     problem = None
     out = check_out(args.out if args.out is not None else "compare", marker=COMPARISON)
@@ -256,7 +258,12 @@ def _compare(args) -> int:
     print(f"{label} vs {args.reference}")
     print(format_table(comparison))
     with atomic_folder(out, marker=COMPARISON) as tmp:
-        files = plot_overlays(model, reference, mapping, tmp, comparison=comparison)
+        files = plot_overlays(model, reference, mapping, tmp, comparison=comparison,
+                              labels=(label, str(args.reference)))
+        ours = model if isinstance(model, dict) else traces_from_result(model)
+        if "barrier force" in reference and "barrier force" in ours:  # a reference run: the force–crush too
+            files.append(barrier_force({label: ours, str(args.reference): reference}, tmp / "barrier_force.png",
+                                       title=f"barrier force: {label} against {args.reference}"))
         (tmp / COMPARISON).write_text(json.dumps(json_ready(comparison), indent=2) + "\n")
     print(f"wrote {len(files) + 1} files to {out}: " + ", ".join(f.name for f in files) + f", {COMPARISON}")
     return EXIT_INVALID if problem else 0

@@ -16,7 +16,7 @@ from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull, QhullError
 
 from .barriers import Barrier, place
-from .charts import _save, figure
+from . import page
 from .result import CrashResult
 from .vehicle import Vehicle
 
@@ -153,45 +153,56 @@ def _heights(motion: _Motion) -> list[float]:
     return [motion.hi[a] - motion.lo[a] for _, a, _ in VIEWS]
 
 
+SEQUENCE_COLS = 3  # frames across a page
+
+
 def deformation_sequence(result: CrashResult, vehicle: Vehicle, frames_ms: list[float], path: Path) -> Path:
-    """Side and top views (rows) at the recorded poses nearest ``frames_ms`` (columns), hinges coloured
-    by the energy they have absorbed so far."""
+    """Side and top views at the recorded poses nearest ``frames_ms``, in a grid of up to
+    :data:`SEQUENCE_COLS` frames across an A4 page, hinges coloured by the energy they have absorbed."""
     motion = _Motion(result, vehicle)
     norm = _energy_norm(motion)
     width = motion.hi[0] - motion.lo[0]
-    col_in, left, right, bottom, top = 3.4, 0.7, 1.0, 0.5, 0.55  # [in]; fixed margins: no layout pass
-    size = (col_in * len(frames_ms) + left + right, col_in * sum(_heights(motion)) / width + bottom + top + 0.3)
-    fig = figure(figsize=size)
-    fig.subplots_adjust(left=left / size[0], right=1 - right / size[0], bottom=bottom / size[1],
-                        top=1 - top / size[1], wspace=0.04, hspace=0.3 / (size[1] - bottom - top) * 2)
-    axes = fig.subplots(2, len(frames_ms), sharex=True, squeeze=False,
-                        gridspec_kw={"height_ratios": _heights(motion)})
-    for c, t_ms in enumerate(frames_ms):
+    cols = min(SEQUENCE_COLS, len(frames_ms))
+    grid_rows = -(-len(frames_ms) // cols)
+    left, right, bottom, top, gap = 0.75, 0.85, 0.45, 0.55, 0.45  # [in]; fixed margins: no layout pass
+    col_in = (page.WIDTH - left - right) / cols
+    frame_in = col_in * sum(_heights(motion)) / width + 0.3  # [in] a frame's side and top view
+    size = (page.WIDTH, min(grid_rows * (frame_in + gap) + bottom + top, page.A4[1]))
+    fig = page.figure(*size)
+    outer = fig.add_gridspec(grid_rows, cols, left=left / size[0], right=1 - right / size[0], bottom=bottom / size[1],
+                             top=1 - top / size[1], wspace=0.06, hspace=gap / frame_in)
+    axes = []
+    for n, t_ms in enumerate(frames_ms):
         k = motion.nearest(t_ms)
+        g, c = divmod(n, cols)
+        cell = outer[g, c].subgridspec(2, 1, height_ratios=_heights(motion), hspace=0.12)
         for r, (title, axis, label) in enumerate(VIEWS):
-            ax = axes[r, c]
+            ax = fig.add_subplot(cell[r])
+            axes.append(ax)
             _View(ax, motion, axis, norm).show(k)
+            ax.tick_params(labelsize=6)
             if c == 0:
-                ax.set_ylabel(f"{title}\n{label}", fontsize=8)
-                ax.yaxis.set_label_coords(-0.42 / col_in, 0.5)
+                ax.set_ylabel(f"{title}\n{label}", fontsize=7)
             else:
                 ax.tick_params(labelleft=False)
             if r == len(VIEWS) - 1:
-                ax.set_xlabel("x [m]", fontsize=8)
-                ax.xaxis.set_label_coords(0.5, -0.3 / (col_in * _heights(motion)[r] / width))
-        axes[0, c].set_title(f"t = {motion.time[k] * 1e3:.0f} ms", fontsize=10, y=1.0, pad=4)
-    x0 = 1 - (right - 0.15) / size[0]
-    _energy_bar(fig, axes, norm, cax=fig.add_axes((x0, bottom / size[1], 0.15 / size[0], 1 - (bottom + top) / size[1])))
+                ax.set_xlabel("x [m]", fontsize=7, labelpad=1)
+            else:
+                ax.tick_params(labelbottom=False)
+                ax.set_title(f"t = {motion.time[k] * 1e3:.0f} ms", fontsize=9, y=1.0, pad=3)
+    x0 = 1 - (right - 0.2) / size[0]
+    _energy_bar(fig, axes, norm, cax=fig.add_axes((x0, bottom / size[1], 0.14 / size[0], 1 - (bottom + top) / size[1])))
     fig.suptitle(f"{result.vehicle} — {result.scenario['name']}, {result.scenario['speed [m/s]'] * 3.6:.1f} km/h, "
-                 f"{result.barrier['description']}: deformation sequence", fontsize=11, y=1 - 0.08 / size[1], va="top")
-    return _save(fig, path)
+                 f"{result.barrier['description']}: deformation sequence", fontsize=10, y=1 - 0.08 / size[1],
+                 va="top")
+    return page.save(fig, path)
 
 
 def animation(result: CrashResult, vehicle: Vehicle, path: Path, fps: int = 20, every: int = 2) -> Path:
     """Animated GIF of the side and top views over every ``every``-th recorded pose."""
     motion = _Motion(result, vehicle)
     norm = _energy_norm(motion)
-    fig = figure(figsize=(8, 5), layout="constrained")
+    fig = page.figure(8, 5, layout="constrained")
     axes = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": _heights(motion)})
     views = [_View(ax, motion, axis, norm) for ax, (_, axis, _) in zip(axes, VIEWS)]
     for ax, (title, _, label) in zip(axes, VIEWS):
@@ -213,16 +224,40 @@ def animation(result: CrashResult, vehicle: Vehicle, path: Path, fps: int = 20, 
     return Path(path)
 
 
-def _labels(ax, points: np.ndarray, names: list[str], middle: float) -> None:
-    """Label points, one label per coincident group with the names stacked; labels point away from ``middle``."""
+OFFSETS = [(dx, dy) for r in (5, 12, 22, 34) for dx, dy in ((r, r), (r, -r), (-r, r), (-r, -r), (0, r + 4),
+                                                                 (0, -r - 4))]  # [pt] tried in turn
+
+
+def _labels(ax, points: np.ndarray, names: list[str]) -> None:
+    """Label points, one label per coincident group with the names joined; each label at the first of
+    :data:`OFFSETS` where it overlaps no label placed before it (else where it overlaps least)."""
     groups: dict[tuple, list[str]] = {}
     for p, n in zip(np.round(points, 3), names):
         groups.setdefault(tuple(p), []).append(n)
+    ax.apply_aspect()  # the view where it will be drawn (equal aspect moves it)
+    renderer = ax.figure.canvas.get_renderer()
+    placed: list = []
     for p, ns in groups.items():
-        up = p[1] < middle
-        ax.annotate("\n".join(ns), p, xytext=(4, 4 if up else -4), textcoords="offset points", fontsize=6.5,
-                    va="bottom" if up else "top", zorder=7,
-                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+        best = None
+        for dx, dy in OFFSETS:
+            ann = ax.annotate("\n".join(ns), p, xytext=(dx, dy), textcoords="offset points", fontsize=6.5,
+                              ha="left" if dx > 0 else "right" if dx < 0 else "center",
+                              va="bottom" if dy > 0 else "top", zorder=7, arrowprops={"arrowstyle": "-", "lw": 0.5,
+                                                                                        "color": "0.3"},
+                              bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85})
+            box = ann.get_window_extent(renderer).expanded(1.05, 1.1)
+            outside = not (ax.bbox.contains(*box.p0) and ax.bbox.contains(*box.p1))
+            hits = sum(box.overlaps(b) for b in placed) + outside
+            if best is not None and hits >= best[0]:
+                ann.remove()
+                continue
+            if best is not None:
+                best[1].remove()
+            best = (hits, ann, box)
+            if hits == 0:
+                break
+        assert best is not None
+        placed.append(best[2])
 
 
 def model_picture(vehicle: Vehicle, path: Path) -> Path:
@@ -233,9 +268,14 @@ def model_picture(vehicle: Vehicle, path: Path) -> Path:
     lo, hi = _limits(np.vstack(parts), wall_x)
     kinds = [k for k in KIND_STYLE if any(j.kind == k for j in vehicle.joints)]
     hinges = {k: np.array([j.location for j in vehicle.joints if j.kind == k]) for k in kinds}
-    fig = figure(figsize=(15, 1.5 * (hi[2] - lo[2] + hi[1] - lo[1]) + 2.2), layout="constrained")
-    grid = fig.add_gridspec(2, 2, width_ratios=[1.45, 1], height_ratios=[hi[2] - lo[2], hi[1] - lo[1]])
-    axes = [fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])]
+    span = hi - lo
+    plot_w = page.WIDTH - 0.9  # [in] the views' width
+    heights = [plot_w * span[2] / span[0], plot_w * span[1] / span[0], 3.2]  # side, top, 3-D [in]
+    size = (page.WIDTH, min(sum(heights) + 2.4, page.A4[1]))
+    fig = page.figure(*size)
+    grid = fig.add_gridspec(3, 1, height_ratios=heights, left=0.7 / size[0], right=1 - 0.2 / size[0],
+                            bottom=1.05 / size[1], top=1 - 0.45 / size[1], hspace=0.45 * 3 / sum(heights) * 2)
+    axes = [fig.add_subplot(grid[0]), fig.add_subplot(grid[1])]
     for ax, (title, axis, label) in zip(axes, VIEWS):
         cols = [0, axis]
         for z, i in enumerate(_depth_order(parts, axis)):
@@ -243,75 +283,86 @@ def model_picture(vehicle: Vehicle, path: Path) -> Path:
                                  zorder=2 + z / len(parts)))
         for kind, pts in hinges.items():
             marker, color = KIND_STYLE[kind]
-            ax.scatter(pts[:, 0], pts[:, axis], marker=marker, c=color, s=40, edgecolors="k", linewidths=0.5,
+            ax.scatter(pts[:, 0], pts[:, axis], marker=marker, c=color, s=30, edgecolors="k", linewidths=0.5,
                        zorder=4, label=f"{kind} joint")
         if vehicle.contacts:
             pts = np.array([c.point for c in vehicle.contacts])
-            ax.scatter(pts[:, 0], pts[:, axis], c="tab:cyan", s=14, edgecolors="k", linewidths=0.5, zorder=5,
+            ax.scatter(pts[:, 0], pts[:, axis], c="tab:cyan", s=12, edgecolors="k", linewidths=0.5, zorder=5,
                        label="wall contact")
-        if vehicle.accelerometers:
-            pts = np.array([a.point for a in vehicle.accelerometers])
-            ax.scatter(pts[:, 0], pts[:, axis], marker="^", c="gold", s=30, edgecolors="k", linewidths=0.6,
-                       zorder=6, label="accelerometer")
-            _labels(ax, pts[:, cols], [a.name for a in vehicle.accelerometers], (lo[axis] + hi[axis]) / 2)
         if wall_x is not None:
             _wall(ax, wall_x, hi[0])
-        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[axis], hi[axis]), aspect="equal", ylabel=label)
-        ax.set_title(title, fontsize=10)
+        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[axis], hi[axis]), aspect="equal", ylabel=label, xlabel="x [m]")
+        ax.set_title(title, fontsize=9, pad=3)
+        ax.tick_params(labelsize=7)
         ax.grid(alpha=0.25, lw=0.5)
-    axes[1].set_xlabel("x [m]")
-    ax3 = fig.add_subplot(grid[:, 1], projection="3d")
+        if vehicle.accelerometers:
+            pts = np.array([a.point for a in vehicle.accelerometers])
+            ax.scatter(pts[:, 0], pts[:, axis], marker="^", c="gold", s=26, edgecolors="k", linewidths=0.6,
+                       zorder=6, label="accelerometer")
+    for ax, (_, axis, _) in zip(axes, VIEWS):  # labelled once the views are in place
+        if vehicle.accelerometers:
+            pts = np.array([a.point for a in vehicle.accelerometers])
+            _labels(ax, pts[:, [0, axis]], [a.name for a in vehicle.accelerometers])
+    ax3 = fig.add_subplot(grid[2], projection="3d")
     for b in vehicle.bodies:
         if b.mesh is not None:
             ax3.plot_trisurf(*b.mesh.vertices.T, triangles=b.mesh.faces, color=BODY_FACE, edgecolor="none",
                              alpha=0.55, shade=True)
     for kind, pts in hinges.items():
         marker, color = KIND_STYLE[kind]
-        ax3.scatter(*pts.T, marker=marker, c=color, s=30, edgecolors="k", linewidths=0.4, depthshade=False)
-    ax3.set_box_aspect(hi - lo, zoom=1.3)
+        ax3.scatter(*pts.T, marker=marker, c=color, s=22, edgecolors="k", linewidths=0.4, depthshade=False)
+    ax3.set_box_aspect(span, zoom=1.7)
     ax3.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]))
     ax3.view_init(elev=22, azim=-125)
-    ax3.tick_params(labelsize=6, pad=0)
-    ax3.set_title("3-D view (x, y, z in m)", fontsize=10)
+    ax3.tick_params(labelsize=5, pad=0)
+    ax3.set_title("3-D view (x, y, z in m)", fontsize=9)
     handles, names = axes[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside lower center", ncol=min(len(names), 5), fontsize=8)
+    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 4), fontsize=7.5)
     fig.suptitle(f"{vehicle.name}: {len(vehicle.bodies)} bodies, {len(vehicle.joints)} joints, "
-                 f"{len(vehicle.contacts)} wall contacts, {vehicle.mass:.0f} kg", fontsize=11)
-    return _save(fig, path)
+                 f"{len(vehicle.contacts)} wall contacts, {vehicle.mass:.0f} kg", fontsize=10, y=1 - 0.1 / size[1],
+                 va="top")
+    return page.save(fig, path)
 
 
 def load_paths(result: CrashResult, path: Path) -> Path:
-    """Wall impulse share per load path (bars) and wall impulse per load cell (heat map) [kN·s]."""
+    """Wall impulse share per load path (bars) and wall impulse per load cell at the cells' y and z
+    across the barrier face (heat map) [kN·s]."""
     shares = result.summary["wall impulse share per load path [%]"]
     total = result.summary["barrier impulse [N*s]"] / 1e3
     impulse = result.cell_impulse / 1e3
-    rows, cols = impulse.shape
-    fig = figure(figsize=(13, 4.6), layout="constrained")
-    ax, ax2 = fig.subplots(1, 2, width_ratios=[1, 2.1])
+    edges = result.summary.get("load cell edges [mm]") or {"y": np.arange(impulse.shape[1] + 1),
+                                                           "z": np.arange(impulse.shape[0] + 1)}
+    y, z = np.asarray(edges["y"]), np.asarray(edges["z"])
+    fig = page.figure(page.WIDTH, 2.2 + 0.3 * len(shares) + 8.0 * (z[-1] - z[0]) / (y[-1] - y[0]),
+                      layout="constrained")
+    ax, ax2 = fig.subplots(2, 1, height_ratios=[0.3 * max(len(shares), 2), 6.5 * (z[-1] - z[0]) / (y[-1] - y[0])])
     names = sorted(shares, key=shares.get)
     values = [shares[n] for n in names]
     bars = ax.barh(names, values, color="tab:blue")
-    ax.bar_label(bars, [f"{v:.1f} %  ({v * total / 100:.2f} kN·s)" for v in values], fontsize=8, padding=3)
-    ax.set_xlim(0, max(max(values, default=0) * 1.6, 1.0))
+    ax.bar_label(bars, [f"{v:.1f} %  ({v * total / 100:.2f} kN·s)" for v in values], fontsize=7, padding=3)
+    ax.set_xlim(0, max(max(values, default=0) * 1.5, 1.0))
     ax.set_xlabel("share of the wall impulse [%]")
-    ax.set_title("wall impulse per load path (contact group)", fontsize=10)
+    ax.set_ylabel("load path (contact group)")
+    ax.tick_params(labelsize=7)
+    ax.set_title("wall impulse per load path", fontsize=9)
     ax.grid(axis="x", alpha=0.3)
-    im = ax2.imshow(impulse, origin="lower", cmap="Reds", vmin=0, aspect="equal")
+    im = ax2.pcolormesh(y, z, impulse, cmap="Reds", vmin=0, edgecolors="0.7", linewidth=0.4)
     top = max(float(impulse.max()), 1e-9)
     for (r, c), v in np.ndenumerate(impulse):
-        ax2.text(c, r, f"{v:.2f}", ha="center", va="center", fontsize=8,
+        ax2.text((y[c] + y[c + 1]) / 2, (z[r] + z[r + 1]) / 2, f"{v:.2f}", ha="center", va="center", fontsize=6.5,
                  color="white" if v > 0.6 * top else "k" if v > 0 else "0.65")
-    ax2.set_xticks(range(cols), [f"{c + 1}" for c in range(cols)])
-    ax2.set_yticks(range(rows), [f"{r + 1}" for r in range(rows)])
-    ax2.set_xlabel("column (−y → +y)")
-    ax2.set_ylabel("row (bottom → top)")
+    ax2.set_aspect("equal")
+    ax2.set_xticks(y, [f"{v:.0f}" for v in y], fontsize=6.5, rotation=90 if len(y) > 8 else 0)
+    ax2.set_yticks(z, [f"{v:.0f}" for v in z], fontsize=6.5)
+    ax2.set_xlabel("y across the barrier face [mm] (cell edges)")
+    ax2.set_ylabel("z [mm] (cell edges)")
     outside = np.trapezoid(result["barrier force outside cells [N]"], result.time) / 1e3
     where = {"odb": " on the wall behind the honeycomb", "moving_barrier": " on the trolley's face",
              "vehicle": " between the two cars' fronts", "pole": " along the car's front (the pole's load)"}.get(
         result.barrier["type"], "")
-    ax2.set_title(f"impulse per load cell{where} [kN·s] — total {total:.2f} kN·s, {outside:.2f} kN·s outside the "
-                  "cells", fontsize=10)
+    ax2.set_title(f"impulse per load cell{where} [kN·s]: total {total:.2f} kN·s, {outside:.2f} kN·s outside the "
+                  "cells", fontsize=9)
     fig.colorbar(im, ax=ax2, label="impulse [kN·s]", shrink=0.8)
     fig.suptitle(f"{result.vehicle} — {result.scenario['name']}, {result.scenario['speed [m/s]'] * 3.6:.1f} km/h, "
-                 f"{result.barrier['description']}: load paths", fontsize=11)
-    return _save(fig, path)
+                 f"{result.barrier['description']}: load paths", fontsize=10)
+    return page.save(fig, path)

@@ -61,6 +61,7 @@ class Curve:
     name: str
     x: np.ndarray
     f: np.ndarray
+    unit: str = ""  # the input table's deformation unit ("mm", "deg"), for the pictures
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "x", np.asarray(self.x, dtype=float))
@@ -85,7 +86,7 @@ class Curve:
         return float(self.f[0]), self.x.copy(), dk
 
     def scaled(self, xf: float, ff: float, name: str | None = None) -> Curve:
-        return Curve(name or self.name, self.x * xf, self.f * ff)
+        return Curve(name or self.name, self.x * xf, self.f * ff, self.unit)
 
 
 @dataclass(frozen=True, eq=False)
@@ -468,7 +469,7 @@ def in_series(a: HingeLaw, b: HingeLaw | None = None, crush: tuple[tuple[float, 
     tails = [p[2] for p in parts]
     tail = 1.0 / sum(1.0 / t for t in tails) if all(t > 0 for t in tails) and np.isfinite(x[-1]) else 0.0
     k = 1.0 / sum(1.0 / law.unloading_stiffness for law in (a, b) if law is not None)
-    curve = Curve(f"{a.curve.name}+{b.curve.name if b is not None else 'crush'}", x, f)
+    curve = Curve(f"{a.curve.name}+{b.curve.name if b is not None else 'crush'}", x, f, a.curve.unit)
     k = max(k, curve.steepest)
     damping = a.damping if b is None else (a.damping * b.damping / (a.damping + b.damping) if a.damping and
                                            b.damping else 0.0)

@@ -1,4 +1,4 @@
-"""Model versus reference: error measures, ISO/TS 18571 rating, pulse figures side by side, overlays.
+"""Model versus reference: error measures, ISO/TS 18571 rating, pulse figures side by side.
 
 Measures are computed in SI units on the common time window of the two traces (the
 reference up to its ``valid_until``), both linearly resampled onto one 10 kHz grid
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import re
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,6 +21,7 @@ from .result import CrashResult
 from .trace import Trace
 
 ISO_DT = 1e-4  # ISO/TS 18571 sample interval [s] (10 kHz)
+ISO_CORRIDORS = (0.05, 0.5)  # ISO/TS 18571 inner and outer corridor half-widths, of the reference's max |y|
 PULSE_KEYS = ("peak [g]", "time of peak [s]", "delta-v [m/s]", "time to zero velocity [s]",
               "dynamic crush [m]", "rebound velocity [m/s]", "OLC [g]")
 
@@ -311,49 +311,3 @@ def _mr(p: dict, key: str, f: float = 1.0, fmt: str = ".1f") -> str:
 
 def slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "channel"
-
-
-def plot_overlay(model: Trace, reference: Trace, path: str | Path, *, cfc: int | None = 60,
-                 scores: dict | None = None, title: str | None = None) -> Path:
-    """One PNG: model and reference (SI, valid part, filtered as compared) over time [ms]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    m, r = prepare(model, reference, cfc)
-    scale, unit = (1 / signals.G, "g") if m.quantity == "acceleration" else (1.0, m.unit)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    turned = " (sign into the model's y left, z up)" if r.source.get("frame") != reference.source.get("frame") else ""
-    ax.plot(r.time * 1e3, r.values * scale, "k", lw=1.5, label=f"reference {reference.name}{turned}")
-    ax.plot(m.time * 1e3, m.values * scale, "C3", lw=1.2, label=f"model {model.name}")
-    if reference.valid_until is not None:
-        ax.axvline(reference.valid_until * 1e3, color="0.5", ls=":", label="reference valid until")
-    ax.set_xlabel("time [ms]")
-    ax.set_ylabel(f"{m.quantity} [{unit}]" + (f" ({m.filter_class})" if m.filter_class else ""))
-    text = title or f"{model.name} vs {reference.name}"
-    if scores:
-        text += "\nISO 18571 R {overall R:.3f} (corridor {corridor:.2f}, phase {phase:.2f}, magnitude " \
-                "{magnitude:.2f}, slope {slope:.2f})".format(**scores)
-    ax.set_title(text, fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def plot_overlays(model_traces, reference: dict[str, Trace], mapping: dict[str, str], out_dir: str | Path, *,
-                  comparison: dict[str, dict] | None = None, cfc: int | None = 60, prefix: str = "") -> list[Path]:
-    """Overlay PNGs ``<prefix><model channel>.png`` per mapped channel into ``out_dir``."""
-    if not isinstance(model_traces, dict):
-        model_traces = traces_from_result(model_traces)
-    paths = []
-    for name, ref in mapping.items():
-        m, r = pick_channel(model_traces, name, "model"), pick_channel(reference, ref, "reference")
-        scores = (comparison or {}).get(name, {}).get("ISO 18571")
-        paths.append(plot_overlay(m, r, Path(out_dir) / f"{prefix}{slug(name)}.png", cfc=cfc, scores=scores))
-    return paths

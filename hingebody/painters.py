@@ -35,6 +35,15 @@ def _energies(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gi
     charts.energies(result, folder / "energy.png")
 
 
+def _barrier_force(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
+    from . import charts
+    from .readers.runfolder import traces_from_result
+    from .result import CRUSH
+    charts.barrier_force({result.vehicle: traces_from_result(result, ["barrier force [N]", f"{CRUSH} [m]"])},
+                         folder / "barrier_force.png", title=f"{result.vehicle} — {result.scenario['name']}, "
+                         f"{result.scenario['speed [m/s]'] * 3.6:.1f} km/h: barrier force")
+
+
 def _load_paths(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
     from . import drawings
     drawings.load_paths(result, folder / "load_paths.png")
@@ -50,11 +59,11 @@ def _animation(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, g
     drawings.animation(result, vehicle, folder / "animation.gif")
 
 
-SHEET_PANELS = 30  # hinge panels per sheet (matplotlib is not imported here: the painters load it)
+SHEET_PANELS = 12  # hinge panels per sheet, 3 × 4 on an A4 page (matplotlib is not imported here)
 # drawing time [s] of each picture on 2 GHz-class cores (GCM: a hinge sheet 0.12 s and 0.037 s a
 # panel, the sequence 0.16 s a frame; scripts/bench_out.py), only to share the pictures out evenly
 SHEET, PANEL, FRAME = 0.12, 0.037, 0.16
-COST: dict[Callable, float] = {_pulses: 0.25, _energies: 0.17, _load_paths: 0.37, _animation: 10.0}
+COST: dict[Callable, float] = {_pulses: 0.3, _energies: 0.2, _barrier_force: 0.2, _load_paths: 0.4, _animation: 10.0}
 PARTS = 2  # painters
 
 
@@ -65,7 +74,7 @@ def split(result: CrashResult, frames_ms, gif: bool, parts: int = PARTS) -> list
     panels = len(hinge_panels(result))
     n = max(1, -(-panels // SHEET_PANELS))
     jobs = [(_hinge_sheet(k), SHEET + PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
-    jobs += [(f, COST[f]) for f in (_pulses, _energies, _load_paths)]
+    jobs += [(f, COST[f]) for f in (_pulses, _energies, _barrier_force, _load_paths)]
     if frames_ms:
         jobs.append((_sequence, FRAME * (1 + len(frames_ms))))
     if gif:

@@ -25,6 +25,8 @@ if TYPE_CHECKING:
 FULL_WALL = {"type": "rigid_wall", "description": "full-width rigid wall"}  # a scenario without a barrier
 
 
+CRUSH = "CoG displacement x"  # the car's CoG travel along x from t = 0: the force–crush chart's abscissa
+
 @dataclass
 class RawRun:
     """Traces at every solver step, as the engine recorded them."""
@@ -194,6 +196,15 @@ def _cells(vehicle: Vehicle, sc: Scenario, raw: RawRun, barrier: Placed | None =
     return grid, outside
 
 
+def _cell_edges(sc: Scenario) -> dict[str, list[float]]:
+    """The load cells' edges across the barrier's face (y, from -y) and up it (z) [mm], as :func:`_cells` bins."""
+    rows, cols = sc.cells
+    h, w = sc.cell_size
+    y0, z0 = sc.cell_origin
+    return {"y": [1e3 * (y0 - cols * w / 2 + i * w) for i in range(cols + 1)],
+            "z": [1e3 * (z0 + i * h) for i in range(rows + 1)]}
+
+
 def _impulse_shares(vehicle: Vehicle, dofs: list, raw: RawRun, dt: float) -> dict[str, float]:
     """Share of the wall impulse carried by each contact group (load path) [%]."""
     idx = [i for i, d in enumerate(dofs) if d.contact]
@@ -222,6 +233,9 @@ def build_result(vehicle: Vehicle, sc: Scenario, dofs: list, bank: LawBank, wall
     barrier = grid.sum(axis=(1, 2)) + outside
     ch["barrier force [N]"] = barrier[out]
     ch["barrier force CFC60 [N]"] = _filtered(barrier, dt, 60)[out]
+    mass = np.array([b.mass for b in own.bodies])  # the car's bodies come first
+    cog = raw.body_pos[:, :len(mass), 0] @ mass / mass.sum()
+    ch[f"{CRUSH} [m]"] = (cog - cog[0])[out]
     ch["barrier force outside cells [N]"] = outside[out]
     if raw.friction is not None:
         ch["barrier friction force [N]"] = raw.friction.sum(axis=1)[out]
@@ -257,6 +271,7 @@ def build_result(vehicle: Vehicle, sc: Scenario, dofs: list, bank: LawBank, wall
         "Jacobian updates": raw.solver_stats["Jacobian updates"],
         "repeated solves (hinge changed its piece)": raw.solver_stats["repeated solves (hinge changed its piece)"],
         "output sample rate [Hz]": 1.0 / (dt * every), "wall x [m]": wall_x,
+        "load cell edges [mm]": _cell_edges(sc),
         "engine": raw.solver_stats.get("engine"),
     }
     if placed is not None and not placed.barrier.default:

@@ -265,11 +265,13 @@ def _read_curve_file(path: Path, name: str) -> tuple[Curve, str]:
                 raise w.error(col, "empty cell")
         xs.append(_cell(w, row, units, xcol, xdim))
         fs.append(_cell(w, row, units, ycol, ydim))
-    return _checked_curve(where, name, xs, fs), "rotational" if xdim == "angle" else "translational"
+    unit = rows[0][2].get(xcol) or ("rad" if xdim == "angle" else "m")
+    return _checked_curve(where, name, xs, fs, unit=unit), "rotational" if xdim == "angle" else "translational"
 
 
-def _checked_curve(where: _Where, name: str, xs: list[float], fs: list[float], key: str | None = None) -> Curve:
-    """The curve ``name``; errors name ``key`` (default: the curve name)."""
+def _checked_curve(where: _Where, name: str, xs: list[float], fs: list[float], key: str | None = None, *,
+                   unit: str = "") -> Curve:
+    """The curve ``name`` (its deformation given in ``unit``); errors name ``key`` (default: the curve name)."""
     x, f = np.asarray(xs, dtype=float), np.asarray(fs, dtype=float)
     key = key or name
     if len(x) < 1:
@@ -285,7 +287,7 @@ def _checked_curve(where: _Where, name: str, xs: list[float], fs: list[float], k
                                 "the negative direction has its own curve (curve_neg)")
     if f.max(initial=0.0) > RANGES["force"][1]:
         raise where.error(key, f"force {f.max():g} is out of range; allowed: {RANGES['force'][2]}")
-    return Curve(name, x, f)
+    return Curve(name, x, f, unit)
 
 
 def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str]]:
@@ -317,7 +319,8 @@ def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str
             raise w.error(f"{key}.units", str(e)) from None
         xs = [_num(w, f"{key}.points", p[0], xdim) * fx for p in pts]
         fs = [_num(w, f"{key}.points", p[1], ydim) * fy for p in pts]
-        curves[name] = (_checked_curve(w, name, xs, fs, key), "rotational" if xdim == "angle" else "translational")
+        kind = "rotational" if xdim == "angle" else "translational"
+        curves[name] = (_checked_curve(w, name, xs, fs, key, unit=units[0]), kind)
     return curves
 
 

@@ -114,10 +114,9 @@ def main() -> None:
     vehicle = Path(args.vehicle).resolve()
     shown = str(vehicle.relative_to(ROOT)) if vehicle.is_relative_to(ROOT) else str(vehicle)
     figures: dict = {"vehicle": shown, "scenario": args.scenario, "factors": s.tolist(), "groups": {}}
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, len(GROUPS), figsize=(4 * len(GROUPS), 6), sharex=True)
+    from hingebody import page
+    fig = page.figure(page.WIDTH, 6.5, layout="constrained")
+    axes = fig.subplots(2, len(GROUPS), sharex=True, squeeze=False)
     for j, g in enumerate(GROUPS):
         row = {}
         for name, ax in (("F (Eq. 3.1) [g]", axes[0, j]), ("f_vel [m/s]", axes[1, j])):
@@ -129,10 +128,12 @@ def main() -> None:
                          "curvature at 1": curv, "fd step": fd_step(noise, curv)}
             ax.plot(s, y, "o", ms=3, label="model")
             ax.plot(s, fit, "-", lw=1, label=f"local cubic fit; noise {noise:.2g}")
-            ax.set_title(f"{g}: {name}", fontsize=9)
-            ax.legend(fontsize=7)
+            ax.set_title(f"{g}: {name}", fontsize=8)
+            ax.set_ylabel(f"{name}\n(a sum over the samples:\ngrows with the sample rate)", fontsize=7)
+            ax.tick_params(labelsize=7)
+            ax.legend(fontsize=6)
         figures["groups"][g] = row
-        axes[1, j].set_xlabel("scale factor")
+        axes[1, j].set_xlabel("scale factor [–]", fontsize=8)
     steps = [r["F (Eq. 3.1) [g]"]["fd step"] for r in figures["groups"].values()]
     figures["fd_step"] = max(1e-3, float(np.max(steps)))
     figures["noise"] = {g: r["F (Eq. 3.1) [g]"]["relative noise"] for g, r in figures["groups"].items()}
@@ -140,10 +141,9 @@ def main() -> None:
                             "groups (at least 1e-3) serves them all: a larger step than a group's optimum "
                             "only adds truncation error, a smaller one amplifies noise")
     fig.suptitle(f"{Path(args.vehicle).name} / {args.scenario}: objective along each group's factor "
-                 f"(reference: all factors 0.9)")
-    fig.tight_layout()
+                 f"(reference: all factors 0.9)", fontsize=9)
     args.out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out / "noise_study.png", dpi=90)
+    page.save(fig, args.out / "noise_study.png")
     (args.out / "noise_study.json").write_text(json.dumps(figures, indent=2))
     print(f"{'group':<16} {'F noise':>10} {'rel.':>9} {'Moré-Wild':>10} {'F curv.':>10} {'h(F)':>9} "
           f"{'f_vel noise':>12} {'h(f_vel)':>9}")

@@ -1,4 +1,5 @@
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -80,3 +81,77 @@ def toy_strategy():
         yield ToyOptions, calls
     finally:
         del strategies.REGISTRY["toy"]
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """Every picture saved while the test runs: {file name: (figure, path)}, through the one saver."""
+    from hingebody import page
+    figures: dict = {}
+    save = page.save
+
+    def keep(fig, path, **kw):
+        out = save(fig, path, **kw)
+        figures[Path(path).name] = (fig, out)
+        return out
+    monkeypatch.setattr(page, "save", keep)
+    return figures
+
+
+UNIT = re.compile(r"\[[^\]]+\]")
+COUNT = re.compile(r"^(SQP )?(simulations?|iteration|generation)\b")  # numbers of things: no unit
+
+
+def _numeric(tick: str) -> bool:
+    bare = re.sub(r"\\mathdefault|[${}]", "", tick).replace("−", "-").replace("×", "")
+    return "^" in bare or re.fullmatch(r"[-+]?[0-9.,]+([eE][-+]?\d+)?", bare.strip()) is not None
+
+
+def _draws(artist) -> bool:
+    """Whether ``artist`` (a legend entry's) puts anything on the page."""
+    import numpy as np
+    from matplotlib.collections import Collection
+    from matplotlib.lines import Line2D
+    if isinstance(artist, Line2D):
+        x, y = (np.asarray(v, dtype=float) for v in artist.get_data())
+        return bool(np.isfinite(x).any() and np.isfinite(y).any()) and artist.get_visible()
+    if isinstance(artist, Collection):
+        paths = artist.get_paths()
+        offsets = artist.get_offsets()
+        return bool(len(offsets) if type(artist).__name__ == "PathCollection" else
+                    any(len(p.vertices) for p in paths))
+    return artist.get_window_extent().width > 0 or artist.get_window_extent().height > 0
+
+
+def readable(fig, png: Path | None = None, name: str = "") -> None:
+    """What a reader of a report needs, checked (not pixel for pixel): within A4 at 150 dpi, every
+    numeric axis that carries data labelled with a unit, every legend entry drawing something."""
+    from PIL import Image
+    w, h = fig.get_size_inches()
+    assert w <= 8.27 + 1e-9 and h <= 11.69 + 1e-9, f"{name}: {w:.2f} × {h:.2f} in is larger than A4"
+    if png is not None:
+        px = Image.open(png).size
+        assert px[0] <= 8.27 * 150 + 1 and px[1] <= 11.69 * 150 + 1, f"{name}: {px} px beyond A4 at 150 dpi"
+    fig.canvas.draw()
+    artists: dict = {}
+    for ax in fig.axes:
+        for artist, label in zip(*ax.get_legend_handles_labels()):
+            artists.setdefault(label, []).append(artist)
+        if not ax.get_visible() or ax.name == "3d" or not (ax.lines or ax.collections or ax.patches or ax.images):
+            continue
+        for axis, label in ((ax.xaxis, ax.get_xlabel()), (ax.yaxis, ax.get_ylabel())):
+            ticks = [t.get_text() for t in axis.get_ticklabels() if t.get_visible() and t.get_text()]
+            if not axis.get_visible() or not ticks:
+                continue  # no tick labels: it shares a labelled axis
+            where = f"{name}: axes {ax.get_title()!r}"
+            assert "1e-12" not in label, f"{where}: {label!r}"
+            if all(_numeric(t) for t in ticks):
+                assert UNIT.search(label) or COUNT.match(label), f"{where}: numeric axis labelled {label!r}, no unit"
+            else:
+                assert label.strip(), f"{where}: an axis of categories without a label"
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None] + list(fig.legends)
+    for legend in legends:
+        for text in legend.get_texts():
+            t = text.get_text()
+            assert t.strip(), f"{name}: an empty legend entry"
+            assert any(_draws(a) for a in artists.get(t, [])), f"{name}: legend entry {t!r} draws nothing"

@@ -31,7 +31,7 @@ from hingebody.identification.ratings import attainable, ratings
 from hingebody.readers import traces_from_result
 from hingebody.runfolder import write_run
 
-from .conftest import ROOT, kill_after_lines, needs_10146
+from .conftest import ROOT, kill_after_lines, needs_10146, readable
 
 sys.path.insert(0, str(ROOT / "scripts" / "fe_reference"))
 from derive import CONDITION_1  # noqa: E402  the stored FE trace the tube's crush curve comes from
@@ -615,3 +615,35 @@ def test_a_strategy_registered_in_a_test_identifies_from_the_spec_and_the_api(fa
     res = identify(problem, method="global", search=SearchOptions(strategy=options_cls(points=5), polish=1, rounds=1),
                    workers=2, report=False)
     assert res["global"]["strategy"] == "toy" and res["global"]["message"] == "toy" and calls == [6]
+
+
+def test_the_identifications_pictures_are_readable_and_show_its_phases(far, krash5, drawn, tmp_path):
+    """The global run's pictures redrawn from its folder: within A4 at 150 dpi, axes with units,
+    legend entries that draw something; the history shows every simulation of history.csv with the
+    screen phase and the polishes shaded; candidates.png has no entry for basins it does not draw;
+    the reference (a run folder) has a barrier force, so the identification has barrier_force.png."""
+    from hingebody.identification import plots
+    _, problem, _, glob, out = far
+    plots.plot_history(glob, tmp_path / "objective_history.png", problem, out / "history.csv")
+    plots.plot_candidates(glob, problem, out / "history.csv", tmp_path / "candidates.png")
+    model = hb.CrashModel(krash5)
+    initial, identified = model.run(glob.x0), model.run(glob.x)
+    for a, t in problem.targets.items():
+        plots.plot_accelerometer(a, t, initial, identified, problem, tmp_path / f"model_vs_reference_{a}.png",
+                                 glob.get("ratings"))
+    plots.accelerometer_sheet(problem, initial, identified, tmp_path / "model_vs_reference.png", glob.get("ratings"))
+    plots.plot_curves(problem, glob.x, tmp_path / "hinge_curves.png")
+    for name, (fig, png) in drawn.items():
+        readable(fig, png, name)
+    history = drawn["objective_history.png"][0]
+    with open(out / "history.csv") as fh:
+        rows = sum(1 for _ in fh) - 1
+    assert len(history.axes[0].lines[0].get_xdata()) == rows
+    legend = [t.get_text() for t in history.legends[0].get_texts()]
+    assert "global phase (screen)" in legend and "SQP polish" in legend
+    candidates = [t.get_text() for t in drawn["candidates.png"][0].legends[0].get_texts()]
+    assert any(t.startswith("basins") for t in candidates) == (len(glob.basins) > 1)
+    if "ratings" in glob:
+        r = glob["ratings"]["identified"]["cg"]["overall R"]
+        assert f"{r:.3f}" in drawn["model_vs_reference_cg.png"][0].axes[0].get_title()
+    assert (out / "barrier_force.png").is_file() and (out / "model_vs_reference.png").is_file()

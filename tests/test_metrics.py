@@ -17,8 +17,8 @@ from hingebody.metrics import (
     format_table,
     iso18571,
     normalised_l2,
-    plot_overlays,
 )
+from hingebody.overlays import plot_overlays
 from hingebody.readers import read_ev5
 from hingebody.trace import SAE_J211, Trace
 

@@ -6,6 +6,8 @@ import hingebody as hb
 from hingebody import drawings
 from hingebody.drawings import _Motion
 
+from .conftest import VEHICLES, readable
+
 
 @pytest.fixture(scope="module")
 def frame3d(vehicles_dir):
@@ -41,8 +43,9 @@ def test_deformation_sequence_shows_motion(frame3d, tmp_path):
     differs = np.flatnonzero(np.any(a != b, axis=(0, 2)))  # pixel columns that differ
     assert len(differs) > 0.1 * a.shape[1]
     assert differs.min() > 0.4 * a.shape[1]  # only the second frame column changed
-    four = drawings.deformation_sequence(result, vehicle, [0, 30, 60, 90], tmp_path / "four.png")
-    assert Image.open(four).width > 1.7 * a.shape[1]
+    three = Image.open(drawings.deformation_sequence(result, vehicle, [0, 45, 90], tmp_path / "three.png"))
+    six = Image.open(drawings.deformation_sequence(result, vehicle, [0, 20, 40, 60, 80, 90], tmp_path / "six.png"))
+    assert six.width == three.width == a.shape[1] and six.height > 1.6 * three.height  # a grid, not a strip
 
 
 def test_animation_frames(frame3d, tmp_path):
@@ -59,16 +62,49 @@ def test_animation_frames(frame3d, tmp_path):
 def test_model_picture(frame3d, tmp_path):
     vehicle, _ = frame3d
     img = Image.open(drawings.model_picture(vehicle, tmp_path / "model.png"))
-    assert img.format == "PNG" and img.width > img.height > 400
+    assert img.format == "PNG" and img.height > img.width > 400
     assert len(np.unique(_pixels(img.filename).reshape(-1, 3), axis=0)) > 50  # drawn, not blank
+
+
+def test_the_model_pictures_labels_do_not_overlap(gcm_run, drawn, tmp_path):
+    """The GCM's nine accelerometers, several close together: no two labels cover each other, and
+    each names the accelerometers it points at."""
+    vehicle, _ = gcm_run
+    drawings.model_picture(vehicle, tmp_path / "model.png")
+    fig, png = drawn["model.png"]
+    readable(fig, png, "model.png")
+    for ax in fig.axes[:2]:  # the side and the top view
+        boxes = [t.get_window_extent() for t in ax.texts]
+        names = {n for t in ax.texts for n in t.get_text().split("\n")}
+        assert names == {a.name for a in vehicle.accelerometers}
+        overlaps = [(ax.texts[i].get_text(), ax.texts[j].get_text()) for i in range(len(boxes))
+                    for j in range(i + 1, len(boxes)) if boxes[i].overlaps(boxes[j])]
+        assert not overlaps, f"{ax.get_title()}: {overlaps}"
 
 
 def test_load_paths(frame3d, tmp_path):
     _, result = frame3d
     img = Image.open(drawings.load_paths(result, tmp_path / "loads.png"))
-    assert img.format == "PNG" and img.width > 2 * img.height > 600
+    assert img.format == "PNG" and img.height > img.width / 2 > 300
     red = _pixels(img.filename)
     assert np.count_nonzero((red[..., 0] > 150) & (red[..., 1] < 80)) > 500  # loaded cells in the heat map
+
+
+def test_the_load_cells_sit_at_their_positions_on_the_barrier_in_mm(gcm_run, drawn, tmp_path):
+    """The heat map's cell edges are the scenario's grid: columns of cell_size[1] about cell_origin's y,
+    rows of cell_size[0] up from its z, in mm."""
+    vehicle, result = gcm_run
+    drawings.load_paths(result, tmp_path / "loads.png")
+    fig, png = drawn["loads.png"]
+    readable(fig, png, "load_paths.png")
+    sc = vehicle.scenario()
+    (rows, cols), (h, w), (y0, z0) = sc.cells, sc.cell_size, sc.cell_origin
+    heat = fig.axes[1]
+    ys = [float(t.get_text().replace("−", "-")) for t in heat.get_xticklabels()]
+    zs = [float(t.get_text().replace("−", "-")) for t in heat.get_yticklabels()]
+    np.testing.assert_allclose(ys, 1e3 * (y0 - cols * w / 2 + w * np.arange(cols + 1)), atol=0.5)
+    np.testing.assert_allclose(zs, 1e3 * (z0 + h * np.arange(rows + 1)), atol=0.5)
+    assert "[mm]" in heat.get_xlabel() and "[mm]" in heat.get_ylabel()
 
 
 def _draw(painters, result, folder):
@@ -109,7 +145,8 @@ def test_painters_forked_before_the_crash_draw_what_this_process_draws(frame3d, 
     here = painters_.Painters(vehicle, [0.0, 20.0])
     here.close()  # no painters: draw() draws in this process
     ours = _draw(here, result, tmp_path / "here")
-    assert set(ours) == {"hinges.png", "pulses.png", "energy.png", "load_paths.png", "sequence.png"}
+    assert set(ours) == {"hinges.png", "pulses.png", "energy.png", "barrier_force.png", "load_paths.png",
+                         "sequence.png"}
     assert theirs == ours
 
 
@@ -136,7 +173,7 @@ def test_a_painter_that_died_has_its_part_drawn_here(tmp_path, vehicles_dir):
         pytest.skip("one core: the painters are not forked")
     subprocess.run([sys.executable, "-c", DIED, str(vehicles_dir / "frame3d"), str(tmp_path / "run")], check=True)
     written = {p.name for p in (tmp_path / "run").iterdir()}
-    assert {"hinges.png", "pulses.png", "energy.png", "load_paths.png"} <= written
+    assert {"hinges.png", "pulses.png", "energy.png", "barrier_force.png", "load_paths.png"} <= written
 
 
 def test_unused_painters_end(frame3d):
@@ -209,4 +246,98 @@ def test_pictures_are_shared_out_once_each_and_sheets_counted_as_drawn(gcm_run):
     parts = split(result, [0.0, 50.0], gif=True)
     jobs = [job for part in parts for job in part]
     sheets = -(-len(charts.hinge_panels(result)) // SHEET_PANELS)
-    assert len(parts) == 2 and all(parts) and len(jobs) == len(set(jobs)) == sheets + 5
+    assert len(parts) == 2 and all(parts) and len(jobs) == len(set(jobs)) == sheets + 6
+
+
+def test_every_picture_of_a_run_is_readable_on_a_page(gcm_run, drawn, tmp_path):
+    """simulate --out's pictures of a GCM crash (six sequence frames): within A4 at 150 dpi, axes
+    with units, legend entries that each draw something."""
+    from hingebody import painters
+    vehicle, result = gcm_run
+    for part in painters.split(result, [0, 20, 40, 60, 80, 100], gif=False):
+        for job in part:
+            job(result, vehicle, tmp_path, [0, 20, 40, 60, 80, 100], False)
+    assert {"pulses.png", "energy.png", "barrier_force.png", "load_paths.png", "sequence.png", "hinges_1.png",
+            "hinges_2.png"} <= set(drawn)
+    for name, (fig, png) in drawn.items():
+        readable(fig, png, name)
+    pulses = drawn["pulses.png"][0]
+    assert [ax.get_ylabel().split("\n")[1] for ax in pulses.axes[:3]] == ["CFC60 (raw faint)", "CFC180", "CFC180"]
+
+
+def test_hinge_panels_use_the_tables_units_and_tell_left_right_and_the_curve_apart(gcm_run, drawn, tmp_path):
+    """At most 12 panels to an A4 sheet; the rails' crush in mm and the subframe mount's bending in
+    deg, as their curve tables give them (read here from the files' headers); a pair's left and
+    right paths and the loading curve in three colours, each named in the panel's legend."""
+    from hingebody import charts
+    vehicle, result = gcm_run
+    charts.hinge_paths(result, vehicle, tmp_path / "hinges.png")
+    panels = {ax.get_title(): ax for name in drawn for ax in drawn[name][0].axes if ax.get_visible()}
+    assert max(sum(ax.get_visible() for ax in fig.axes) for fig, _ in drawn.values()) <= 12
+    curves = VEHICLES / "gcm" / "curves"
+    assert (curves / "rail_crush.csv").read_text().splitlines()[0].split(",")[0].endswith("[mm]")
+    assert (curves / "subframe_mount.csv").read_text().splitlines()[0].split(",")[0].endswith("[deg]")
+    rail = panels["rail_crush_L/R (frame)"]
+    assert rail.get_xlabel() == "deformation [mm]" and rail.get_ylabel() == "force [kN]"
+    mount = next(ax for t, ax in panels.items() if t.startswith("subframe_mount:rz"))
+    assert mount.get_xlabel() == "rotation [deg]" and mount.get_ylabel() == "moment [kN·m]"
+    colours = {line.get_label(): line.get_color() for line in rail.lines if not line.get_label().startswith("_")}
+    assert set(colours) == {"rail_crush_L", "rail_crush_R", "loading curve ×1"}
+    assert len(set(colours.values())) == 3
+    # the path in mm: the hinge's largest deformation [m] × 1000
+    x = result.hinges["rail_crush_L"]["deformation [m]"]
+    drawn_x = next(line for line in rail.lines if line.get_label() == "rail_crush_L").get_xdata()
+    assert np.max(drawn_x) == pytest.approx(1e3 * np.max(x))
+
+
+def test_the_force_crush_chart_is_the_barrier_force_over_the_cogs_travel(gcm_run, drawn, tmp_path):
+    """The CoG displacement of the run is the double integral of the barrier force over the car's
+    mass from the impact speed (momentum: the wall is the only force along x), within 0.1 mm."""
+    from hingebody import painters
+    vehicle, result = gcm_run
+    t, force = result.time, result["barrier force [N]"]
+    v = result.scenario["speed [m/s]"] - np.concatenate([[0.0], np.cumsum(0.5 * (force[1:] + force[:-1])
+                                                                          * np.diff(t))]) / vehicle.mass
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    np.testing.assert_allclose(result["CoG displacement x [m]"], x, atol=1e-4)
+    painters._barrier_force(result, vehicle, tmp_path, None, False)
+    fig, png = drawn["barrier_force.png"]
+    readable(fig, png, "barrier_force.png")
+    crush = fig.axes[1]
+    assert crush.get_xlabel() == "CoG displacement x [mm]"
+    assert np.max(crush.lines[0].get_xdata()) == pytest.approx(1e3 * np.max(x), abs=0.2)
+
+
+def test_model_against_reference_names_the_runs_and_shades_the_iso_corridors(gcm_run, drawn, tmp_path):
+    """compare's overlays: the runs in the legend, R and its components in the title as rated, the
+    ISO/TS 18571 corridors ±0.05 and ±0.5 of the reference's largest |a| (computed here from the
+    reference's CFC60 trace), the difference panel, and every channel on one sheet."""
+    from hingebody import overlays
+    from hingebody.metrics import compare
+    from hingebody.readers import traces_from_result
+    vehicle, result = gcm_run
+    softer = traces_from_result(hb.CrashModel(vehicle).run({"frame": 0.8}))
+    mapping = {"B_pillar_bot: acceleration x": "B_pillar_bot: acceleration x",
+               "engine_top: acceleration x": "engine_top: acceleration x"}
+    comparison = compare(result, softer, mapping)
+    files = overlays.plot_overlays(result, softer, mapping, tmp_path, comparison=comparison,
+                                   labels=("gcm nominal", "gcm frame 0.8"))
+    assert [f.name for f in files] == ["B_pillar_bot_acceleration_x.png", "engine_top_acceleration_x.png",
+                                       "all_channels.png"]
+    for name, (fig, png) in drawn.items():
+        readable(fig, png, name)
+    fig = drawn["B_pillar_bot_acceleration_x.png"][0]
+    ax, diff = fig.axes
+    r = comparison["B_pillar_bot: acceleration x"]["ISO 18571"]
+    assert f"R {r['overall R']:.3f}" in ax.get_title() and f"phase {r['phase']:.2f}" in ax.get_title()
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert any(t.startswith("gcm nominal") for t in texts) and any(t.startswith("gcm frame 0.8") for t in texts)
+    ref = softer["B_pillar_bot: acceleration x CFC60"].values
+    peak = np.max(np.abs(ref))
+    for band, width in zip(ax.collections, (0.5, 0.05)):  # outer first
+        v = band.get_paths()[0].vertices[:, 1]
+        assert (v.max() - v.min()) == pytest.approx(np.ptp(ref) + 2 * width * peak, rel=0.02)
+    assert diff.get_ylabel() == "difference [g]" and len(diff.lines) >= 1
+    sheet = drawn["all_channels.png"][0]
+    assert sorted(ax.get_title().split(":")[0] for ax in sheet.axes if ax.get_visible()) == ["B_pillar_bot",
+                                                                                           "engine_top"]

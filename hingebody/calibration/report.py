@@ -14,8 +14,9 @@ from .variants import Calibration
 from ..identification.hybrid import INTRUSION, PEAK, ZERO_VELOCITY
 from ..identification.objective import objective
 from ..files import json_ready
-from ..identification.report import (plot_accelerometer, plot_curves, pyplot, save_figure, table_row, write_result,
-                                     write_whole)
+from .. import page
+from ..identification.plots import accelerometer_sheet, plot_accelerometer, plot_curves
+from ..identification.report import table_row, write_result, write_whole
 
 LABELS = ("uncalibrated", "single", "multi")
 TARGET_KINDS = (PEAK, ZERO_VELOCITY, INTRUSION)
@@ -150,6 +151,7 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
         if initial is not None and optimal is not None:
             for a, t in nominal.targets.items():
                 plot_accelerometer(a, t, initial, optimal, nominal, folder / f"model_vs_reference_{a}.png")
+            accelerometer_sheet(nominal, initial, optimal, folder / "model_vs_reference.png")
 
 
 def tables(res, cal: Calibration) -> str:
@@ -198,9 +200,9 @@ def plot_scatter(res, path: Path) -> Path:
     """Seed 000 Fig. 15: predicted against reference target values, uncalibrated, single- and
     multi-model; validation points filled (R² and its bootstrap interval from them only),
     calibration points hollow."""
-    plt = pyplot()
     targets = list(res["r2"])
-    fig, axes = plt.subplots(len(targets), len(LABELS), figsize=(4.5 * len(LABELS), 4 * len(targets)), squeeze=False)
+    fig = page.figure(page.WIDTH, min(2.9 * len(targets) + 0.8, page.A4[1]), layout="constrained")
+    axes = fig.subplots(len(targets), len(LABELS), squeeze=False)
     for i, t in enumerate(targets):
         for j, lab in enumerate(LABELS):
             ax = axes[i][j]
@@ -217,24 +219,25 @@ def plot_scatter(res, path: Path) -> Path:
             d = res["r2"][t][lab]
             lo, hi = d["R2 95 % interval"]
             name = lab if lab == "uncalibrated" else f"{lab}-model"
-            ax.set_title(f"{name}: R² = {d['R2']:.2f} [{lo:.2f}, {hi:.2f}] (validation)", fontsize=9)
-            ax.set_xlabel(f"reference {t}")
-            ax.set_ylabel(f"substitute {t}")
+            ax.set_title(f"{name}: R² = {d['R2']:.2f}\n[{lo:.2f}, {hi:.2f}] (validation)", fontsize=8)
+            ax.set_xlabel(f"reference {t}", fontsize=7)
+            ax.set_ylabel(f"substitute {t}", fontsize=7)
+            ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-    return save_figure(fig, path)
+    page.legend_outside(fig, axes[0][0], ncol=2)
+    return page.save(fig, path)
 
 
 def plot_generations(res, path: Path) -> Path:
     """The objective of the best point per generation of the phase and SQP iteration, multi- and single-model."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = page.figure(page.WIDTH, 4.5, layout="constrained")
+    ax = fig.subplots()
     for k, (label, rows) in enumerate(res["iterations"].items()):
         ax.plot([r["simulations"] for r in rows], [r["f"] for r in rows], "x--" if label.endswith("polish") else "o-",
                 color=f"C{k // 2}", ms=3, label=label)
     ax.set_xlabel("simulations")
-    ax.set_ylabel("objective Φ* (seed 000 Eq. 28)")
+    ax.set_ylabel("objective Φ* (seed 000 Eq. 28) [–]")
     ax.set_yscale("log")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return save_figure(fig, path)
+    page.legend_outside(fig, ax, ncol=2)
+    return page.save(fig, path)

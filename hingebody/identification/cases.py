@@ -183,7 +183,8 @@ def _write(res: OptimizeResult, cases: Cases, prob: Problem, folder: Path, detai
     """result.json, tables.md, the identified car's vehicle/; with ``details``, the objective history
     and each case's best/ and model-vs-reference plots."""
     from ..runfolder import write_run
-    from .report import plot_accelerometer, plot_history, write_result, write_vehicle, write_whole
+    from .plots import plot_accelerometer, plot_history
+    from .report import write_result, write_vehicle, write_whole
     write_result(res, folder)
     lines = ["# Identification against several cases", "", f"{res.message}", "",
              "F = Σ_c W_c·F_c/N_c (N_c: Eq. 3.1 of a model that carries nothing)", "",

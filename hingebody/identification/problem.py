@@ -53,6 +53,7 @@ class Problem:
     design: dict[str, float] = field(default_factory=dict)  # factors the run multiplies x by (a variant's)
     variables: list[Variable] = field(default_factory=list)  # per label of ``groups``; default each group's force
     fd_kinds: dict[str, float] = field(default_factory=dict)  # relative FD step of a kind, where not fd_step
+    barrier: dict = field(default_factory=dict)  # the reference's barrier force and CoG travel, for the pictures
 
     def __post_init__(self) -> None:
         if not self.variables:
@@ -325,7 +326,14 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
         raise InputError(f"FD steps of kind(s) {', '.join(unknown)}, which no variable has", key="fd_steps")
     return Problem(vehicle, sc, [v.label for v in kinds], lower, upper, targets, w, cons, criterion, step, noise,
                    origin, splits, dict(source or {}), design=dict(args.get("design") or {}), variables=kinds,
-                   fd_kinds=dict(fd_steps or {}))
+                   fd_kinds=dict(fd_steps or {}), barrier=_barrier_traces(reference))
+
+
+def _barrier_traces(reference: dict[str, Trace]) -> dict[str, Trace]:
+    """The reference's ``barrier force`` and ``CoG displacement x`` (a run folder's), where it has a force."""
+    from ..result import CRUSH
+    return {k: reference[k] for k in ("barrier force", CRUSH) if k in reference} if "barrier force" in reference \
+        else {}
 
 
 def _warn_if_made_elsewhere(reference: dict[str, Trace], names: list[str], mapping: dict[str, str],

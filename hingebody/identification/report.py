@@ -5,10 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 
 from ..files import json_ready
-from ..units import G0
 from .optimisers.search import BASIN_BAND
 from .problem import Problem
 
@@ -25,12 +23,33 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
     if optimal is not None:
         from ..runfolder import write_run
         write_run(optimal, problem.vehicle, folder / "best", pictures=True)
-    plot_history(res, folder / "objective_history.png")
+    from .plots import accelerometer_sheet, plot_accelerometer, plot_candidates, plot_curves, plot_history
+    plot_history(res, folder / "objective_history.png", problem, folder / "history.csv")
     plot_candidates(res, problem, folder / "history.csv", folder / "candidates.png")
     if initial is not None and optimal is not None:
         for a, t in problem.targets.items():
-            plot_accelerometer(a, t, initial, optimal, problem, folder / f"model_vs_reference_{a}.png")
+            plot_accelerometer(a, t, initial, optimal, problem, folder / f"model_vs_reference_{a}.png",
+                               res.get("ratings"))
+        accelerometer_sheet(problem, initial, optimal, folder / "model_vs_reference.png", res.get("ratings"))
+        barrier_force_of(problem, {"identified model": optimal, "initial model (x₀)": initial},
+                         folder / "barrier_force.png")
     plot_curves(problem, res["x"], folder / "hinge_curves.png")
+
+
+def barrier_force_of(problem: Problem, runs: dict, path: Path) -> Path | None:
+    """The barrier force of ``runs`` (identified, initial: CrashResults) against the reference's,
+    where the reference has a ``barrier force`` channel (another model's run)."""
+    if not problem.barrier:
+        return None
+    from ..charts import barrier_force
+    from ..result import CRUSH
+    from ..readers import traces_from_result
+    ref = problem.source.get("reference path") or problem.source.get("reference")
+    label = f"reference {Path(str(ref)).name}" if ref else "reference"
+    drawn = {k: traces_from_result(r, ["barrier force [N]", f"{CRUSH} [m]"]) for k, r in runs.items()}
+    first, *others = drawn  # the identified model, the reference, the others: in the charts' colour order
+    return barrier_force({first: drawn[first], label: problem.barrier, **{k: drawn[k] for k in others}}, path,
+                         title=f"{problem.vehicle.name}: barrier force against {label}")
 
 
 def write_vehicle(problem: Problem, res, out: Path) -> Path | None:
@@ -69,14 +88,6 @@ def write_result(res, folder: Path) -> None:
     write_whole(folder / "result.json", json.dumps(json_ready(dict(res)), indent=2) + "\n")
 
 
-def save_figure(fig, path: Path) -> Path:
-    """Lay out, save and close a figure."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    pyplot().close(fig)
-    return path
-
-
 def table_row(cells) -> str:
     """One Markdown table row."""
     return "| " + " | ".join(str(c) for c in cells) + " |"
@@ -92,6 +103,7 @@ def tables(res, problem: Problem) -> str:
               f"forward-difference step {res['fd_step']:g} relative ({res['fd_source']}), noise "
               f"{'not measured' if res['noise'] is None else format(res['noise'], 'g')}."), "",
              "## Errors per accelerometer (seed 001 Eq. 2.1, SI units)", "",
+             _sums_note(problem), "",
              table_row(["accelerometer", "f_acc initial [m/s²]", "f_acc optimal", "f_vel initial [m/s]",
                         "f_vel optimal",
                    "f_disp initial [m]", "f_disp optimal"]), table_row(["---"] * 7)]
@@ -157,6 +169,15 @@ def tables(res, problem: Problem) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _sums_note(problem: Problem) -> str:
+    """What the Eq. 2.1 errors and F are: sums over the samples, so they depend on the sample rate."""
+    n = max((len(t.index) for t in problem.targets.values()), default=0)
+    rate = problem.scenario.sample_rate
+    return (f"f_acc, f_vel and f_disp are sums Σ|reference − model| over the common samples (up to {n}, at "
+            f"{rate:g} Hz), and F (Eq. 3.1: 10⁻⁴ times the weighted sum of the f_acc, in m/s²) with them: they "
+            "grow with the sample rate, so compare them only between runs at one rate.")
+
+
 def _rating_lines(res) -> list[str]:
     """The ISO/TS 18571 table: R initial → identified, the identified components, the attainable fit."""
     if "ratings" not in res:
@@ -172,144 +193,3 @@ def _rating_lines(res) -> list[str]:
                                 f"{c['ceiling']['overall R']:.3f}", f"{100 * c['share above the class']:.0f} %",
                                 f"{100 * c['of the ceiling']:.0f} %"]))
     return lines
-
-
-def pyplot():
-    """matplotlib.pyplot on the Agg backend (no display), imported when a picture is drawn."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def plot_history(res, path: Path) -> Path:
-    """Seed 001 Fig. 9: F and the max violation per iteration of the best start."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax2 = ax.twinx()
-    rows = res["iterations"]
-    it = [r["iteration"] for r in rows]
-    ax.plot(it, [r["f"] for r in rows], "o-", color="C0", label=f"F, start {res['start']}")
-    ax2.semilogy(it, [max(r["max violation"], 1e-12) for r in rows], "x:", color="0.5",
-                 label="max violation (1e-12 = none)")
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("objective F (Eq. 3.1)")
-    ax2.set_ylabel("max constraint violation (relative)")
-    ax.grid(alpha=0.3)
-    fig.legend(fontsize=8, loc="upper right")
-    return save_figure(fig, path)
-
-
-def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | None:
-    """F of every finished simulation against each factor (log F), the polish starts and the basins
-    marked, the answer starred: where the minima lie and how many there are."""
-    import csv
-    with open(history, newline="") as fh:
-        rows = [r for r in csv.DictReader(fh) if r["status"].startswith("ok")]
-    if not rows:
-        return None
-    plt = pyplot()
-    f = np.array([float(r["f"]) for r in rows])
-    cols = min(3, problem.n)
-    nrows = -(-problem.n // cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.3 * nrows), squeeze=False, sharey=True)
-    starts = res.get("global", {}).get("candidates", [])
-    for ax, g in zip(axes.flat, problem.groups):
-        ax.semilogy([float(r[f"x:{g}"]) for r in rows], f, ".", ms=3, color="0.6", label="simulations")
-        ax.semilogy([c["x"][g] for c in starts], [c["fun"] for c in starts], "o", mfc="none", color="C0",
-                    label="polish starts")
-        ax.semilogy([b["x"][g] for b in res["basins"]], [b["fun"] for b in res["basins"]], "s", color="C1",
-                    label="basins")
-        ax.semilogy([res["x"][g]], [max(res["fun"], 1e-12)], "*", ms=12, color="C3", label="identified")
-        ax.set_xlabel(f"factor {g}")
-        ax.grid(alpha=0.3, which="both")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("F (Eq. 3.1)")
-    for ax in list(axes.flat)[problem.n:]:
-        ax.set_visible(False)
-    axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"{problem.vehicle.name}: {len(rows)} simulations ({res['method']})", fontsize=10)
-    return save_figure(fig, path)
-
-
-def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path: Path) -> Path:
-    """Seed 001 Fig. 6/10/12: acceleration, velocity, displacement — reference, initial, optimal
-    (accelerations CFC60, and the reference at the objective's class where that is another)."""
-    plt = pyplot()
-    t = np.asarray(optimal.time)[target.index] * 1e3
-    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
-    rows = (("acceleration x CFC60 [g]", target.standard / G0, "acceleration CFC60 [g]"),
-            ("velocity x [m/s]", target.vel, "velocity CFC180 [m/s]"),
-            ("displacement x [m]", target.disp, "displacement CFC180 [m]"))
-    if target.cfc != 60:
-        axes[0].plot(t, target.acc / G0, "k--", lw=1.0, label=f"reference {target.reference} CFC{target.cfc} "
-                                                               "(the objective's)")
-    for ax, (channel, ref, label) in zip(axes, rows):
-        ax.plot(t, ref, "k", lw=1.6 if target.cfc == 60 or ax is not axes[0] else 0.8,
-                label=f"reference {target.reference}")
-        ax.plot(t, np.asarray(initial[f"{a}: {channel}"])[target.index], "C0", lw=1.0, label="initial model")
-        ax.plot(t, np.asarray(optimal[f"{a}: {channel}"])[target.index], "C3", lw=1.2, label="identified model")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    axes[0].set_title(f"{problem.vehicle.name}: {a}", fontsize=10)
-    axes[-1].set_xlabel("time [ms]")
-    return save_figure(fig, path)
-
-
-NEAR_RIGID = 20.0  # a curve whose peak exceeds this many times that of every other curve of its kind in the group
-
-
-def curve_panels(problem: Problem) -> list[tuple[str, str, list]]:
-    """(group, kind, curves) per panel of :func:`plot_curves`: per design group its crush curves
-    (force against deformation), its bending and torsion curves (moment against rotation), and
-    its near-rigid curves (peak above ``NEAR_RIGID`` times every other of their kind) apart."""
-    rotational = ("revolute", "torsion", "universal")
-    found: dict[tuple[str, str], dict] = {}
-    for j in problem.vehicle.joints:
-        for law in j.laws:
-            found.setdefault((j.group, "bending" if j.kind in rotational else "crush"), {})[law.curve.name] = law.curve
-    for c in problem.vehicle.contacts:
-        found.setdefault((c.group, "crush"), {})[c.law.curve.name] = c.law.curve
-    panels = []
-    for g in dict.fromkeys(v.group for v in problem.variables):
-        for kind in ("crush", "bending"):
-            curves = list(found.get((g, kind), {}).values())
-            if not curves:
-                continue
-            peaks = np.array([np.max(np.abs(c.f)) for c in curves])
-            rigid = np.array([len(curves) > 1 and p > NEAR_RIGID * np.max(np.delete(peaks, i))
-                              for i, p in enumerate(peaks)])
-            panels.append((g, kind, [c for c, r in zip(curves, rigid) if not r]))
-            if rigid.any():
-                panels.append((g, f"{kind}, near-rigid", [c for c, r in zip(curves, rigid) if r]))
-    return panels
-
-
-def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
-    """Seed 001 Fig. 7: each design group's loading curves before and after scaling (and, where
-    they are variables, stretched and moved by the onset), one axis per kind of curve with its
-    own unit (crush: kN over mm; bending: kN·m over rad), near-rigid curves on an axis of their own."""
-    plt = pyplot()
-    panels = curve_panels(problem)
-    cols = min(3, len(panels))
-    rows = -(-len(panels) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.5 * rows), squeeze=False)
-    for ax, (g, kind, curves) in zip(axes.flat, panels):
-        rot = kind.startswith("bending")
-        unit = 1.0 if rot else 1e3
-        s, lam, dx = x.get(g, 1.0), x.get(f"{g}.stretch", 1.0), x.get(f"{g}.onset", 0.0)
-        for k, c in enumerate(curves):
-            ax.plot(c.x * unit, c.f / 1e3, color=f"C{k % 10}", ls="--", lw=1, label=f"{c.name} ×1")
-            lead = [0.0, dx] if dx > 0 else []  # the dead space an onset adds
-            ax.plot(np.concatenate([lead, c.x * lam + dx]) * unit, np.concatenate([[0.0] * len(lead), c.f * s]) / 1e3,
-                    color=f"C{k % 10}", lw=1.6, label=f"{c.name} ×{s:.3f}")
-        ax.set_xlabel("rotation [rad]" if rot else "deformation [mm]")
-        ax.set_ylabel("moment [kN·m]" if rot else "force [kN]")
-        shown = ", ".join(f"{v.kind} {x[v.label]:.4g}" for v in problem.variables if v.group == g)
-        ax.set_title(f"group {g} ({kind}): {shown}", fontsize=9)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
-    for ax in list(axes.flat)[len(panels):]:
-        ax.set_visible(False)
-    return save_figure(fig, path)

@@ -396,13 +396,16 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator | Any, x0: np.
     ``phase_fun``: the phase on a cheaper model (:func:`phase_model`)."""
     cost = {"simulations": 0, "wall [s]": 0.0}  # of the phases (every round's)
     started: dict = {}
+    stages: list[dict] = []  # where each phase and polish began, for the objective's history
 
     def before_phase() -> None:
+        stages.append({"stage": search.name, "from simulation": len(ev.used)})
         started.update(simulations=len(ev.used), wall=time.perf_counter())
         ev.keep_traces = False  # the phase needs F only; a polish start's traces are run again
         ev.max_fev = 10 ** 9  # a phase is bounded by its own size, not by the polish before it
 
     def before_polish() -> None:
+        stages.append({"stage": "polish", "from simulation": len(ev.used)})
         if started:  # the first polish after a phase
             cost["simulations"] += len(ev.used) - started.pop("simulations")
             cost["wall [s]"] += time.perf_counter() - started.pop("wall")
@@ -417,11 +420,18 @@ def _global(problem: Problem, fun: ProblemFunction, ev: Evaluator | Any, x0: np.
         ev.keep_traces = True
     summary = {"strategy": search.name, "x": problem.scales(phase.x), "fun": phase.fun, "maxcv": phase.maxcv,
                "generations": phase.nit, "message": phase.message, **cost,
-               "candidates": [{"x": problem.scales(x), "fun": f} for x, f in phase.candidates]}
+               "candidates": [{"x": problem.scales(x), "fun": f} for x, f in phase.candidates],
+               "stages": _named(stages, results)}
     if phase_fun is not None:
         summary |= {"coarse step [s]": phase_fun.problem.scenario.step,
                     "coarse simulations": len(phase_fun.evaluator.used)}
     return summary, results, len(phase.candidates) + phase.get("refined", 0) + phase.get("continued", 0)
+
+
+def _named(stages: list[dict], results: list[StartResult]) -> list[dict]:
+    """The stages with each polish named after its start (``polish x0``, ``polish basin 1``, …)."""
+    labels = iter(r.label for r in results)
+    return [s | {"stage": f"polish {next(labels, '')}".strip()} if s["stage"] == "polish" else s for s in stages]
 
 
 def _fits(r: StartResult, level: float | None, tol_con: float) -> bool:
