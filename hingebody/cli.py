@@ -363,7 +363,7 @@ def _identify(args) -> int:
     res = identify(problem, options=options, resume=args.resume, progress=True, **run)
     print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
-    print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x_dict.items()))
     if "selection" in res:
         sel = res["selection"]
         print(f"variables chosen from {len(sel['candidates'])} candidates in {sel['simulations']} simulations: "
@@ -387,7 +387,7 @@ def _identify_cases(cases, run: dict, options, resume: bool) -> int:
     print(f"{cases.vehicle.name}, {len(cases.problems)} cases: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nfev} points ({res.simulations['simulated']} crashes simulated), "
           f"{res.wall_time:.1f} s")
-    print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x_dict.items()))
     for n, c in res.cases.items():
         print(f"  {n} ({c['scenario']}): F {c['F initial']:.4g} -> {c['F identified']:.4g}")
     print(f"wrote {run['out']}: result.json, tables.md, iterations.csv, cases/NAME/ (history.csv, best/), vehicle/")
@@ -406,7 +406,7 @@ def _calibrate(args) -> int:
     print(f"{cal.substitute.name}: multi-model Φ* {res.fun0:.4g} -> {res.fun:.4g} on {len(cal.of('calibration'))} "
           f"variants; single-model ({cal.single}) {res.single['fun0']:.4g} -> {res.single['fun']:.4g}; "
           f"{res.simulations['simulated']} simulations, {res.wall_time:.1f} s")
-    print("x multi  = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    print("x multi  = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x_dict.items()))
     print("x single = " + ", ".join(f"{g} {v:.4f}" for g, v in res.single["x"].items()))
     for target, d in res.r2.items():
         print(f"validation R² {target}: multi {d['multi']['R2']:.3f}, single {d['single']['R2']:.3f}, "

@@ -130,6 +130,19 @@ class CrashResult:
     def keys(self) -> list[str]:
         return ["time [s]", *self.channels]
 
+    def to_pandas(self):
+        """The channels as a :class:`pandas.DataFrame`, index ``"time [s]"``, columns named with
+        their units as in ``traces.csv``. Needs pandas (``pip install 'hingebody[pandas]'``).
+
+        Examples
+        --------
+        >>> df = simulate(load_vehicle("vehicles/gcm")).to_pandas()  # doctest: +SKIP
+        >>> df["B_pillar_bot: acceleration x CFC60 [g]"].min()  # doctest: +SKIP
+        """
+        from .trace import pandas
+        pd = pandas()
+        return pd.DataFrame(self.channels, index=pd.Index(self.time, name="time [s]"))
+
     @property
     def cell_impulse(self) -> np.ndarray:
         """Wall impulse per load cell [N*s], rows from the bottom, columns from -y to +y."""

@@ -230,3 +230,22 @@ class TraceSet(dict):
     def __init__(self, *args, skipped: dict[str, str] | None = None, **kw) -> None:
         super().__init__(*args, **kw)
         self.skipped: dict[str, str] = dict(skipped or {})
+
+    def to_pandas(self):
+        """A :class:`pandas.DataFrame`: one column a trace (``"name [unit]"``) over the union of their
+        times (index ``"time [s]"``; a trace has NaN where it has no sample). Needs pandas
+        (``pip install 'hingebody[pandas]'``)."""
+        pd = pandas()
+        columns = [pd.Series(tr.values, index=pd.Index(tr.time, name="time [s]"), name=f"{name} [{tr.unit}]")
+                   for name, tr in self.items()]
+        return pd.concat(columns, axis=1) if columns else pd.DataFrame(index=pd.Index([], name="time [s]"))
+
+
+def pandas():
+    """The pandas module, or an ImportError that says how to install it."""
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError("to_pandas() needs pandas, an optional dependency: pip install 'hingebody[pandas]'") \
+            from None
+    return pd

@@ -29,6 +29,8 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 import hingebody as hb
 from hingebody.calibration import calibrate, load_calibration
 
@@ -66,7 +68,7 @@ def de(args) -> None:
     from hingebody.identification.evaluate import executor_for
     from hingebody.calibration.variants import references
     cal, de_opts, options, _ = load_calibration(SPEC)
-    small = dataclasses.replace(de_opts, population=args.population, generations=args.generations, polish=False)
+    small = dataclasses.replace(de_opts, population=args.population, generations=args.generations)
     cache = Path(args.out) / "references"
     with executor_for(2) as ex:
         references(cal, cache, ex)  # the GCM references, simulated once and outside the timing
@@ -76,7 +78,7 @@ def de(args) -> None:
         shutil.rmtree(out, ignore_errors=True)
         shutil.copytree(cache, out / "references")
         t = time.perf_counter()
-        res = calibrate(cal, de=small, options=options, workers=workers, out=out, report=False)
+        res = calibrate(cal, strategy=small, polish=False, options=options, workers=workers, out=out, report=False)
         rows[label] = (time.perf_counter() - t, res)
     print(f"DE population {args.population}, {args.generations} generations, {len(cal.of('calibration'))} "
           "calibration variants, multi- and single-model, no polish, validation runs included; the GCM "
@@ -85,15 +87,17 @@ def de(args) -> None:
     print("|---|---|---|---|---|")
     base = rows["serial"][1].x
     for label, (wall, res) in rows.items():
-        print(f"| {label} | {wall:.1f} | {res.simulations['simulated']} | {res.fun:.5f} | {res.x == base} |")
+        same = np.array_equal(res.x, base)
+        print(f"| {label} | {wall:.1f} | {res.simulations['simulated']} | {res.fun:.5f} | {same} |")
     print(f"speed-up {rows['serial'][0] / rows['2-process pool'][0]:.2f}x")
 
 
 def r2(args) -> None:
     cal, de_opts, options, run = load_calibration(SPEC)
     out = Path(args.out)
-    res = calibrate(cal, de=de_opts, options=options, workers=run.get("workers"), out=out,
-                    resume=(out / "problem.json").is_file(), progress=sys.stderr.isatty())
+    res = calibrate(cal, strategy=de_opts, polish=run.get("polish", True), options=options,
+                    workers=run.get("workers"), out=out, resume=(out / "problem.json").is_file(),
+                    progress=sys.stderr.isatty())
     print(f"multi-model Φ* {res.fun0:.4g} -> {res.fun:.4g}; single-model {res.single['fun0']:.4g} -> "
           f"{res.single['fun']:.4g}; {res.simulations['simulated']} simulations run, "
           f"{res.simulations['replayed']} replayed, {res.wall_time:.0f} s wall")
@@ -102,7 +106,7 @@ def r2(args) -> None:
     for t, d in res.r2.items():
         print(f"| {t} | {d['multi']['R2']:.3f} | {d['single']['R2']:.3f} | {d['uncalibrated']['R2']:.3f} | "
               f"{d['multi']['r2 (correlation)']:.3f} | {d['single']['r2 (correlation)']:.3f} | {d['multi']['n']} |")
-    print("x multi  = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    print("x multi  = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x_dict.items()))
     print("x single = " + ", ".join(f"{g} {v:.4f}" for g, v in res.single["x"].items()))
 
 
@@ -117,8 +121,9 @@ def array(args) -> None:
         res = json.loads((out / "result.json").read_text())
     else:
         cal, de_opts, options, run = load_calibration(spec)
-        res = dict(calibrate(cal, de=de_opts, options=options, workers=run.get("workers"), out=out,
-                             resume=(out / "problem.json").is_file(), progress=sys.stderr.isatty()))
+        res = calibrate(cal, strategy=de_opts, polish=run.get("polish", True), options=options,
+                        workers=run.get("workers"), out=out, resume=(out / "problem.json").is_file(),
+                        progress=sys.stderr.isatty()).to_json()
     print(f"{out}: multi-model Φ* {res['fun0']:.4g} -> {res['fun']:.4g}; single-model "
           f"{res['single']['fun0']:.4g} -> {res['single']['fun']:.4g}; {res['simulations']['simulated']} "
           f"simulations, {res['wall_time'] / 60:.1f} min wall")

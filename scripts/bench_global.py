@@ -89,8 +89,8 @@ def run(method: str, truth: dict[str, float], ref: Path, out: Path, workers: int
     t0 = time.perf_counter()
     res = identify(problem, method=kind, search=search, out=out, resume=resumed, workers=workers,
                    progress=sys.stderr.isatty(), report=False)
-    errors = {g: res.x[g] / truth[g] - 1 for g in truth}
-    row = {"method": method, "truth": truth, "x": res.x, "errors": errors,
+    errors = {g: res.x_dict[g] / truth[g] - 1 for g in truth}
+    row = {"method": method, "truth": truth, "x": res.x_dict, "errors": errors,
            "worst error": max(abs(e) for e in errors.values()), "fun0": res.fun0, "fun": res.fun,
            "fun explained": res.fun_explained, "success": bool(res.success), "message": res.message,
            "simulations": res.simulations["total (with the identifiability Jacobian)"],

@@ -68,7 +68,7 @@ def main() -> None:
     base = min(walls["serial"]) if "serial" in walls else None
     for kind, res in found.items():
         wall = min(walls[kind])
-        err = max(abs(res.x[g] / v - 1) for g, v in truth.items())
+        err = max(abs(res.x_dict[g] / v - 1) for g, v in truth.items())
         speed = f"{base / wall:.2f}x" if base else "–"
         print(f"| {kind} | {wall:.1f} | {statistics.median(walls[kind]):.1f} | {res.nfev} | {wall / res.nfev:.2f} "
               f"| {speed} | {res.fun0:.4g} -> {res.fun:.4g} | {100 * err:.2f} % |")

@@ -61,7 +61,7 @@ def recovery(args) -> None:
     print("| group | true | identified | error |")
     print("|---|---|---|---|")
     for g, v in truth.items():
-        print(f"| {g} | {v:.3f} | {res.x[g]:.4f} | {100 * (res.x[g] / v - 1):+.2f} % |")
+        print(f"| {g} | {v:.3f} | {res.x_dict[g]:.4f} | {100 * (res.x_dict[g] / v - 1):+.2f} % |")
     sv = res.identifiability.get("velocity", {}).get("singular values")
     if sv:
         print(f"velocity-residual singular values {', '.join(f'{s:.3g}' for s in sv)}; undeterminable: "
@@ -80,11 +80,11 @@ def nhtsa(args) -> None:
                    progress=sys.stderr.isatty())
     print(f"{res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, max violation {res.maxcv:.2g}, {res.nit} iterations, "
           f"{res.nfev} simulations, {res.wall_time:.0f} s wall")
-    print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x.items()))
+    print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x_dict.items()))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = hb.CrashModel(gcm, "nhtsa_10146")
-        runs = {"raw": model.run(), "identified": model.run(res.x)}
+        runs = {"raw": model.run(), "identified": model.run(res.x_dict)}
     mapping = {f"{a}: acceleration x CFC60 [g]": ch for a, ch in NHTSA_MAP.items()}
     rows = {k: compare(r, test, mapping) for k, r in runs.items()}
     print("| channel | R raw | R identified | peak [g] test / raw / identified | t(v=0) [ms] test / raw / identified "

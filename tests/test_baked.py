@@ -76,18 +76,18 @@ def test_simulate_on_the_identified_folder_is_the_best_run(car, tmp_path, monkey
     problem = make_problem(vehicle, hb.read_run(tmp_path / "ref"), variables=KINDS)
     out = tmp_path / "out"
     res = identify(problem, x0=START, options=Options(max_iter=2), workers=2, out=out)
-    assert all(res.x[k] != {"onset": 0.0}.get(k.partition(".")[2], 1.0) for k in res.x)  # every kind varied
+    assert all(res.x_dict[k] != {"onset": 0.0}.get(k.partition(".")[2], 1.0) for k in res.x_dict)  # every kind varied
 
     baked = hb.load_vehicle(out / "vehicle")
     note = baked.meta["identified"]
-    assert note["x"] == pytest.approx(res.x, rel=1e-12) and note["F"] == pytest.approx(res.fun, rel=1e-12)
+    assert note["x"] == pytest.approx(res.x_dict, rel=1e-12) and note["F"] == pytest.approx(res.fun, rel=1e-12)
     firewall = next(j for j in baked.joints if j.group == "firewall").laws[0]
     raw_firewall = next(j for j in vehicle.joints if j.group == "firewall").laws[0]
-    assert firewall.onset == pytest.approx(res.x["firewall.onset"], rel=1e-12)
-    assert firewall.curve.f.max() == pytest.approx(raw_firewall.curve.f.max() * res.x["firewall"], rel=1e-12)
+    assert firewall.onset == pytest.approx(res.x_dict["firewall.onset"], rel=1e-12)
+    assert firewall.curve.f.max() == pytest.approx(raw_firewall.curve.f.max() * res.x_dict["firewall"], rel=1e-12)
     frame = next(j for j in baked.joints if j.group == "frame").laws[0]
     raw_frame = next(j for j in vehicle.joints if j.group == "frame").laws[0]
-    lam, mu, s = res.x["frame.stretch"], res.x["frame.unloading"], res.x["frame"]
+    lam, mu, s = res.x_dict["frame.stretch"], res.x_dict["frame.unloading"], res.x_dict["frame"]
     assert frame.curve.x.max() == pytest.approx(raw_frame.curve.x.max() * lam, rel=1e-12)
     assert frame.unloading_stiffness == pytest.approx(raw_frame.unloading_stiffness * mu * s / lam, rel=1e-12)
 
@@ -97,7 +97,7 @@ def test_simulate_on_the_identified_folder_is_the_best_run(car, tmp_path, monkey
     np.testing.assert_allclose(again[1], best[1], rtol=1e-8, atol=1e-9 * np.abs(best[1]).max())
 
     from hingebody.baked import bake
-    x = problem.vector(res.x)
+    x = problem.vector(res.x_dict)
     x[problem.groups.index("frame")] *= 1.01
     bake(problem.vehicle, problem.run_scales(x), tmp_path / "changed", {"x": {}, "F": 0.0})
     changed = _simulate(tmp_path / "changed", tmp_path / "changed_run", engine)

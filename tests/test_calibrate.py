@@ -305,8 +305,8 @@ def test_the_reference_is_the_substitute_at_the_true_factors(tmp_path):
 def test_multi_model_calibration_recovers_the_true_factors(calibrated):
     _, cal, res, out = calibrated
     assert res.fun < 0.05 * res.fun0
-    assert res.x["frame"] == pytest.approx(TRUE["frame"], rel=0.01), res.x
-    assert res.x["firewall"] == pytest.approx(TRUE["firewall"], rel=0.05), res.x
+    assert res.x_dict["frame"] == pytest.approx(TRUE["frame"], rel=0.01), res.x
+    assert res.x_dict["firewall"] == pytest.approx(TRUE["firewall"], rel=0.05), res.x
     assert res.phase["x"]["frame"] == pytest.approx(TRUE["frame"], rel=0.05)  # DE alone, before the polish
     # the design variants were simulated as references and cached in the output folder
     for v in cal.variants:
@@ -324,7 +324,7 @@ def test_the_calibrated_substitute_is_a_vehicle_folder_with_the_reference_cars_l
     spec, cal, res, out = calibrated
     ref = hb.load_vehicle(spec.parent / "krash_ref.toml")
     car = hb.load_vehicle(out / "vehicle")
-    assert car.meta["identified"]["x"] == pytest.approx(res.x, rel=1e-12)
+    assert car.meta["identified"]["x"] == pytest.approx(res.x_dict, rel=1e-12)
     for j, r in zip(car.joints, ref.joints):
         tol = 0.01 if j.group == "frame" else 0.05
         for law, ref_law in zip(j.laws, r.laws):
@@ -369,7 +369,7 @@ def test_a_seeded_calibration_gives_the_same_numbers_serial_and_on_the_pool(tmp_
             for w in (1, 2)]
     for key in ("x", "fun", "nfev", "predictions", "r2", "errors"):
         assert json.dumps(json_ready(runs[0][key])) == json.dumps(json_ready(runs[1][key])), key
-    assert runs[0].single["x"] == runs[1].single["x"] and runs[0].x != runs[0].x0  # and it moved
+    assert runs[0].single["x"] == runs[1].single["x"] and not np.array_equal(runs[0].x, runs[0].x0)  # and it moved
 
 
 def test_resume_after_sigkill_ends_with_the_uninterrupted_x(calibrated, tmp_path):
@@ -383,7 +383,7 @@ def test_resume_after_sigkill_ends_with_the_uninterrupted_x(calibrated, tmp_path
     resumed = subprocess.run(cmd + ["--resume"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     again = json.loads((out / "result.json").read_text())
-    assert again["x"] == res.x and again["single"]["x"] == res.single["x"]  # bit for bit
+    assert again["x"] == res.x_dict and again["single"]["x"] == res.single["x"]  # bit for bit
     assert again["simulations"]["replayed"] > 20
 
 
@@ -420,7 +420,7 @@ def test_identify_with_the_normalised_objective(tmp_path):
     §3.1 against itself at a known factor comes back to it, the history holding Eq. 24's terms."""
     from hingebody.identification import identify
     res = identify(_one_element_problem("normalised"), workers=1, out=tmp_path, report=False)
-    assert res.x["front_structure"] == pytest.approx(0.8, rel=0.01)
+    assert res.x_dict["front_structure"] == pytest.approx(0.8, rel=0.01)
     assert res.fun < 0.05 * res.fun0
     with open(tmp_path / "history.csv") as fh:
         header = next(csv.reader(fh))
@@ -435,11 +435,11 @@ def test_de_finds_the_hybrid_optimum_the_sqp_misses(tmp_path):
     from hingebody.identification import DEOptions, SearchOptions, identify
     problem = _one_element_problem("hybrid")
     sqp = identify(problem, workers=1, report=False)
-    assert abs(sqp.x["front_structure"] - 0.8) > 0.1
+    assert abs(sqp.x_dict["front_structure"] - 0.8) > 0.1
     res = identify(problem, method="global", workers=1, out=tmp_path,
                    search=SearchOptions(strategy=DEOptions(population=8, generations=4), polish=1, seed=1))
     assert res["global"]["x"]["front_structure"] == pytest.approx(0.8, rel=0.05)
-    assert res.x["front_structure"] == pytest.approx(0.8, rel=0.01)
+    assert res.x_dict["front_structure"] == pytest.approx(0.8, rel=0.01)
     assert res.fun < 0.05 * res.fun0
     with open(tmp_path / "history.csv") as fh:
         header = next(csv.reader(fh))
@@ -503,8 +503,8 @@ def test_one_model_against_several_tests_in_their_own_scenarios(tmp_path):
     (tmp_path / "spec.toml").write_text(MULTI_SCENARIO_SPEC)
     cal, strategy, options, _ = load_calibration(tmp_path / "spec.toml")
     res = calibrate(cal, strategy=strategy, options=options, workers=2, out=tmp_path / "out")
-    assert res.x["frame"] == pytest.approx(TRUE["frame"], rel=0.02), res.x
-    assert res.x["firewall"] == pytest.approx(TRUE["firewall"], rel=0.05), res.x
+    assert res.x_dict["frame"] == pytest.approx(TRUE["frame"], rel=0.02), res.x
+    assert res.x_dict["firewall"] == pytest.approx(TRUE["firewall"], rel=0.05), res.x
     assert res.fun < 0.1 * res.fun0
 
 

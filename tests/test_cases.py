@@ -123,11 +123,11 @@ def test_global_and_dask_work_for_several_cases_as_for_one(two_tests):
     cases, options = _cases(folder)
     glob = identify_cases(cases, method="global", search=SearchOptions(strategy=ScreenOptions(points=8), polish=1),
                           options=options, workers=2, report=False)
-    assert glob.x == pytest.approx(TRUE, rel=1e-3) and glob["global"]["strategy"] == "screen"
+    assert glob.x_dict == pytest.approx(TRUE, rel=1e-3) and glob["global"]["strategy"] == "screen"
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
         on_dask = identify_cases(cases, options=options, scheduler=c.scheduler_address, report=False)
-    assert on_dask.x == res["x"]
+    assert on_dask.x_dict == res["x"]
 
 
 @pytest.mark.parametrize("case, message", [

@@ -172,7 +172,8 @@ def test_write_run_killed_at_random_points(tmp_path):
             d = digest(out, data)
             assert d in expected, "the folder mixes two runs"
             pngs = {n for n in names if n.endswith(".png")}
-            assert pngs in (set(), {"pulses.png", "energy.png", "barrier_force.png", "hinges.png", "load_paths.png"}), pngs
+            drawn = {"pulses.png", "energy.png", "barrier_force.png", "hinges.png", "load_paths.png"}
+            assert pngs in (set(), drawn), pngs
             kinds.add((expected.index(d), bool(pngs)))
     assert len(kinds) >= 2
     write_run(results[0], vehicle, out, pictures=False)

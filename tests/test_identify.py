@@ -78,14 +78,17 @@ def recovery(krash5, reference_run, tmp_path_factory):
 def test_recovers_known_factors_from_the_raw_model(recovery):
     _, res, out = recovery
     for g, v in TRUE.items():
-        assert res.x[g] == pytest.approx(v, rel=0.02), (g, res.x)
+        assert res.x_dict[g] == pytest.approx(v, rel=0.02), (g, res.x)
     assert res.fun < 0.05 * res.fun0
     assert res.success and res.maxcv <= 1e-6
-    assert res.x0 == {"firewall": 1.0, "frame": 1.0}
+    assert res.x0_dict == {"firewall": 1.0, "frame": 1.0}
+    # scipy's convention: x an array in the problem's variable order, names beside it
+    assert isinstance(res.x, np.ndarray) and res.names == list(TRUE) and res.x.shape == (2,)
+    assert res.x_dict == dict(zip(res.names, res.x.tolist())) and res.x0.tolist() == [1.0, 1.0]
     written = json.loads((out / "result.json").read_text())
     for key in ("x", "fun", "fun0", "success", "message", "nit", "nfev", "maxcv", "x0", "errors", "wall_time"):
         assert key in written
-    assert written["x"] == pytest.approx(res.x)
+    assert written["x"] == res.x_dict and written["x0"] == res.x0_dict and "names" not in written  # scripts read it
     with open(out / "history.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == res.simulations["simulated"]
@@ -118,7 +121,7 @@ def test_noisy_reference_within_five_percent(krash5, reference_run, tmp_path):
     problem = make_problem(krash5, traces, groups=list(TRUE))
     res = identify(problem, workers=2)
     for g, v in TRUE.items():
-        assert res.x[g] == pytest.approx(v, rel=0.05), (g, res.x)
+        assert res.x_dict[g] == pytest.approx(v, rel=0.05), (g, res.x)
 
 
 def test_active_velocity_constraint_ends_on_it(krash5, reference_run):
@@ -172,7 +175,7 @@ def test_diverging_simulation_is_penalised_and_the_run_goes_on(krash5, reference
     penalty = 10 * 1e-4 * np.sum(np.abs(problem.targets["cg"].acc))  # ten times a car that does not move
     assert all(float(r["f"]) == pytest.approx(penalty) for r in failed)
     assert penalty > 3 * res.fun0
-    assert res.x["frame"] >= 0.95 and res.fun < res.fun0  # it went on, around the failures
+    assert res.x_dict["frame"] >= 0.95 and res.fun < res.fun0  # it went on, around the failures
 
 
 def _cli(*args, **kw):
@@ -193,7 +196,7 @@ def test_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, referen
     assert resumed.returncode == 0, stderr
     res = json.loads((out / "result.json").read_text())
     _, uninterrupted, _ = recovery
-    assert res["x"] == uninterrupted.x  # bit for bit: the replayed path is the same path
+    assert res["x"] == uninterrupted.x_dict  # bit for bit: the replayed path is the same path
     assert res["simulations"]["replayed"] >= done - 2  # finished simulations were not recomputed
     sims = res["simulations"]
     assert sims["simulated"] + sims["replayed"] == sims["total (with the identifiability Jacobian)"]
@@ -204,7 +207,7 @@ def test_dask_local_cluster_gives_the_process_pool_x(recovery):
     problem, pool, _ = recovery
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
         res = identify(problem, scheduler=c.scheduler_address, report=False)
-    assert res.x == pool.x
+    assert np.array_equal(res.x, pool.x)
 
 
 SCREEN_COARSE = SearchOptions(strategy=ScreenOptions(points=12), polish=2, coarse=2)  # the phase at 0.2 ms
@@ -225,17 +228,17 @@ def far(krash5, tmp_path_factory):
 
 def test_global_finds_the_far_car_that_the_local_sqp_misses_and_says_so(far):
     _, problem, local, glob, out = far
-    assert abs(local.x["firewall"] / FAR["firewall"] - 1) > 0.3  # the other valley, 0.29
+    assert abs(local.x_dict["firewall"] / FAR["firewall"] - 1) > 0.3  # the other valley, 0.29
     assert "local minimum" in local.message and "--global" in local.message
     assert local.fun > local.fun_explained
     for g, v in FAR.items():
-        assert glob.x[g] == pytest.approx(v, rel=0.01)
+        assert glob.x_dict[g] == pytest.approx(v, rel=0.01)
     assert glob.success and glob.fun <= glob.fun_explained
     assert glob.fun0 == pytest.approx(local.fun0)  # F at x0 = 1, where both start
     saved = json.loads((out / "result.json").read_text())
-    assert saved["x"] == glob.x and saved["method"] == "global"
+    assert saved["x"] == glob.x_dict and saved["method"] == "global"
     assert saved["global"]["strategy"] == "screen" and len(saved["global"]["candidates"]) == 3  # x0 and 2
-    assert saved["basins"][0]["x"] == glob.x
+    assert saved["basins"][0]["x"] == glob.x_dict
     with open(out / "history.csv") as fh:
         assert sum(1 for _ in fh) - 1 == glob.simulations["simulated"]  # one row per finished simulation
     assert (out / "candidates.png").is_file() and "Basins" in (out / "tables.md").read_text()
@@ -260,8 +263,8 @@ def test_when_nothing_fits_the_best_paused_polish_goes_on_from_where_it_stopped(
     res = identify(problem, method="global", search=search, workers=2, report=False)
     starts = {s["start"]: s for s in res.starts}
     assert list(starts) == ["x0", "basin 1", "basin 2", "x0, continued"]
-    assert starts["x0"]["message"].startswith("stopped: stalled") and starts["x0, continued"]["x0"] == local.x0
-    assert starts["x0, continued"]["x"] == local.x  # plain identify's end: its path, continued
+    assert starts["x0"]["message"].startswith("stopped: stalled") and starts["x0, continued"]["x0"] == local.x0_dict
+    assert starts["x0, continued"]["x"] == local.x_dict  # plain identify's end: its path, continued
     assert not res.success and res.simulations["simulated"] == res.simulations["optimiser"]
 
 
@@ -293,7 +296,7 @@ def test_global_with_a_coarse_phase_finds_the_far_car(far, tmp_path):
     res = identify(problem, method="global", search=SCREEN_COARSE,
                    workers=2, out=out, report=False)
     for g, v in FAR.items():
-        assert res.x[g] == pytest.approx(v, rel=0.01)
+        assert res.x_dict[g] == pytest.approx(v, rel=0.01)
     assert res.success and res["global"]["coarse step [s]"] == pytest.approx(2e-4)
     assert res["global"]["coarse simulations"] == 13 == res.simulations["phase at the coarse step"]
     with open(out / "phase" / "history.csv") as fh:
@@ -302,7 +305,7 @@ def test_global_with_a_coarse_phase_finds_the_far_car(far, tmp_path):
         assert sum(1 for _ in fh) - 1 == res.simulations["simulated"]
     again = identify(problem, method="global", search=SCREEN_COARSE,
                      workers=2, out=out, resume=True, report=False)  # both histories replay: nothing is run again
-    assert again.x == res.x and again.simulations["simulated"] == 0
+    assert np.array_equal(again.x, res.x) and again.simulations["simulated"] == 0
     with open(out / "phase" / "history.csv") as fh:
         assert sum(1 for _ in fh) - 1 == 13
 
@@ -323,7 +326,7 @@ def test_global_from_a_near_start_is_the_local_identification(recovery):
     glob = identify(problem, method="global", search=SearchOptions(strategy=ScreenOptions(points=12), polish=2),
                     workers=2, report=False)
     assert [s["start"] for s in glob.starts] == ["x0", "x0, refined"] and glob.success
-    assert glob.starts[0]["x"] == local.x and glob.starts[1]["x0"] == local.x
+    assert glob.starts[0]["x"] == local.x_dict and glob.starts[1]["x0"] == local.x_dict
     assert glob.fun <= local.fun
 
 
@@ -362,7 +365,7 @@ def test_global_resume_after_sigkill_ends_with_the_uninterrupted_x(krash5_file, 
     _, stderr = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, stderr
     res = json.loads((out / "result.json").read_text())
-    assert res["x"] == pool_runs[strategy].x  # bit for bit
+    assert res["x"] == pool_runs[strategy].x_dict  # bit for bit
     assert res["global"]["strategy"] == strategy and res["simulations"]["replayed"] >= done - 2
 
 
@@ -373,7 +376,7 @@ def test_dask_gives_the_pools_global_x_for_every_strategy(far, pool_runs):
         for strategy, pool in pool_runs.items():
             res = identify(problem, method="global", search=_search(strategy), scheduler=c.scheduler_address,
                            report=False)
-            assert res.x == pool.x, strategy
+            assert np.array_equal(res.x, pool.x), strategy
 
 
 def test_split_group_at_equal_factors_is_the_same_car(krash5):
@@ -423,7 +426,7 @@ def test_tube_crush_factor_returns_to_its_fe_derived_curve(x0):
                  "mass: displacement x": replace(fe["mass displacement"], name="mass: displacement x")}
     problem = make_problem(tube, reference, scenario="500kg_15ms")
     res = identify(problem, x0=x0, workers=1)
-    assert res.x["tube"] == pytest.approx(1.0, abs=0.02)
+    assert res.x_dict["tube"] == pytest.approx(1.0, abs=0.02)
     assert res.maxcv <= 1e-6 and "tube" in repr(res)
     assert res.fun <= 1.01 * objective(problem, run_point(problem, (1.0,))["measures"])
 
@@ -442,7 +445,7 @@ def test_gcm_five_groups_come_back_from_the_raw_model(tmp_path):
         "A_pillar", "FW_center", "front_sill", "B_pillar_mid", "B_pillar_bot"]
     res = identify(problem, workers=2, report=False)
     for g, v in truth.items():
-        assert res.x[g] == pytest.approx(v, rel=0.02), (g, res.x)
+        assert res.x_dict[g] == pytest.approx(v, rel=0.02), (g, res.x)
     assert res.fun < 0.05 * res.fun0
     assert res.success and res.maxcv <= 1e-6
 
@@ -519,13 +522,13 @@ def test_variables_beyond_the_force_scale_are_recovered(krash5, tmp_path, kinds,
     assert problem.groups == list(truth)
     res = identify(problem, workers=2, out=tmp_path / "out", report=False)
     for label, v in truth.items():
-        assert res.x[label] == pytest.approx(v, rel=5e-3, abs=1e-4)
+        assert res.x_dict[label] == pytest.approx(v, rel=5e-3, abs=1e-4)
     with open(tmp_path / "out" / "history.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [float(r[f"x:{label}"]) for r in rows[:1] for label in truth] == [1.0, 0.0] if "frame.onset" in truth \
         else [1.0, 1.0]
     again = identify(problem, workers=2, out=tmp_path / "out", resume=True, report=False)
-    assert again.x == res.x and again.simulations["simulated"] == 0
+    assert np.array_equal(again.x, res.x) and again.simulations["simulated"] == 0
 
 
 def test_variables_and_their_bounds_are_checked_before_anything_runs(krash5, tmp_path):
@@ -627,12 +630,12 @@ def test_the_identifications_pictures_are_readable_and_show_its_phases(far, kras
     plots.plot_history(glob, tmp_path / "objective_history.png", problem, out / "history.csv")
     plots.plot_candidates(glob, problem, out / "history.csv", tmp_path / "candidates.png")
     model = hb.CrashModel(krash5)
-    initial, identified = model.run(glob.x0), model.run(glob.x)
+    initial, identified = model.run(glob.x0_dict), model.run(glob.x_dict)
     for a, t in problem.targets.items():
         plots.plot_accelerometer(a, t, initial, identified, problem, tmp_path / f"model_vs_reference_{a}.png",
                                  glob.get("ratings"))
     plots.accelerometer_sheet(problem, initial, identified, tmp_path / "model_vs_reference.png", glob.get("ratings"))
-    plots.plot_curves(problem, glob.x, tmp_path / "hinge_curves.png")
+    plots.plot_curves(problem, glob.x_dict, tmp_path / "hinge_curves.png")
     for name, (fig, png) in drawn.items():
         readable(fig, png, name)
     history = drawn["objective_history.png"][0]

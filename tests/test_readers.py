@@ -320,3 +320,26 @@ def test_units_keep_dimensions_apart_and_errors_stay_one_line():
         with pytest.raises(ValueError, match=r"is not a unit of") as err:
             unit_factor(unit, dimension)
         assert "\n" not in str(err.value) and len(str(err.value)) < 200
+
+
+def test_a_run_and_a_run_folder_read_as_dataframes(tmp_path, vehicles_dir):
+    """CrashResult.to_pandas() and read_run(...).to_pandas(): the channels named with their units
+    over time, the numbers those of traces.csv read here with the csv module."""
+    import csv
+
+    pytest.importorskip("pandas")
+    import hingebody as hb
+    from hingebody.readers import read_run
+    from hingebody.runfolder import write_run
+    vehicle = hb.load_vehicle(vehicles_dir / "krash" / "model1.toml")
+    result = hb.simulate(vehicle)
+    write_run(result, vehicle, tmp_path / "run", pictures=False)
+    df = result.to_pandas()
+    assert df.index.name == "time [s]" and list(df.columns) == list(result.channels)
+    with open(tmp_path / "run" / "traces.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    channel = next(c for c in result.channels if c.endswith("CFC60 [g]"))
+    np.testing.assert_allclose(df[channel].to_numpy(), [float(r[channel]) for r in rows], rtol=1e-8, atol=1e-9)
+    back = read_run(tmp_path / "run").to_pandas()
+    np.testing.assert_allclose(back.index.to_numpy(), [float(r["time [s]"]) for r in rows], rtol=1e-12)
+    np.testing.assert_allclose(back[channel].to_numpy(), df[channel].to_numpy(), rtol=1e-8, atol=1e-9)

@@ -73,10 +73,10 @@ def test_a_global_identification_explores_the_kept_variables_from_where_the_sele
     problem, run, options = problem_from_spec(load_spec(folder / "spec.toml"))
     glob = identify(problem, method="global", search=SearchOptions(strategy=ScreenOptions(points=8), polish=1),
                     options=options, select=run["select"], workers=2, report=False)
-    assert glob.selection["kept"] == res["selection"]["kept"] and set(glob.x) == set(res["x"])
+    assert glob.selection["kept"] == res["selection"]["kept"] and glob.names == list(res["x"])
     assert glob["global"]["strategy"] == "screen"
     for label, v in TRUTH.items():
-        assert glob.x[label] == pytest.approx(v, rel=0.05)
+        assert glob.x_dict[label] == pytest.approx(v, rel=0.05)
 
 
 @pytest.mark.parametrize("top, tables, message", [

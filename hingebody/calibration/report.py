@@ -125,7 +125,7 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
     (``vehicle/`` multi-model, ``vehicle_single/``); with figures the scatter plot, the objective
     history, the hinge curves and, for the single-model variant, best/ and model-vs-reference plots."""
     write_result(res, folder)
-    for sub, x, fun, by in (("vehicle", res["x"], res["fun"], "multi-model"),
+    for sub, x, fun, by in (("vehicle", res.x_dict, res["fun"], "multi-model"),
                             ("vehicle_single", res["single"]["x"], res["single"]["fun"], "single-model")):
         write_substitute(cal, problems[cal.single], x, fun, by, folder / sub)
     write_whole(folder / "r2.json", json.dumps(json_ready({"validation": res["r2"], "calibration":
@@ -142,7 +142,7 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
     plot_scatter(res, folder / "predicted_vs_reference.png")
     plot_generations(res, folder / "objective_history.png")
     nominal = problems[cal.single]
-    plot_curves(nominal, res["x"], folder / "hinge_curves.png")
+    plot_curves(nominal, res.x_dict, folder / "hinge_curves.png")
     if details:
         initial, optimal = (d.get("result") for d in details)
         if optimal is not None:
@@ -155,14 +155,14 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
 
 
 def tables(res, cal: Calibration) -> str:
-    g = list(res["x"])
+    g = list(res.names)
     lines = [f"# Calibration of {cal.substitute.name} on {len(cal.of('calibration'))} variants "
              f"(validation: {len(cal.of('validation'))})", "",
              f"Multi-model: Φ* {res['fun0']:.4g} → {res['fun']:.4g}; single-model ({cal.single}): "
              f"{res['single']['fun0']:.4g} → {res['single']['fun']:.4g}. {res['simulations']['simulated']} simulations "
              f"run ({res['simulations']['replayed']} replayed), {res['wall_time']:.1f} s wall.", "",
              "## Calibration factors", "", table_row(["calibration", *g]), table_row(["---"] * (len(g) + 1)),
-             table_row(["multi-model", *(f"{res['x'][k]:.4f}" for k in g)]),
+             table_row(["multi-model", *(f"{res.x_dict[k]:.4f}" for k in g)]),
              table_row(["single-model", *(f"{res['single']['x'][k]:.4f}" for k in g)]), "",
              "## R² of the predicted target values, validation set (seed 000 Fig. 15)", "",
              "R² [95 % bootstrap interval over the validation variants]; the last column is R² multi − single "

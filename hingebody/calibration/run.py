@@ -8,13 +8,13 @@ from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import OptimizeResult
 
 from ..errors import expect
 from ..files import work_folder
 from ..provenance import provenance, vehicle_files
 from ..identification.evaluate import executor_for
 from ..identification.evaluate import ProblemFunction
+from ..identification.named import NamedResult
 from ..identification.optimisers import Options, SearchOptions, better, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
 from ..identification.run import Progress, enough_for_a_gradient, session
@@ -77,7 +77,7 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
               options: Options | None = None,
               executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
               out: str | Path | None = None, resume: bool = False, progress: bool = False,
-              report: bool = True) -> OptimizeResult:
+              report: bool = True) -> NamedResult:
     """Calibrate a substitute on many variants and on one, and predict every variant with both.
 
     Seed 000 §4.6–4.7 and Fig. 15: differential evolution (or another registered strategy) then
@@ -100,7 +100,7 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
 
     Returns
     -------
-    OptimizeResult
+    NamedResult
         ``x`` the multi-model factors, ``fun`` its Φ* over the calibration set, ``fun0`` that of
         the uncalibrated substitute, ``single`` the single-model calibration (x, fun), ``errors``
         per variant, ``predictions`` (target values per variant and calibration), ``r2`` on the
@@ -184,13 +184,13 @@ def _both_sets(cal: Calibration, problems: dict, evaluators: dict, search: Searc
 
 
 def _result(cal: Calibration, nominal, runs: dict, search: SearchOptions, options: Options, log: dict, *, errors: dict,
-            predictions: list, r2: dict, simulations: dict, wall_time: float) -> OptimizeResult:
+            predictions: list, r2: dict, simulations: dict, wall_time: float) -> NamedResult:
     multi, single = runs["multi"], runs["single"]
     ones = np.ones(len(cal.groups))
-    return OptimizeResult(
-        x=nominal.scales(multi["x"]), fun=multi["fun"], fun0=multi["fun0"], success=multi["success"],
-        message=multi["message"], nit=multi["phase"]["generations"], nfev=multi["phase"]["points"],
-        maxcv=multi["maxcv"], x0=nominal.scales(ones), phase=multi["phase"], polish=multi.get("polish"),
+    return NamedResult.of(
+        nominal.scales(multi["x"]), nominal.scales(ones), fun=multi["fun"], fun0=multi["fun0"],
+        success=multi["success"], message=multi["message"], nit=multi["phase"]["generations"],
+        nfev=multi["phase"]["points"], maxcv=multi["maxcv"], phase=multi["phase"], polish=multi.get("polish"),
         single={"x": nominal.scales(single["x"]), "fun": single["fun"], "fun0": single["fun0"],
                 "maxcv": single["maxcv"], "message": single["message"], "phase": single["phase"],
                 "polish": single.get("polish"), "variant": cal.single},

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import OptimizeResult
 
 from ..errors import InputError, expect
 from ..files import work_folder
@@ -28,6 +27,7 @@ from ..provenance import provenance, vehicle_files
 from ..vehicle import Vehicle
 from .arrays import ArrayEvaluator, array_constraints, array_problem, model_evaluators, raw_constraints, split
 from .evaluate import ProblemFunction, executor_for
+from .named import NamedResult
 from .objective import OBJECTIVE_FACTOR, error_table, objective
 from .optimisers.search import SearchOptions
 from .optimisers.sqp import Options, solve
@@ -86,13 +86,13 @@ class Cases:
 def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions | None = None, x0=None,
                    options: Options | None = None, executor: Executor | None = None, workers: int | None = None,
                    scheduler: str | None = None, out: str | Path | None = None, resume: bool = False,
-                   progress: bool = False, report: bool = True) -> OptimizeResult:
+                   progress: bool = False, report: bool = True) -> NamedResult:
     """Identify one set of design variables against every case at once (:func:`hingebody.identify`'s
     parameters; ``method`` "local" is the SQP from x₀, "global" its phase then the polishes).
 
     Returns
     -------
-    OptimizeResult
+    NamedResult
         ``x``, ``fun`` (Σ_c W_c F_c/N_c), ``fun0``, ``success``, ``message``, ``nit``, ``nfev``,
         ``maxcv``, ``cases`` (per case: F_c initial and identified, its normalised share, the error
         tables and, with ``out`` and ``report``, the ISO/TS 18571 ratings and the attainable fit),
@@ -140,10 +140,10 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
         finally:
             for h in histories.values():
                 h.close()
-        res = OptimizeResult(
-            x=prob.scales(best.x), fun=best.fun, fun0=objective(prob, at["initial"].measures), success=best.success,
-            message=f"{method} ({len(cases.problems)} cases): {best.message}", nit=best.nit, nfev=nfev,
-            maxcv=best.maxcv, x0=prob.scales(start), method=method, start=best.label,
+        res = NamedResult.of(
+            prob.scales(best.x), prob.scales(start), fun=best.fun, fun0=objective(prob, at["initial"].measures),
+            success=best.success, message=f"{method} ({len(cases.problems)} cases): {best.message}", nit=best.nit,
+            nfev=nfev, maxcv=best.maxcv, method=method, start=best.label,
             cases=_per_case(cases, at, details),
             iterations=[{**row, "x": prob.scales(row["x"])} for row in best.iterations],
             simulations={"optimiser": nfev, "simulated": sum(ev.simulations for ev in evaluators.values()),
@@ -179,7 +179,7 @@ def _per_case(cases: Cases, at: dict, details: dict | None) -> dict:
     return out
 
 
-def _write(res: OptimizeResult, cases: Cases, prob: Problem, folder: Path, details: dict | None) -> None:
+def _write(res: NamedResult, cases: Cases, prob: Problem, folder: Path, details: dict | None) -> None:
     """result.json, tables.md, the identified car's vehicle/; with ``details``, the objective history
     and each case's best/ and model-vs-reference plots."""
     from ..runfolder import write_run
@@ -189,7 +189,7 @@ def _write(res: OptimizeResult, cases: Cases, prob: Problem, folder: Path, detai
     lines = ["# Identification against several cases", "", f"{res.message}", "",
              "F = Σ_c W_c·F_c/N_c (N_c: Eq. 3.1 of a model that carries nothing)", "",
              "| variable | x0 | x |", "|---|---|---|"]
-    lines += [f"| {k} | {res.x0[k]:.6g} | {v:.6g} |" for k, v in res.x.items()]
+    lines += [f"| {k} | {res.x0_dict[k]:.6g} | {v:.6g} |" for k, v in res.x_dict.items()]
     lines += ["", "| case | scenario | F_c initial | F_c identified | W·F/N | R identified (per accelerometer) |",
               "|---|---|---|---|---|---|"]
     for n, c in res.cases.items():

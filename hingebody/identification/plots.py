@@ -95,7 +95,7 @@ def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | 
     fig = page.figure(page.WIDTH, min(2.6 * nrows + 1.2, page.A4[1]), layout="constrained")
     axes = fig.subplots(nrows, cols, squeeze=False, sharey=True)
     starts = res.get("global", {}).get("candidates", [])
-    x = res.x_dict if hasattr(res, "x_dict") else res["x"]
+    x = res.x_dict
     for ax, g in zip(axes.flat, problem.groups):
         ax.semilogy([float(r[f"x:{g}"]) for r in rows], f, ".", ms=3, color="0.6", label="simulations")
         if starts:

@@ -33,7 +33,7 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
         accelerometer_sheet(problem, initial, optimal, folder / "model_vs_reference.png", res.get("ratings"))
         barrier_force_of(problem, {"identified model": optimal, "initial model (x₀)": initial},
                          folder / "barrier_force.png")
-    plot_curves(problem, res["x"], folder / "hinge_curves.png")
+    plot_curves(problem, res.x_dict, folder / "hinge_curves.png")
 
 
 def barrier_force_of(problem: Problem, runs: dict, path: Path) -> Path | None:
@@ -56,10 +56,10 @@ def write_vehicle(problem: Problem, res, out: Path) -> Path | None:
     """The identified car as a vehicle folder (:func:`hingebody.baked.bake`): the best x in its laws,
     a note of the spec, x and F in ``[vehicle.meta] identified``."""
     from ..baked import bake
-    x = problem.vector(res["x"], "x")
+    x = problem.vector(res.x_dict, "x")
     note = {"by": f"hingebody identify ({res['method']})",
             **{k: str(v) for k, v in problem.source.items()},
-            "scenario": problem.scenario.name, "x": {k: float(v) for k, v in res["x"].items()}, "F": float(res["fun"])}
+            "scenario": problem.scenario.name, "x": res.x_dict, "F": float(res["fun"])}
     return baked_or_warned(bake, problem.vehicle, problem.run_scales(x), out, note)
 
 
@@ -85,7 +85,8 @@ def write_whole(path: Path, text: str) -> None:
 
 def write_result(res, folder: Path) -> None:
     """``folder/result.json``: the OptimizeResult as plain JSON."""
-    write_whole(folder / "result.json", json.dumps(json_ready(dict(res)), indent=2) + "\n")
+    write_whole(folder / "result.json", json.dumps(json_ready(res.to_json() if hasattr(res, "to_json") else dict(res)),
+                                                   indent=2) + "\n")
 
 
 def table_row(cells) -> str:

@@ -10,7 +10,6 @@ from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import OptimizeResult
 from scipy.stats import qmc
 
 from ..errors import InputError, expect
@@ -25,6 +24,7 @@ from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
 from .schema import OPTIONS, validate
 from .selection import SelectOptions
+from .named import NamedResult
 from .ratings import attainable, ratings
 from .variables import outer
 
@@ -148,7 +148,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
              designs=None, starts: int = 0, seed: int = 0, options: Options | None = None,
              executor: Executor | None = None, workers: int | None = None, scheduler: str | None = None,
              out: str | Path | None = None, resume: bool = False, progress: bool = False,
-             report: bool = True, select: SelectOptions | None = None) -> OptimizeResult:
+             report: bool = True, select: SelectOptions | None = None) -> NamedResult:
     """Identify the hinge-group scale factors of ``problem`` (seed 001 §3).
 
     Parameters
@@ -189,11 +189,12 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
 
     Returns
     -------
-    OptimizeResult
-        ``x`` {group: factor}; ``fun`` F at x (Eq. 3.1, or the problem's criterion); ``fun0`` F at
+    NamedResult
+        scipy's OptimizeResult: ``x`` the identified variables, an array in the order of ``names``
+        (``x_dict`` {name: value}); ``fun`` F at x (Eq. 3.1, or the problem's criterion); ``fun0`` F at
         x₀; ``success`` and ``message`` (the verdict: local minimum, or global with its basins);
         ``nit`` iterations of the best start; ``nfev`` simulations the optimiser asked for;
-        ``maxcv`` the largest relative constraint violation; ``x0``; ``start`` (the best start's
+        ``maxcv`` the largest relative constraint violation; ``x0`` (an array, ``x0_dict``); ``start`` (the best start's
         label); ``method``; ``fun_explained`` (the F the reference's noise explains, None for a
         criterion); ``basins`` (distinct minima within 20 % of the best F, best first: start, x,
         fun, maxcv); ``global`` (method "global": the phase's strategy, best point, simulations,
@@ -210,7 +211,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     Examples
     --------
     >>> res = identify(problem, method="global", out="out/global")  # doctest: +SKIP
-    >>> res.x, res.fun0, res.fun, res.basins  # doctest: +SKIP
+    >>> res.x, res.names, res.x_dict["frame"], res.fun0, res.fun  # doctest: +SKIP
     """
     expect(problem, Problem, "problem")
     expect(options, (Options, Mapping), "options", none=True)
@@ -346,11 +347,11 @@ def _local(problem: Problem, fun: ProblemFunction, ev: Evaluator, points: list[t
 def _result(problem: Problem, ev: Evaluator, method: str, best: StartResult, found: list[StartResult],
             results: list[StartResult], initial: np.ndarray, raw, constraints: list, options: Options,
             level: float | None, ident: dict, *, verdict: tuple[bool, str], nfev: int, simulations: dict,
-            t_start: float) -> OptimizeResult:
+            t_start: float) -> NamedResult:
     x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
-    return OptimizeResult(
-        x=problem.scales(best.x), fun=best.fun, fun0=objective(problem, x0_ev.measures), success=verdict[0],
-        message=verdict[1], nit=best.nit, nfev=nfev, maxcv=best.maxcv, x0=problem.scales(initial),
+    return NamedResult.of(
+        problem.scales(best.x), problem.scales(initial), fun=best.fun, fun0=objective(problem, x0_ev.measures),
+        success=verdict[0], message=verdict[1], nit=best.nit, nfev=nfev, maxcv=best.maxcv,
         start=best.label, method=method, fun_explained=level,
         basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
         errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..trace import Trace, make_trace, split_name
+from ..trace import Trace, TraceSet, make_trace, split_name
 from .csv import read_csv
 
 
-def read_run(folder: str | Path) -> dict[str, Trace]:
+def read_run(folder: str | Path) -> TraceSet:
     """The traces of a folder written by ``hingebody simulate --out``.
 
     Parameters
@@ -23,9 +23,9 @@ def read_run(folder: str | Path) -> dict[str, Trace]:
 
     Returns
     -------
-    dict of str to Trace
-        :func:`read_csv` of ``traces.csv``, with the impact speed of ``summary.json`` in each
-        trace's ``source["impact speed [m/s]"]``.
+    TraceSet
+        :func:`read_csv` of ``traces.csv`` (a dict of Traces by name; ``.to_pandas()`` a DataFrame),
+        with the impact speed of ``summary.json`` in each trace's ``source["impact speed [m/s]"]``.
 
     Examples
     --------
@@ -34,7 +34,7 @@ def read_run(folder: str | Path) -> dict[str, Trace]:
     'CFC60'
     """
     folder = Path(folder)
-    traces = read_csv(folder / "traces.csv")
+    traces = TraceSet(read_csv(folder / "traces.csv"))
     summary = folder / "summary.json"
     if summary.is_file():
         try:
