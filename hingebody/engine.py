@@ -412,8 +412,8 @@ class CrashModel:
         if scales is None:
             scales = {}
         if not isinstance(scales, Mapping):
-            raise TypeError(f"scale factors must be a mapping {{group: factor}} such as {{'frame': 0.8}}, "
-                            f"got {type(scales).__name__} {scales!r}")
+            raise TypeError(f"scale factors must be a mapping {{group: factor}} such as {{'frame': 0.8}} (an "
+                            f"identification's factors by name: res.x_dict), got {type(scales).__name__} {scales!r}")
         for g, f in scales.items():
             if not isinstance(f, Variation) and (isinstance(f, bool) or not isinstance(f, Real)):
                 raise TypeError(f"scale factor of group {g!r} must be a number such as 0.8 or a Variation, "

@@ -54,7 +54,7 @@ def _draw(ax, model: Trace, reference: Trace, labels: tuple[str, str], cfc: int 
     if diff is not None:
         diff.plot(t * 1e3, (ym - yr) * scale, "C3", lw=1.0, label=f"{labels[0]} − {labels[1]}")
         diff.axhline(0.0, color="k", lw=0.6)
-        diff.set_ylabel(f"difference [{unit}]")
+        diff.set_ylabel(f"difference [{unit}]\n(model − reference)")
         diff.grid(alpha=0.3)
 
 

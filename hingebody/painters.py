@@ -60,10 +60,11 @@ def _animation(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, g
 
 
 SHEET_PANELS = 12  # hinge panels per sheet, 3 × 4 on an A4 page (matplotlib is not imported here)
-# drawing time [s] of each picture on 2 GHz-class cores (GCM: a hinge sheet 0.12 s and 0.037 s a
-# panel, the sequence 0.16 s a frame; scripts/bench_out.py), only to share the pictures out evenly
-SHEET, PANEL, FRAME = 0.12, 0.037, 0.16
-COST: dict[Callable, float] = {_pulses: 0.3, _energies: 0.2, _barrier_force: 0.2, _load_paths: 0.4, _animation: 10.0}
+# drawing time [s] of each picture on 2 GHz-class cores (GCM: a hinge sheet 0.2 s and 0.05 s a
+# panel, the sequence 0.2 s a frame; scripts/bench_out.py), only to share the pictures out evenly
+SHEET, PANEL, FRAME = 0.2, 0.05, 0.2
+COST: dict[Callable, float] = {_pulses: 0.43, _energies: 0.43, _barrier_force: 0.29, _load_paths: 0.46,
+                               _animation: 10.0}
 PARTS = 2  # painters
 
 

@@ -45,6 +45,8 @@ for n, tr in r.hinges.items():
 runfolder._csv(out / "hinges.csv", hc); mark("traces.csv, hinges.csv")
 charts.pulses(r, out / "pulses.png"); mark("pulses.png")
 charts.energies(r, out / "energy.png"); mark("energy.png")
+from hingebody import painters
+painters._barrier_force(r, v, out, None, False); mark("barrier_force.png")
 charts.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
 drawings.load_paths(r, out / "load_paths.png"); mark("load_paths.png")
 drawings.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png")

@@ -115,33 +115,35 @@ def main() -> None:
     shown = str(vehicle.relative_to(ROOT)) if vehicle.is_relative_to(ROOT) else str(vehicle)
     figures: dict = {"vehicle": shown, "scenario": args.scenario, "factors": s.tolist(), "groups": {}}
     from hingebody import page
-    fig = page.figure(page.WIDTH, 6.5, layout="constrained")
-    axes = fig.subplots(2, len(GROUPS), sharex=True, squeeze=False)
+    fig = page.figure(page.WIDTH, 2.0 * len(GROUPS) + 1.0, layout="constrained")
+    axes = fig.subplots(len(GROUPS), 2, sharex=True, squeeze=False)
     for j, g in enumerate(GROUPS):
         row = {}
-        for name, ax in (("F (Eq. 3.1) [g]", axes[0, j]), ("f_vel [m/s]", axes[1, j])):
+        for name, ax in (("F (Eq. 3.1) [g]", axes[j, 0]), ("f_vel [m/s]", axes[j, 1])):
             y = values[g][name]
             fit, curv = smooth_fit(s, y)
             noise = float(np.std(y - fit))
             row[name] = {"values": y.tolist(), "noise": noise, "relative noise": noise / float(np.mean(y)),
                          "difference noise (Moré-Wild, 6th order)": difference_noise(y),
                          "curvature at 1": curv, "fd step": fd_step(noise, curv)}
-            ax.plot(s, y, "o", ms=3, label="model")
-            ax.plot(s, fit, "-", lw=1, label=f"local cubic fit; noise {noise:.2g}")
-            ax.set_title(f"{g}: {name}", fontsize=8)
-            ax.set_ylabel(f"{name}\n(a sum over the samples:\ngrows with the sample rate)", fontsize=7)
+            ax.plot(s, y, "o", ms=2.5, label="the model")
+            ax.plot(s, fit, "-", lw=1, label="local cubic fit")
+            ax.set_title(f"{g}: {name}, noise {noise:.2g}", fontsize=8)
+            ax.set_ylabel(name, fontsize=7)
             ax.tick_params(labelsize=7)
-            ax.legend(fontsize=6)
+            ax.grid(alpha=0.3)
         figures["groups"][g] = row
-        axes[1, j].set_xlabel("scale factor [–]", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("scale factor of the group [–]", fontsize=8)
+    page.legend_outside(fig, axes[0, 0], ncol=2)
     steps = [r["F (Eq. 3.1) [g]"]["fd step"] for r in figures["groups"].values()]
     figures["fd_step"] = max(1e-3, float(np.max(steps)))
     figures["noise"] = {g: r["F (Eq. 3.1) [g]"]["relative noise"] for g, r in figures["groups"].items()}
     figures["reasoning"] = ("h = 2·sqrt(noise/|F''|) per group for the objective F; the largest of the "
                             "groups (at least 1e-3) serves them all: a larger step than a group's optimum "
                             "only adds truncation error, a smaller one amplifies noise")
-    fig.suptitle(f"{Path(args.vehicle).name} / {args.scenario}: objective along each group's factor "
-                 f"(reference: all factors 0.9)", fontsize=9)
+    fig.suptitle(f"{Path(args.vehicle).name} / {args.scenario}: the objective along each group's factor (reference: "
+                 "all factors 0.9)\nF and f_vel are sums over the samples: they grow with the sample rate", fontsize=9)
     args.out.mkdir(parents=True, exist_ok=True)
     page.save(fig, args.out / "noise_study.png")
     (args.out / "noise_study.json").write_text(json.dumps(figures, indent=2))

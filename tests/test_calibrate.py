@@ -33,7 +33,7 @@ from hingebody.calibration.variants import with_mass
 from hingebody.identification.arrays import ArrayCriterion
 from hingebody.units import G0
 
-from .conftest import ROOT, kill_after_lines
+from .conftest import ROOT, kill_after_lines, readable
 
 KRASH4 = ROOT / "vehicles" / "krash" / "model4.toml"
 TRUE = {"firewall": 0.85, "frame": 1.15}
@@ -356,6 +356,18 @@ def test_validation_predictions_and_r2(calibrated):
     assert max(abs(float(r["error [%]"])) for r in multi) < 1.0
     uncal = [r for r in rows if r["calibration"] == "uncalibrated"]
     assert max(abs(float(r["error [%]"])) for r in uncal) > 3.0  # the calibration had something to do
+
+
+def test_the_calibrations_pictures_are_readable(calibrated, drawn, tmp_path):
+    """The scatter of predicted against reference (seed 000 Fig. 15) and the objective's history,
+    redrawn from the result: within A4 at 150 dpi, axes with units or counts, legends that draw."""
+    from hingebody.calibration.report import plot_generations, plot_scatter
+    _, _, res, out = calibrated
+    plot_scatter(res, tmp_path / "predicted_vs_reference.png")
+    plot_generations(res, tmp_path / "objective_history.png")
+    for name, (fig, png) in drawn.items():
+        readable(fig, png, name)
+    assert (out / "model_vs_reference.png").is_file() and (out / "predicted_vs_reference.png").is_file()
 
 
 def test_a_seeded_calibration_gives_the_same_numbers_serial_and_on_the_pool(tmp_path):

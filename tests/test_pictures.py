@@ -337,7 +337,7 @@ def test_model_against_reference_names_the_runs_and_shades_the_iso_corridors(gcm
     for band, width in zip(ax.collections, (0.5, 0.05)):  # outer first
         v = band.get_paths()[0].vertices[:, 1]
         assert (v.max() - v.min()) == pytest.approx(np.ptp(ref) + 2 * width * peak, rel=0.02)
-    assert diff.get_ylabel() == "difference [g]" and len(diff.lines) >= 1
+    assert diff.get_ylabel().startswith("difference [g]") and len(diff.lines) >= 1
     sheet = drawn["all_channels.png"][0]
     assert sorted(ax.get_title().split(":")[0] for ax in sheet.axes if ax.get_visible()) == ["B_pillar_bot",
                                                                                            "engine_top"]

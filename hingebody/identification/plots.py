@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from .. import page
 from ..metrics import ISO_CORRIDORS
@@ -66,7 +67,11 @@ def plot_history(res, path: Path, problem: Problem | None = None, history: Path 
             label=f"F per iteration, start {res['start']}")
     ax.set_xlabel(f"SQP iteration of the best start ({res['start']})")
     ax.set_ylabel(f_label(problem), fontsize=8)
-    ax.grid(alpha=0.3)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    f = np.array([r["f"] for r in res["iterations"]], dtype=float)
+    if f.size and np.all(f > 0) and f.max() > 30 * f.min():
+        ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
     violation = np.array([r["max violation"] for r in res["iterations"]], dtype=float)
     twin = []
     if np.any(violation > 0):

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import InputError, InputWarning, expect
 from ..laws import Variation
+from ..result import CrashResult
 from ..trace import Trace
 from ..vehicle import Scenario, Vehicle
 from .hybrid import make_criterion
@@ -229,9 +230,9 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
     ----------
     vehicle : Vehicle, str or Path
         What :func:`hingebody.load_vehicle` returns, or the path it reads.
-    reference : dict of str to Trace, str or Path
-        What :func:`hingebody.read_reference` returns (a run folder, CSV, EV5 or ISO-MME test), or
-        the path it reads.
+    reference : dict of str to Trace, str, Path or CrashResult
+        What :func:`hingebody.read_reference` returns (a run folder, CSV, EV5 or ISO-MME test), the
+        path it reads, or a run of a model (:meth:`hingebody.CrashModel.run`).
     scenario : str or Scenario, optional
         The crash to simulate; default the vehicle's first.
     groups : list of str, optional
@@ -282,12 +283,15 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
     >>> problem = make_problem(load_vehicle("vehicles/gcm"), read_run("out/ref"), scenario="ece_r33")  # doctest: +SKIP
     """
     expect(vehicle, (Vehicle, str, Path), "vehicle")
-    expect(reference, (dict, str, Path), "reference")
+    expect(reference, (dict, str, Path, CrashResult), "reference")
     paths = {}
     if not isinstance(vehicle, Vehicle):  # a path, as the CLI takes it
         from ..table import load_vehicle
         paths["vehicle path"], vehicle = str(vehicle), load_vehicle(vehicle)
-    if not isinstance(reference, dict):
+    if isinstance(reference, CrashResult):
+        from ..readers import traces_from_result
+        reference = traces_from_result(reference)
+    elif not isinstance(reference, dict):
         from ..readers import read_reference
         paths["reference path"], reference = str(reference), read_reference(reference)
     source = {**paths, **(source or {})}
