@@ -98,6 +98,11 @@ def check_out(out: str | Path | None, *, marker: str, key: str = "--out") -> Pat
     if out is None or str(out).strip() == "":
         raise InputError("empty folder name; allowed: a path to a new or an earlier result folder", key=key)
     out = Path(out)
+    here = Path.cwd().resolve()
+    if out.resolve() == here or out.resolve() in here.parents:
+        raise InputError(f"{out} is the folder the command runs in{' or holds it' if out.resolve() != here else ''}; "
+                         "a result folder is replaced as a whole, so give a folder of its own, e.g. "
+                         f"{key} out/run", key=key)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder; allowed: a new folder or an earlier result folder",
                          key=key)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import shapes
-from .errors import InputError, InputWarning
+from .errors import InputError, InputWarning, expect
 from .barriers import TYPE_KEYS, TYPES, Barrier, place
 from .laws import NEGATIVE_MODES, Curve, HingeLaw
 from .units import quantity, split_header, unit_factor
@@ -127,6 +127,11 @@ def _name(where: _Where, key: str, value: object) -> str:
     if bad:
         raise where.error(key, f"name {value.strip()!r} holds {' '.join(map(repr, bad))}, which channel names use "
                                "(name: quantity [unit]); allowed: letters, digits, spaces, _ - . and the like")
+    path = sorted({c for c in value if c in "/\\" or ord(c) < 32 or ord(c) == 127})
+    if path or value.strip() in (".", ".."):
+        raise where.error(key, f"name {value.strip()!r} would name a file outside its folder (curves and groups "
+                               "name the identified car's curve files); allowed: letters, digits, spaces, _ - . "
+                               "and the like, without '/' or '\\', and not '.' or '..'")
     return value.strip()
 
 
@@ -295,6 +300,7 @@ def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str
     for name, spec in data.items():
         w = _Where(where.file)
         key = f"curve.{name}"
+        _name(w, key, name)  # it names the identified car's curve file
         if not isinstance(spec, dict):
             raise w.error(key, "expected a table with 'file' or 'points'")
         _known(w, spec, {"file", "points", "units"}, key)
@@ -359,6 +365,10 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     for key in ("unloading_stiffness", "densification_stiffness", "rebound_stiffness"):
         if vals.get(key, 0.0) > RANGES["stiffness"][1]:
             raise where.error(key, f"{vals[key]:g} is out of range; allowed: {RANGES['stiffness'][2]}")
+    for key in ("clearance", "densification", "break_deformation"):
+        if vals.get(key, 0.0) > RANGES["travel"][1]:
+            raise where.error(key, f"{vals[key]:g} {'rad' if rotational else 'm'} is out of range; allowed: "
+                                   f"{RANGES['travel'][2]}")
     if vals.get("break_force", 0.0) > RANGES["force"][1]:
         raise where.error("break_force", f"{vals['break_force']:g} is out of range; allowed: {RANGES['force'][2]}")
     lo, hi, allowed = RANGES["damping_ratio"]
@@ -703,6 +713,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
     >>> car = load_vehicle("vehicles/gcm")  # doctest: +SKIP
     >>> car.mass, [s.name for s in car.scenarios]  # doctest: +SKIP
     """
+    expect(path, (str, Path), "path")
     return _load(Path(path), ())
 
 
@@ -752,7 +763,7 @@ def _toml(path: Path) -> tuple[Path, dict]:
     if not path.is_file():
         raise where.error(None, "no such vehicle file (give a .toml file or a folder with vehicle.toml)")
     try:
-        return path, tomllib.loads(path.read_text(encoding="utf-8"))
+        return path, tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise where.error(None, f"not valid TOML: {e}") from None
 

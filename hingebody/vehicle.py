@@ -110,6 +110,7 @@ RANGES = {
     "coordinate": (-100.0, 100.0, "-100 m to 100 m"),
     "stiffness": (0.0, 1e12, "at most 1e12 N/m (or N*m/rad)"),
     "force": (0.0, 1e9, "at most 1e9 N (or N*m)"),
+    "travel": (0.0, 10.0, "at most 10 m (or 10 rad)"),  # a hinge's clearance, densification or break deformation
 }
 
 

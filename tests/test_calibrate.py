@@ -399,6 +399,22 @@ def test_resume_after_sigkill_ends_with_the_uninterrupted_x(calibrated, tmp_path
     assert again["simulations"]["replayed"] > 20
 
 
+def test_two_variants_histories_swapped_are_refused(calibrated, tmp_path):
+    """Issue 33: each variant's history carries the checks of its own problem (its mass, factors,
+    reference): swapped, a resume refuses them instead of replaying one variant's F as the other's."""
+    import shutil
+    _, cal, _, out = calibrated
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    a, b = [d for d in sorted((copy / "variants").iterdir()) if (d / "history.csv").is_file()][:2]
+    ha, hb_ = (a / "history.csv").read_bytes(), (b / "history.csv").read_bytes()
+    (a / "history.csv").write_bytes(hb_)
+    (b / "history.csv").write_bytes(ha)
+    strategy, options = load_calibration(calibrated[0])[1:3]
+    with pytest.raises(InputError, match=r"history.csv:row 2: this row was not written for this problem"):
+        calibrate(cal, strategy=strategy, options=options, workers=2, out=copy, resume=True)
+
+
 def test_calibration_spec_mistakes_are_one_line_errors(tmp_path):
     spec = _vehicles(tmp_path)
     for old, new, match in (("single = \"nominal\"", "single = \"nosuch\"", "single-model variant"),

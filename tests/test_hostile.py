@@ -603,7 +603,7 @@ def test_any_spec_flag_or_table_is_a_clean_error_or_a_valid_run(capsys, tmp_path
     for i in range(60):
         lines = [f"{rnd.choice(CAL_KEYS)} = {rnd.choice(SPEC_VALUES)}" for _ in range(rnd.randint(1, 2))]
         cal.write_text(f'substitute = "{car}"\nreference_vehicle = "{car}"\naccelerometers = ["cg"]\n'
-                       'objective = "normalised"\n' + "\n".join(lines) + '\n[[variant]]\nname = "nominal"\n')
+                       'objective = {kind = "normalised", peak = "cg"}\n' + "\n".join(lines) + '\n[[variant]]\nname = "nominal"\n')
         seen[clean_or_valid(capsys, "calibrate", cal, "--out", tmp_path / f"c{i}")] += 1
     import shutil
     for i in range(100):
@@ -682,7 +682,7 @@ def test_calibration_spec_mistakes_name_the_key(capsys, tmp_path, tiny, stubbed,
     car, _ = tiny
     spec = tmp_path / "cal.toml"
     head = "" if body.startswith("substitute") else f'substitute = "{car}"\n'
-    spec.write_text(f'{head}reference_vehicle = "{car}"\naccelerometers = ["cg"]\nobjective = "normalised"\n{body}\n'
+    spec.write_text(f'{head}reference_vehicle = "{car}"\naccelerometers = ["cg"]\nobjective = {{kind = "normalised", peak = "cg"}}\n{body}\n'
                     '[[variant]]\nname = "nominal"\n')
     code, err = cli(capsys, "calibrate", spec, "--out", tmp_path / "o")
     assert code == 2 and needle in err and str(spec) in err and ONE_LINE.match(err), err
@@ -697,7 +697,7 @@ def test_identify_and_calibrate_check_their_folder_first(capsys, tmp_path, tiny,
     (tmp_path / "ident" / "history.csv").write_text("id\n")
     spec = tmp_path / "cal.toml"
     spec.write_text(f'substitute = "{car}"\nreference_vehicle = "{car}"\naccelerometers = ["cg"]\n'
-                    'objective = "normalised"\n[[variant]]\nname = "nominal"\n')
+                    'objective = {kind = "normalised", peak = "cg"}\n[[variant]]\nname = "nominal"\n')
     for out, needle in ((tmp_path / "mine", "other content"), (tmp_path / "file", "not a folder"),
                         ("", "--out: ")):
         code, err = cli(capsys, "identify", car, "--reference", ref, "--out", out)
@@ -883,3 +883,199 @@ def test_compare_without_a_map_rates_the_accelerations_two_runs_share(capsys, tm
     assert list(json.loads((tmp_path / "c" / "comparison.json").read_text())) == ["cg: acceleration x"]
     code, err = cli(capsys, "compare", car, tmp_path / "nothing.csv", "--out", tmp_path / "d")
     assert code == 2 and ONE_LINE.match(err), err
+
+
+# ---------------------------------------------------------------- issue 33: names, bounds, the API
+CAL_SPEC = ('substitute = "{car}"\nreference_vehicle = "{car}"\naccelerometers = ["cg"]\n'
+            'objective = {{kind = "normalised", peak = "cg"}}\n{extra}\n[[variant]]\nname = "{name}"\n')
+
+
+@pytest.mark.parametrize("name", ["../escape", "a/b", "../../outside", ".", "..", "/abs", "a\\\\b", "tab\\there"])
+def test_a_variant_or_case_name_that_would_be_a_path_is_refused(capsys, tmp_path, tiny, stubbed, name):
+    """A name is a name: a variant's or a case's names a folder, so path separators, '.', '..' and
+    control characters are refused before anything is written, inside --out or beside it."""
+    car, ref = tiny
+    spec = tmp_path / "cal.toml"
+    spec.write_text(CAL_SPEC.format(car=car, name=name, extra=""))
+    code, err = cli(capsys, "calibrate", spec, "--out", tmp_path / "o")
+    assert code == 2 and "variant[0].name" in err and "names a folder" in err and ONE_LINE.match(err), err
+    spec.write_text(f'vehicle = "{car}"\n[[case]]\nname = "{name}"\nreference = "{ref}"\n')
+    code, err = cli(capsys, "identify", spec, "--out", tmp_path / "i")
+    assert code == 2 and "case[0].name" in err and "names a folder" in err, err
+    assert not any((tmp_path / n).exists() for n in ("escape", "o", "i", "a", "outside"))
+
+
+@pytest.mark.parametrize("cell", ["a/b", "..", "x\\\\y"])
+def test_a_table_name_that_would_be_a_path_is_refused(tmp_path, tiny, cell):
+    """Group and curve names name the identified car's curve files (curves/identified/CURVE@GROUP.csv)."""
+    import shutil
+    car, _ = tiny
+    bad = tmp_path / "car"
+    shutil.copytree(car, bad)
+    (bad / "hinges.csv").write_text(TINY_HINGES.replace("rail,front,", f"rail,{cell},"))
+    with pytest.raises(InputError, match=r"hinges.csv.*would name a file outside its folder"):
+        load_vehicle(bad)
+
+
+def test_out_as_the_working_folder_is_a_clear_error(capsys, tmp_path, tiny, monkeypatch):
+    car, _ = tiny
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    monkeypatch.chdir(empty)
+    for out in (".", "..", str(empty)):
+        code, err = cli(capsys, "simulate", car, "--out", out)
+        assert code == 2 and "--out: " in err and "is the folder the command runs in" in err and ONE_LINE.match(err)
+    assert list(empty.iterdir()) == []
+
+
+def _tiny_problem(tiny, **kw):
+    from hingebody.identification import make_problem
+    car, ref = tiny
+    return make_problem(car, ref, **kw)
+
+
+@pytest.mark.parametrize("kw,needle", [
+    ({"bounds": {"front": [0.1, 1e4]}}, "bounds: bounds of front: 0.1 .. 10000; allowed: within 1e-3 to 1e3"),
+    ({"bounds": [0.0005, 2]}, "allowed: within 1e-3 to 1e3"),
+    ({"variables": {"front": ["force", "stretch"]}, "bounds": {"front.stretch": [0.5, 1e6]}}, "front.stretch"),
+    ({"variables": {"front": ["force", "unloading"]}, "bounds": {"front.unloading": [1e-9, 1]}}, "front.unloading"),
+    ({"weights": {"cg": 1e300}}, "weights.cg: 1e+300 is out of range"),
+    ({"design": {"nope": 1.0}}, "design: design factor(s) for nope"),
+    ({"objective": {"kind": "hybrid", "reference": {"bogus: x": 1.0}}}, "objective.reference: reference value(s) "
+                                                                        "'bogus: x' of nothing the objective"),
+    ({"objective": {"kind": "hybrid", "reference": {"intrusion [m]: nope": 1.0}}}, "'intrusion [m]: nope'"),
+    ({"velocity": 0}, "velocity: 0 is not allowed; allowed: false, 'raw' or a finite number > 0"),
+    ({"velocity": -0.0}, "velocity: -0.0 is not allowed"),
+])
+def test_bounds_weights_and_objective_values_are_checked_where_they_are_read(tiny, kw, needle):
+    """What the run would refuse (or divide by) is refused when the problem is made, naming the key."""
+    with pytest.raises(InputError) as e:
+        _tiny_problem(tiny, **kw)
+    assert needle in str(e.value), str(e.value)
+
+
+def test_a_start_of_the_wrong_length_is_refused_not_broadcast(tiny):
+    from hingebody.identification import identify
+    problem = _tiny_problem(tiny, groups=["front", "contact"])
+    for kw, key in (({"x0": [1.0]}, "x0"), ({"designs": [[1.0]]}, "designs"), ({"x0": [1.0, 1.0, 1.0]}, "x0")):
+        with pytest.raises(InputError, match=rf"^{key}: \d values for 2 variables; allowed: a number"):
+            identify(problem, **kw)
+
+
+@pytest.mark.parametrize("kw,needle", [
+    ({"starts": 1.5}, "starts: 1.5 is not an integer"), ({"seed": -1}, "seed: -1 is out of range"),
+    ({"seed": 1.5}, "seed: 1.5 is not an integer"), ({"workers": 0}, "workers: 0 is out of range"),
+    ({"x0": True}, "x0: true is not allowed"), ({"resume": "yes"}, "resume: 'yes' is not True or False"),
+    ({"x0": "a"}, "x0: 'a' is not allowed"), ({"designs": "x"}, "designs: 'x' is not a list"),
+    ({"out": 123}, "out: 123 is not a non-empty string"),
+])
+def test_the_apis_keywords_are_checked_as_the_spec_checks_them(tiny, kw, needle):
+    from hingebody.identification import identify
+    with pytest.raises(InputError) as e:
+        identify(_tiny_problem(tiny), **kw)
+    assert str(e.value).startswith(needle), str(e.value)
+
+
+@pytest.mark.parametrize("kw,needle", [
+    ({"tol_fun": -1}, "options.TolFun: -1 is out of range"), ({"max_iter": -1}, "options.MaxIter: -1 is out"),
+    ({"max_iter": 1.5}, "options.MaxIter: 1.5 is not an integer"), ({"tol_x": 0}, "options.TolX: 0 is out"),
+    ({"max_fev": 0}, "options.MaxFunEvals: 0 is out of range"), ({"method": "x"}, "options.method: 'x'"),
+])
+def test_options_check_themselves_as_the_spec_checks_their_names(kw, needle):
+    from hingebody.identification import Options
+    with pytest.raises(InputError) as e:
+        Options(**kw)
+    assert str(e.value).startswith(needle), str(e.value)
+
+
+def test_paths_in_the_api_name_the_argument(tmp_path):
+    import hingebody as hb
+    for bad in (None, 123, [str(tmp_path)]):
+        with pytest.raises(TypeError, match=r"^path: expected str or Path"):
+            hb.load_vehicle(bad)
+        with pytest.raises(TypeError, match=r"^folder: expected str or Path"):
+            hb.read_run(bad)
+
+
+def test_calibration_bounds_and_peak_are_checked_before_a_reference_is_simulated(capsys, tmp_path, tiny, stubbed):
+    car, _ = tiny
+    spec = tmp_path / "cal.toml"
+    for extra, needle in (("bounds = [1.5, 2.0]", "bounds: bounds of every factor 1.5 .. 2 leave out 1"),
+                          ("velocity = 0", "velocity: 0 is not allowed"),
+                          ("velocity = -0.0", "velocity: -0.0 is not allowed")):
+        spec.write_text(CAL_SPEC.format(car=car, name="nominal", extra=extra))
+        code, err = cli(capsys, "calibrate", spec, "--out", tmp_path / "o")
+        assert code == 2 and needle in err and ONE_LINE.match(err), err
+    spec.write_text(CAL_SPEC.format(car=car, name="nominal", extra="").replace(', peak = "cg"', ""))
+    code, err = cli(capsys, "calibrate", spec, "--out", tmp_path / "o")
+    assert code == 2 and "objective.peak: objective 'normalised' needs peak" in err and "cg" in err, err
+    assert "B_pillar_bot" not in err
+
+
+def test_a_toml_file_with_a_byte_order_mark_reads(tmp_path, tiny):
+    import shutil
+    car, _ = tiny
+    bom = tmp_path / "car"
+    shutil.copytree(car, bom)
+    (bom / "vehicle.toml").write_bytes(b"\xef\xbb\xbf" + (car / "vehicle.toml").read_bytes())
+    assert load_vehicle(bom).name == load_vehicle(car).name
+
+
+def test_clearance_beyond_any_car_is_refused(tmp_path, tiny):
+    import shutil
+    car, _ = tiny
+    bad = tmp_path / "car"
+    shutil.copytree(car, bad)
+    (bad / "hinges.csv").write_text(TINY_HINGES.replace(",unloading_stiffness\n", ",unloading_stiffness,clearance [m]\n")
+                                    .replace("50 kN/mm\n", "50 kN/mm,1e9\n"))
+    with pytest.raises(InputError, match=r"clearance: 1e\+09 m is out of range; allowed: at most 10 m"):
+        load_vehicle(bad)
+
+
+NAME_PIECES = ["a", "b", "..", ".", "/", "\\\\", "\\t", " ", "x:y", "é", "-", "_", "~"]
+BOUNDS_FORMS = ["[0.1, 2.0]", "[0.0005, 2]", "[0.5, 1e4]", "{front = [0.1, 1e4]}", "{front = [0.5, 1.5]}",
+                '{"front.stretch" = [0.5, 1e6]}', '{"front.unloading" = [1e-9, 1]}', '{"front.onset" = [-1, 1]}',
+                "{front = [2, 1]}", "{nope = [0.5, 1.5]}", "[1, 1]", "{front = [0.001, 1000]}"]
+API_KEYWORDS = {"x0": [True, "a", [1.0], [1.0, 1.0], 1.0, -1.0, 0.5, np.array([1.0, 1.0]), {"front": 1.2}, {"no": 1},
+                       float("nan")],
+                "designs": ["x", [[1.0]], [[1.0, 1.0]], [], [np.ones(2)], [True]],
+                "starts": [1.5, -1, 0, 2, "2", True], "seed": [-1, 1.5, 0, 7, None], "workers": [0, 1, 2, -3, 1.0],
+                "resume": ["yes", 1, False], "out": [123, "", None], "progress": ["no", False]}
+
+
+def test_names_bounds_and_api_keywords_fuzz(capsys, tmp_path, tiny, stubbed, monkeypatch):
+    """Seeded fuzz over issue 33's kinds: variant and case names built of path pieces, bounds in every
+    form, and identify's keywords from the API. Every case is a one-line InputError (or TypeError for
+    an argument of the wrong type) or reaches the run with what it would run; nothing is written
+    outside --out."""
+    import random
+    from hingebody.identification import run as run_module
+    car, ref = tiny
+    rnd = random.Random(33)
+    seen = {"valid": 0, "error": 0}
+    spec = tmp_path / "spec.toml"
+    for i in range(60):
+        name = "".join(rnd.choice(NAME_PIECES) for _ in range(rnd.randint(1, 3)))
+        spec.write_text(CAL_SPEC.format(car=car, name=name, extra=f"bounds = {rnd.choice(BOUNDS_FORMS)}"
+                                        if rnd.random() < 0.5 else ""))
+        seen[clean_or_valid(capsys, "calibrate", spec, "--out", tmp_path / "w" / f"c{i}")] += 1
+        spec.write_text(f'vehicle = "{car}"\ngroups = ["front", "contact"]\nbounds = {rnd.choice(BOUNDS_FORMS)}\n'
+                        f'[[case]]\nname = "{name}"\nreference = "{ref}"\n')
+        seen[clean_or_valid(capsys, "identify", spec, "--out", tmp_path / "w" / f"i{i}")] += 1
+    assert not [p for p in tmp_path.iterdir() if p.name not in ("spec.toml", "w")]  # nothing beside --out
+
+    def reached(*a, **k):
+        raise Reached
+    monkeypatch.setattr(run_module, "checkpointed", reached)
+    problem = _tiny_problem(tiny, groups=["front", "contact"])
+    for _ in range(80):
+        kw = {k: rnd.choice(v) for k, v in rnd.sample(sorted(API_KEYWORDS.items()), rnd.randint(1, 3))}
+        try:
+            run_module.identify(problem, **{k: v for k, v in kw.items() if v is not None})
+            raise AssertionError(f"{kw}: returned without reaching the run")
+        except Reached:
+            seen["valid"] += 1
+        except (InputError, TypeError) as e:
+            assert "\n" not in str(e) and any(str(e).startswith((f"{k}:", f"{k}[")) for k in kw), (kw, str(e))
+            seen["error"] += 1
+    assert seen["valid"] > 10 and seen["error"] > 60, seen

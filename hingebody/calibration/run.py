@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import expect
+from ..errors import InputError, expect
 from ..files import work_folder
 from ..provenance import provenance, vehicle_files
 from ..identification.evaluate import executor_for
@@ -17,7 +17,7 @@ from ..identification.evaluate import ProblemFunction
 from ..identification.named import NamedResult
 from ..identification.optimisers import Options, SearchOptions, better, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
-from ..identification.run import Progress, enough_for_a_gradient, session
+from ..identification.run import Progress, check_arguments, enough_for_a_gradient, session
 from ..identification.schema import CALIBRATION_STRATEGY
 from ..identification.arrays import (ArrayEvaluator, array_constraints, array_problem, batch_for, model_evaluators,
                                     raw_constraints)
@@ -114,6 +114,9 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
     """
     from .report import predictions, r2_table, variant_errors, write_calibration
     expect(cal, Calibration, "cal")
+    check_arguments(workers=workers, out=out, resume=resume, progress=progress, report=report)
+    if not isinstance(polish, bool):
+        raise InputError(f"{polish!r} is not True or False", key="polish")
     search = _search(strategy)
     expect(options, Options, "options", none=True)
     expect(executor, Executor, "executor", none=True)
@@ -130,7 +133,8 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
         log: dict[str, list] = {}
         histories: dict = {}
         try:
-            with session(folder, cal.groups, description, resume, progress, what="calibrate") as (on_iteration, bar):
+            with session(folder, cal.groups, description, resume, progress, what="calibrate",
+                         files=_inputs(cal)) as (on_iteration, bar):
                 def record(label: str, row: dict) -> None:
                     log.setdefault(label, []).append({k: row[k] for k in ("iteration", "x", "f", "max violation",
                                                                           "simulations")})
@@ -154,10 +158,7 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
                       errors=variant_errors(cal, problems, measures),
                       predictions=pred, r2=r2_table(pred), simulations=simulations,
                       wall_time=time.perf_counter() - t_start)
-        res["provenance"] = provenance({"substitute": vehicle_files(cal.substitute), "spec": cal.source.get("spec"),
-                                        **({"reference vehicle": vehicle_files(cal.reference_vehicle)}
-                                           if cal.reference_vehicle else {}),
-                                        **{f"reference {v.name}": v.reference for v in cal.variants if v.reference}})
+        res["provenance"] = provenance(_inputs(cal))
         if folder is not None:
             write_calibration(res, cal, problems, folder, details, figures=report)
         return res
@@ -181,6 +182,13 @@ def _both_sets(cal: Calibration, problems: dict, evaluators: dict, search: Searc
     return {label: _calibrate_set(label, {n: problems[n] for n in names}, {n: evaluators[n] for n in names},
                                   {n: constraints[n] for n in names}, search, polish, options, record)
             for label, names in sets.items()}
+
+
+def _inputs(cal: Calibration) -> dict[str, object]:
+    """The files a calibration was made from: the substitute, the spec, the reference vehicle and references."""
+    return {"substitute": vehicle_files(cal.substitute), "spec": cal.source.get("spec"),
+            **({"reference vehicle": vehicle_files(cal.reference_vehicle)} if cal.reference_vehicle else {}),
+            **{f"reference {v.name}": v.reference for v in cal.variants if v.reference}}
 
 
 def _result(cal: Calibration, nominal, runs: dict, search: SearchOptions, options: Options, log: dict, *, errors: dict,

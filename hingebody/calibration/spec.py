@@ -67,7 +67,7 @@ def load_calibration(path: str | Path) -> tuple[Calibration, object, Options, di
     path = Path(path)
     where = str(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except OSError as e:
         raise InputError(f"cannot read: {e.strerror}", file=where) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:

@@ -108,8 +108,15 @@ class Calibration:
         if spec.get("kind", "l1-acceleration") not in ("normalised", "hybrid"):
             raise InputError("a calibration reports predicted target values: objective kind \"normalised\" or "
                              "\"hybrid\"", key="objective.kind")
-        spec.setdefault("peak", "B_pillar_bot")
+        if "peak" not in spec:  # the GCM's B-pillar, where the substitute has one
+            have = [a.name for a in self.substitute.accelerometers]
+            if "B_pillar_bot" not in have:
+                raise InputError(f"objective {spec.get('kind')!r} needs peak, the accelerometer whose CFC60 peak it "
+                                 f"matches; allowed: one of the substitute's: {', '.join(have) or 'none'}",
+                                 key="objective.peak")
+            spec["peak"] = "B_pillar_bot"
         self.objective = spec
+        self._check_start()
         names = [v.name for v in self.variants]
         if len(set(names)) != len(names):
             raise InputError("variant names must be unique", key="variants")
@@ -128,6 +135,17 @@ class Calibration:
         if self.single not in names:
             raise InputError(f"single-model variant {self.single!r} is not a variant ({', '.join(names)})",
                              key="single")
+
+    def _check_start(self) -> None:
+        """The uncalibrated substitute (every factor 1), where the search is measured from, inside the bounds."""
+        b = self.bounds
+        pairs = b.items() if isinstance(b, dict) else [("every factor", b)] if b is not None else []
+        for label, (lo, hi) in pairs:
+            start = 0.0 if str(label).endswith(".onset") else 1.0
+            if not lo <= start <= hi:
+                raise InputError(f"bounds of {label} {lo:g} .. {hi:g} leave out {start:g}, the uncalibrated "
+                                 "substitute that the calibration starts from and is measured against; allowed: "
+                                 f"bounds that hold {start:g}", key="bounds")
 
     def of(self, kind: str) -> list[Variant]:
         return [v for v in self.variants if v.set == kind]

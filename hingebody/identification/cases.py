@@ -33,7 +33,7 @@ from .optimisers.search import SearchOptions
 from .optimisers.sqp import Options, solve
 from .problem import Problem
 from .ratings import attainable, ratings
-from .run import _global, default_options, enough_for_a_gradient, session
+from .run import _global, check_arguments, default_options, enough_for_a_gradient, session
 from .variables import outer
 
 MARKER = "cases"  # every several-case identification folder holds it from the start
@@ -99,6 +99,7 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
         ``simulations``, ``wall_time``, ``problem``, ``provenance``.
     """
     expect(cases, Cases, "cases")
+    check_arguments(x0=x0, workers=workers, out=out, resume=resume, progress=progress, report=report)
     if method not in ("local", "global"):
         raise ValueError(f"method must be one of local, global, got {method!r}")
     prob = array_problem(cases.problems, coefficients=cases.coefficients)
@@ -115,7 +116,7 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
         try:
             planned = (options.budget(prob.n) + 1) * len(cases.problems) if method == "local" else None
             with session(folder, prob.groups, description, resume, progress,
-                         lambda x: outer(prob.variables, x), planned) as (record, bar):
+                         lambda x: outer(prob.variables, x), planned, files=_inputs(cases)) as (record, bar):
                 with executor_for(workers, scheduler, executor) as ex:
                     evaluators = model_evaluators(cases.problems, ex, histories,
                                                   folder / MARKER if folder is not None else None, resume,
@@ -151,10 +152,7 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
             wall_time=time.perf_counter() - t_start, problem=description)
         if phase is not None:
             res["global"] = phase
-        res["provenance"] = provenance({"vehicle": cases.source.get("vehicle path") or vehicle_files(cases.vehicle),
-                                        "spec": cases.source.get("spec"),
-                                        **{f"reference {n}": p.source.get("reference path")
-                                           for n, p in cases.problems.items()}})
+        res["provenance"] = provenance(_inputs(cases))
         if folder is not None:
             _write(res, cases, prob, folder, details)
         return res
@@ -177,6 +175,13 @@ def _per_case(cases: Cases, at: dict, details: dict | None) -> dict:
                 entry["attainable"] = attainable(p, identified, entry["ratings"]["identified"])
         out[n] = entry
     return out
+
+
+def _inputs(cases: Cases) -> dict[str, object]:
+    """The files the cases were made from: the vehicle, the spec and each case's reference."""
+    return {"vehicle": cases.source.get("vehicle path") or vehicle_files(cases.vehicle),
+            "spec": cases.source.get("spec"),
+            **{f"reference {n}": p.source.get("reference path") for n, p in cases.problems.items()}}
 
 
 def _write(res: NamedResult, cases: Cases, prob: Problem, folder: Path, details: dict | None) -> None:

@@ -111,8 +111,20 @@ def executor_for(workers: int | None = None, scheduler: str | None = None, execu
     if n == 1:
         yield SerialExecutor()
         return
-    with ProcessPoolExecutor(max_workers=n) as pool:
+    with ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
         yield pool
+
+
+def _die_with_parent(parent: int) -> None:
+    """A pool worker's start: it is killed when the run that started it dies (Linux), a SIGKILLed run too."""
+    import ctypes
+    import signal
+    try:
+        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the pool ends its workers when its run ends normally
+        return
+    if os.getppid() != parent:  # the run died before the signal was armed
+        os._exit(1)
 
 
 @dataclass

@@ -204,6 +204,12 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
         raise InputError(f"gamma for {', '.join(bad)}, which is neither 'peak' nor an intrusion point",
                          key="objective.gamma")
     reference = dict(spec.get("reference") or {})
+    known = {f"{INTRUSION}: {n}" for n in intrusion}
+    known |= {f"{PEAK}: {peak}", f"{ZERO_VELOCITY}: {peak}"} if peak else set()
+    unknown = sorted(set(reference) - known)
+    if unknown:
+        raise InputError(f"reference value(s) {', '.join(map(repr, unknown))} of nothing the objective measures; "
+                         f"allowed: {', '.join(map(repr, sorted(known))) or 'none'}", key="objective.reference")
     floor = float(spec.get("intrusion_floor", 0.0))
     if peak is not None:
         t = targets[peak]

@@ -15,7 +15,7 @@ from ..errors import InputError, InputWarning, expect
 from ..laws import Variation
 from ..result import CrashResult
 from ..trace import Trace
-from ..vehicle import Scenario, Vehicle
+from ..vehicle import RANGES, Scenario, Vehicle
 from .hybrid import make_criterion
 from .objective import Criterion, L1Acceleration
 from .schema import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
@@ -93,11 +93,20 @@ class Problem:
             neutral = Variation()  # the raw model's value of every kind
             x = inner(self.variables, [float(design.get(v.label, getattr(neutral, v.kind))) for v in self.variables])
         else:
-            x = np.atleast_1d(np.asarray(design, dtype=float))
-            if x.size == 1:
+            allowed = (f"allowed: a number (every factor), a list of {self.n} in the order "
+                       f"{', '.join(self.groups)}, or {{label: value}}")
+            items = design if isinstance(design, (list, tuple, np.ndarray)) else None
+            if isinstance(design, (bool, np.bool_)) or (items is not None and any(
+                    isinstance(u, (bool, np.bool_)) for u in np.ravel(np.asarray(items, dtype=object)))):
+                raise InputError(f"{design!r} is a truth value, not a factor; {allowed}", key=what)
+            try:
+                x = np.atleast_1d(np.asarray(design, dtype=float))
+            except (TypeError, ValueError):
+                raise InputError(f"{design!r} is not a number; {allowed}", key=what) from None
+            if items is None and x.size == 1:  # one number: every factor (onsets 0)
                 x = np.array([0.0 if v.kind == "onset" else float(x[0]) for v in self.variables])
-            if x.size != self.n:
-                raise InputError(f"{x.size} factors for {self.n} groups ({', '.join(self.groups)})", key=what)
+            if x.ndim != 1 or x.size != self.n:
+                raise InputError(f"{x.size} values for {self.n} variables; {allowed}", key=what)
             x = inner(self.variables, x)
         if not np.all(np.isfinite(x)) or np.any(x < self.lower) or np.any(x > self.upper):
             raise InputError(f"{outer(self.variables, x)} is outside the bounds {outer(self.variables, self.lower)} .. "
@@ -311,6 +320,10 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
         sc = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
     except KeyError as e:
         raise InputError(e.args[0], key="scenario") from None
+    unknown_design = sorted(set(args.get("design") or {}) - set(vehicle.groups))
+    if unknown_design:
+        raise InputError(f"design factor(s) for {', '.join(unknown_design)}, which the vehicle has no group of; "
+                         f"groups: {', '.join(vehicle.groups)}", key="design")
     variables, fd_steps = args.get("variables"), args.get("fd_steps")
     chosen = _groups(vehicle, args.get("groups"), splits, variables)
     kinds = make_variables(vehicle, chosen, dict(variables or {}))
@@ -440,6 +453,9 @@ def _bounds(vehicle: Vehicle, variables: list[Variable], bounds) -> tuple[np.nda
         if v.kind == "onset" and not -0.5 * ONSET_UNIT <= a < b <= ONSET_UNIT:
             raise InputError(f"bounds of {v.label}: {a:g} .. {b:g} m (or rad); allowed: within "
                              f"{-0.5 * ONSET_UNIT:g} .. {ONSET_UNIT:g}", key="bounds")
+        low, high, allowed = RANGES["scale"]  # what a run takes of a force, stretch or unloading factor
+        if v.kind != "onset" and not low <= a < b <= high:
+            raise InputError(f"bounds of {v.label}: {a:g} .. {b:g}; allowed: within {allowed}", key="bounds")
     check_bounds(vehicle, variables, list(lo), list(hi))
     return inner(variables, lo), inner(variables, hi)
 

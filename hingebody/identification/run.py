@@ -22,7 +22,7 @@ from .objective import error_table, explained, objective, resolve
 from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize, stalled
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
-from .schema import OPTIONS, validate
+from .schema import IDENTIFY, OPTIONS, validate
 from .selection import SelectOptions
 from .named import NamedResult
 from .ratings import attainable, ratings
@@ -44,6 +44,19 @@ def enough_for_a_gradient(budget: int, n: int, key: str) -> None:
     if budget < n + 1:
         raise InputError(f"{budget} simulations cannot pay for one forward-difference gradient of {n} groups; "
                          f"allowed: at least {n + 1} (n + 1)", key=key)
+
+
+def check_arguments(**given) -> None:
+    """The keywords of identify, identify_cases and calibrate checked as the spec checks the keys of
+    the same names (:data:`.schema.IDENTIFY`; an array as its list); the flags must be True or False."""
+    flags = {k: given.pop(k) for k in ("resume", "progress", "report") if k in given}
+    for k, v in flags.items():
+        if not isinstance(v, bool):
+            raise InputError(f"{v!r} is not True or False", key=k)
+    plain = {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in given.items() if v is not None}
+    if isinstance(plain.get("designs"), list):
+        plain["designs"] = [d.tolist() if isinstance(d, np.ndarray) else d for d in plain["designs"]]
+    validate(plain, IDENTIFY)
 
 
 def starts_for(problem: Problem, x0, designs, starts: int, seed: int) -> list[tuple[str, np.ndarray]]:
@@ -107,12 +120,12 @@ class Progress:
 
 @contextmanager
 def session(folder: Path | None, groups: list[str], description: dict, resume: bool, progress: bool,
-            convert=None, planned: int | None = None, what: str = "identify"):
-    """``(record(label, row), progress bar)`` of a run: with ``folder``, its problem.json (refused
-    on resume when it differs) and iterations.csv (x through ``convert``, into the user's units);
-    closed at the end."""
+            convert=None, planned: int | None = None, what: str = "identify", files: dict | None = None):
+    """``(record(label, row), progress bar)`` of a run: with ``folder``, its problem.json with the
+    checksums of the input ``files`` ({role: path}; refused on resume when it or they differ) and
+    iterations.csv (x through ``convert``, into the user's units); closed at the end."""
     if folder is not None:
-        check_problem(folder / "problem.json", description, resume)
+        check_problem(folder / "problem.json", description, resume, files)
     iterations = Iterations(folder / "iterations.csv", groups, convert) if folder else None
     bar = Progress(progress, planned, what)
 
@@ -133,7 +146,7 @@ def checkpointed(problem: Problem, folder: Path | None, description: dict, resum
                  planned: int | None = None):
     """``(history, record(label, row), progress bar)``: a :func:`session` and its history.csv."""
     with session(folder, problem.groups, description, resume, progress,
-                 lambda x: outer(problem.variables, x), planned) as (record, bar):
+                 lambda x: outer(problem.variables, x), planned, files=inputs(problem)) as (record, bar):
         history = History(folder / HISTORY, problem, resume) if folder else NoHistory()
         try:
             yield history, record, bar
@@ -214,6 +227,8 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     >>> res.x, res.names, res.x_dict["frame"], res.fun0, res.fun  # doctest: +SKIP
     """
     expect(problem, Problem, "problem")
+    check_arguments(x0=x0, designs=designs, starts=starts, seed=seed, workers=workers, out=out, resume=resume,
+                    progress=progress, report=report)
     expect(options, (Options, Mapping), "options", none=True)
     if isinstance(options, Mapping):  # {TolFun: …} or scipy's {ftol: …, maxiter: …}
         options = default_options(problem).with_names(validate(dict(options), OPTIONS, section="options"))

@@ -17,56 +17,14 @@ from typing import Any
 from pathlib import Path
 
 from ..errors import InputError
+from .checks import Bad, _show, integer, number
 from .optimisers import strategies
 from .optimisers.search import SearchOptions
-from .optimisers.sqp import METHODS
+from .optimisers.sqp import METHODS, OPTION_NAMES, RULES
 from ..laws import VARIABLES as VARIABLE_KINDS
 
 Check = Callable[[object], Any]  # returns the value checked (and converted)
-
-
-class Bad(ValueError):
-    """A value that does not fit its key; ``path`` the keys below the one being checked."""
-
-    def __init__(self, message: str, path: tuple[str, ...] = ()) -> None:
-        super().__init__(message)
-        self.message, self.path = message, path
-
-
-def _show(v: object) -> str:
-    """A value as the spec writes it (true, not True), cut to 60 characters."""
-    text = str(v).lower() if isinstance(v, bool) else repr(v)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def integer(lo: int = 0, hi: int = 2 ** 31 - 1) -> Check:
-    """An integer (not a bool, not 1.5) in [lo, hi]."""
-    allowed = f"an integer from {lo} to {hi}" if hi < 2 ** 31 - 1 else f"an integer >= {lo}"
-
-    def check(v: object) -> int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise Bad(f"{_show(v)} is not an integer; allowed: {allowed}")
-        if not lo <= v <= hi:
-            raise Bad(f"{v} is out of range; allowed: {allowed}")
-        return int(v)
-    return check
-
-
-def number(lo: float = -math.inf, hi: float = math.inf, *, above: bool = False, below: bool = False) -> Check:
-    """A finite number (int or float, not a bool) from ``lo`` to ``hi``; ``above``/``below``
-    exclude the ends."""
-    ends = [f"{'>' if above else '>='} {lo:g}" if lo > -math.inf else "",
-            f"{'<' if below else '<='} {hi:g}" if hi < math.inf else ""]
-    allowed = "a finite number" + (" " + " and ".join(e for e in ends if e) if any(ends) else "")
-
-    def check(v: object) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise Bad(f"{_show(v)} is not a number; allowed: {allowed}")
-        f = float(v)
-        if not (math.isfinite(f) and (lo < f if above else lo <= f) and (f < hi if below else f <= hi)):
-            raise Bad(f"{_show(v)} is out of range; allowed: {allowed}")
-        return f
-    return check
+_TABLE2 = {field_: name for name, (field_, _) in RULES.items()}  # an Options field's Table 2 name
 
 
 def length(v: object) -> float:
@@ -122,6 +80,17 @@ def name(v: object) -> str:
     if not isinstance(v, str) or not v.strip() or ":" in v:
         raise Bad(f"{_show(v)} is not a name; allowed: a non-empty name without ':'")
     return v.strip()
+
+
+def file_name(v: object) -> str:
+    """A :func:`name` that also names a folder or file (a variant's, a case's): no path separator,
+    not ``.`` or ``..``, no control character, so that it cannot leave the folder it is written in."""
+    n = name(v)
+    bad = sorted({c for c in n if c in "/\\" or ord(c) < 32 or ord(c) == 127})
+    if bad or n in (".", ".."):
+        raise Bad(f"{_show(v)} is not a name; allowed: a non-empty name without ':', '/', '\\', control "
+                  "characters, and not '.' or '..' (it names a folder)")
+    return n
 
 
 def choice(*options: object) -> Check:
@@ -280,14 +249,13 @@ WORKERS = integer(1, 1024)
 SEED = integer(0, 2 ** 32 - 1)
 NAMES = listof(name, "[NAME, ...]", unique=True)
 CHANNELS = mapping(text, '{ACCELEROMETER = "CHANNEL", ...}', least=1)
-BOUND = either(choice("raw"), NONNEGATIVE)  # an upper bound of an error: a number or the raw model's
+BOUND = either(choice("raw"), POSITIVE)  # an upper bound of an error (0 leaves no car): a number or the raw model's
 LIMIT = either(choice("raw"), number())  # a constraint's bound in the API (a Constraint)
-VELOCITY = either(choice(False, "raw"), NONNEGATIVE, mapping(BOUND, '{ACCELEROMETER = bound, ...}', least=1))
+VELOCITY = either(choice(False, "raw"), POSITIVE, mapping(BOUND, '{ACCELEROMETER = bound, ...}', least=1))
 LIMITS = mapping(limits(NONNEGATIVE), "{ACCELEROMETER = [lower, upper], ...}", least=1)
 
-OPTIONS = Table({"TolFun": POSITIVE, "TolX": POSITIVE, "TolCon": NONNEGATIVE, "MaxIter": integer(1),
-                 "MaxFunEvals": integer(1),  # seed 001's Table 2 names, and scipy's spellings of them:
-                 "ftol": POSITIVE, "xtol": POSITIVE, "ctol": NONNEGATIVE, "maxiter": integer(1), "maxfev": integer(1)})
+OPTIONS = Table({name: RULES[_TABLE2[field_]][1]  # Table 2's names and scipy's, as Options checks them
+                 for name, field_ in OPTION_NAMES.items() if name != "method"})
 CONSTRAINTS = Table({"velocity": VELOCITY, "displacement": mapping(BOUND, "{ACCELEROMETER = bound, ...}", least=1),
                      "peak_acceleration": LIMITS, "dynamic_crush": LIMITS})
 OBJECTIVE_KINDS = ("l1-acceleration", "normalised", "hybrid")  # Eq. 3.1 of seed 001, Eq. 26 and 28 of seed 000
@@ -360,11 +328,11 @@ SELECT = Table({"budget": integer(2), "gain": number(0, 1, above=True, below=Tru
                 "distinct": number(0, 1, above=True, below=True), "probe": number(0, 0.5, above=True),
                 "MaxFunEvals": integer(1)})
 SPLIT = mapping(NAMES, "{NEW_GROUP = [HINGE, ...], ...}", least=1)
-WEIGHTS = mapping(NONNEGATIVE, "{ACCELEROMETER = weight, ...}", least=1)
+WEIGHTS = mapping(number(0, 1e6), "{ACCELEROMETER = weight, ...}", least=1)
 PROBLEM = Table({"groups": NAMES, "splits": SPLIT, "mapping": CHANNELS, "accelerometers": NAMES, "weights": WEIGHTS,
                  "bounds": BOUNDS, "velocity": VELOCITY, "design": mapping(FACTOR, "{GROUP = factor, ...}"),
                  "variables": PER_GROUP, "fd_steps": FD_STEPS, "filter": FILTER})
-CASE = Table({"name": name, "scenario": text, "reference": text, "map": CHANNELS, "accelerometers": NAMES,
+CASE = Table({"name": file_name, "scenario": text, "reference": text, "map": CHANNELS, "accelerometers": NAMES,
               "weights": WEIGHTS, "constraints": CONSTRAINTS, "weight": POSITIVE, "mass": number(1, 1e6),
               "mass_on": NAMES, "speed": speed}, required=("name", "reference"))
 IDENTIFY = Table({
@@ -376,7 +344,7 @@ IDENTIFY = Table({
     "options": OPTIONS, "objective": OBJECTIVE, "search": SEARCH, "variables": VARIABLES, "fd_steps": FD_STEPS,
     "filter": FILTER, "case": listof(CASE, "[[case]] tables", least=1), "select": SELECT})
 
-VARIANT = Table({"name": name, "set": choice("calibration", "validation"),
+VARIANT = Table({"name": file_name, "set": choice("calibration", "validation"),
                  "factors": mapping(FACTOR, "{GROUP = factor, ...}"), "mass": number(1, 1e6), "reference": text,
                  "scenario": text, "map": CHANNELS}, required=("name",))
 LATIN_HYPERCUBE = Table({"n": integer(1, 10_000), "calibration": integer(0, 10_000), "seed": SEED,

@@ -103,7 +103,7 @@ def is_spec(path: Path) -> bool:
     if path.suffix.lower() != ".toml" or not path.is_file():
         return False
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError):
         return "[vehicle]" not in path.read_text(errors="replace")  # load_spec says what is wrong
     return isinstance(data.get("vehicle"), str) or "reference" in data
@@ -113,7 +113,7 @@ def load_spec(path: str | Path) -> dict:
     """The spec as a dict with paths made absolute; InputError naming the key on a mistake."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except OSError as e:
         raise InputError(f"cannot read: {e.strerror}", file=str(path)) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, expect
 from ..trace import Trace, TraceSet, make_trace, split_name
 from .csv import read_csv
 
@@ -33,6 +33,7 @@ def read_run(folder: str | Path) -> TraceSet:
     >>> ref["B_pillar_bot: acceleration x CFC60"].filter_class  # doctest: +SKIP
     'CFC60'
     """
+    expect(folder, (str, Path), "folder")
     folder = Path(folder)
     traces = TraceSet(read_csv(folder / "traces.csv"))
     summary = folder / "summary.json"

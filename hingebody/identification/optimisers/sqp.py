@@ -54,6 +54,7 @@ from dataclasses import dataclass, replace, field
 import numpy as np
 from scipy.optimize import BFGS, LinearConstraint, NonlinearConstraint, minimize
 
+from ..checks import Bad, integer, number
 from .base import (BudgetExhausted, Point, constraint_rows, constraint_values, fd_points, fd_steps, key, max_violation,
                    rank, rounded)
 
@@ -76,6 +77,24 @@ class Options:
     max_iter: int = 400  # MaxIter
     max_fev: int | None = None  # MaxFunEvals, default 100·n
 
+    def __post_init__(self) -> None:
+        self.check()
+
+    def check(self) -> None:
+        """InputError naming the option (in Table 2's name) that is out of its range (:data:`RULES`)."""
+        from ...errors import InputError
+        if self.method not in METHODS:
+            raise InputError(f"{self.method!r} is not a subproblem solver; allowed: {', '.join(METHODS)}",
+                             key="options.method")
+        for name, (field_, rule) in RULES.items():
+            v = getattr(self, field_)
+            if v is None and field_ == "max_fev":
+                continue
+            try:
+                rule(v)
+            except Bad as e:
+                raise InputError(e.message, key=f"options.{name}") from None
+
     def budget(self, n: int) -> int:
         return self.max_fev if self.max_fev is not None else 100 * n
 
@@ -91,6 +110,10 @@ class Options:
         return replace(self, **fields)
 
 
+# each option by its seed 001 (Table 2, fmincon) name: its field and its range, for Options and the specs alike
+RULES = {"TolFun": ("tol_fun", number(0, above=True)), "TolX": ("tol_x", number(0, above=True)),
+         "TolCon": ("tol_con", number(0)), "MaxIter": ("max_iter", integer(1)),
+         "MaxFunEvals": ("max_fev", integer(1))}
 # an option's seed 001 (fmincon) name and its scipy spelling, onto Options' fields
 OPTION_NAMES = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxIter": "max_iter",
                 "MaxFunEvals": "max_fev", "ftol": "tol_fun", "xtol": "tol_x", "ctol": "tol_con", "maxiter": "max_iter",
