@@ -603,7 +603,8 @@ def test_any_spec_flag_or_table_is_a_clean_error_or_a_valid_run(capsys, tmp_path
     for i in range(60):
         lines = [f"{rnd.choice(CAL_KEYS)} = {rnd.choice(SPEC_VALUES)}" for _ in range(rnd.randint(1, 2))]
         cal.write_text(f'substitute = "{car}"\nreference_vehicle = "{car}"\naccelerometers = ["cg"]\n'
-                       'objective = {kind = "normalised", peak = "cg"}\n' + "\n".join(lines) + '\n[[variant]]\nname = "nominal"\n')
+                       'objective = {kind = "normalised", peak = "cg"}\n' + "\n".join(lines)
+                       + '\n[[variant]]\nname = "nominal"\n')
         seen[clean_or_valid(capsys, "calibrate", cal, "--out", tmp_path / f"c{i}")] += 1
     import shutil
     for i in range(100):
@@ -682,8 +683,8 @@ def test_calibration_spec_mistakes_name_the_key(capsys, tmp_path, tiny, stubbed,
     car, _ = tiny
     spec = tmp_path / "cal.toml"
     head = "" if body.startswith("substitute") else f'substitute = "{car}"\n'
-    spec.write_text(f'{head}reference_vehicle = "{car}"\naccelerometers = ["cg"]\nobjective = {{kind = "normalised", peak = "cg"}}\n{body}\n'
-                    '[[variant]]\nname = "nominal"\n')
+    spec.write_text(f'{head}reference_vehicle = "{car}"\naccelerometers = ["cg"]\n'
+                    f'objective = {{kind = "normalised", peak = "cg"}}\n{body}\n[[variant]]\nname = "nominal"\n')
     code, err = cli(capsys, "calibrate", spec, "--out", tmp_path / "o")
     assert code == 2 and needle in err and str(spec) in err and ONE_LINE.match(err), err
 
@@ -1026,8 +1027,8 @@ def test_clearance_beyond_any_car_is_refused(tmp_path, tiny):
     car, _ = tiny
     bad = tmp_path / "car"
     shutil.copytree(car, bad)
-    (bad / "hinges.csv").write_text(TINY_HINGES.replace(",unloading_stiffness\n", ",unloading_stiffness,clearance [m]\n")
-                                    .replace("50 kN/mm\n", "50 kN/mm,1e9\n"))
+    header = TINY_HINGES.replace(",unloading_stiffness\n", ",unloading_stiffness,clearance [m]\n")
+    (bad / "hinges.csv").write_text(header.replace("50 kN/mm\n", "50 kN/mm,1e9\n"))
     with pytest.raises(InputError, match=r"clearance: 1e\+09 m is out of range; allowed: at most 10 m"):
         load_vehicle(bad)
 
