@@ -1080,3 +1080,25 @@ def test_names_bounds_and_api_keywords_fuzz(capsys, tmp_path, tiny, stubbed, mon
             assert "\n" not in str(e) and any(str(e).startswith((f"{k}:", f"{k}[")) for k in kw), (kw, str(e))
             seen["error"] += 1
     assert seen["valid"] > 10 and seen["error"] > 60, seen
+
+
+def test_calibrate_and_identify_cases_check_their_keywords(tmp_path, tiny):
+    """The calibration's and several cases' API keywords go through identify's checks."""
+    from hingebody.calibration import calibrate, load_calibration
+    from hingebody.identification import load_spec, problem_from_spec
+    from hingebody.identification.cases import identify_cases
+    car, ref = tiny
+    spec = tmp_path / "cal.toml"
+    spec.write_text(CAL_SPEC.format(car=car, name="nominal", extra=""))
+    cal, strategy, options, _ = load_calibration(spec)
+    for kw, needle in (({"out": 123}, "out: 123 is not a non-empty string"), ({"workers": 0}, "workers: 0 is out"),
+                       ({"resume": "yes"}, "resume: 'yes' is not True or False"),
+                       ({"polish": 1}, "polish: 1 is not True or False")):
+        with pytest.raises(InputError) as e:
+            calibrate(cal, strategy=strategy, options=options, **kw)
+        assert str(e.value).startswith(needle), str(e.value)
+    cases_spec = tmp_path / "cases.toml"
+    cases_spec.write_text(f'vehicle = "{car}"\n[[case]]\nname = "a"\nreference = "{ref}"\n')
+    cases = problem_from_spec(load_spec(cases_spec))[0]
+    with pytest.raises(InputError, match=r"^out: 123 is not a non-empty string"):
+        identify_cases(cases, out=123)

@@ -477,7 +477,9 @@ def test_a_new_identification_over_an_earlier_one_leaves_the_old_or_the_new_neve
 
     def state() -> str:
         res = json.loads((out / "result.json").read_text())
-        assert res["problem"] == json.loads((out / "problem.json").read_text())  # one run's files, not two
+        saved = json.loads((out / "problem.json").read_text())
+        saved.pop("input files")  # problem.json also holds the checksums its resume compares
+        assert res["problem"] == saved  # one run's files, not two
         assert not list(out.rglob(".*hingebody-*")) and (out / "best" / "traces.csv").is_file()
         if res["problem"]["bounds"]["front_structure"] == [0.5, 1.5]:
             assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == old

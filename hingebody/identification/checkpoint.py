@@ -90,9 +90,9 @@ class History:
         n = len(self.problem.groups)
         for i, row in enumerate(rows[1:], start=2):
             if len(row) != len(self.header) or self._check(row[:-1]) != row[-1]:
-                raise InputError("this row was not written for this problem: the history was copied from another "
-                                 "identification, its vehicle, reference or settings changed since, or the row was "
-                                 "edited; start afresh in a new --out folder", file=str(self.path), row=i)
+                raise InputError("this row was not written for this problem: the history is damaged (a row edited), "
+                                 "copied from another identification, or its vehicle, reference or settings changed "
+                                 "since; start afresh in a new --out folder", file=str(self.path), row=i)
             try:
                 x = tuple(float(u) for u in inner(self.problem.variables, [float(v) for v in row[1:1 + n]]))
                 m = {k: float(v) for k, v in zip(self.names, row[2 + n:2 + n + len(self.names)])}
