@@ -28,6 +28,9 @@ GUIDES = ("free", "x")
 
 @dataclass(frozen=True, eq=False)
 class Body:
+    """A rigid body: ``mass`` [kg], ``cog`` and the ``inertia`` about it in global axes [kg·m²], its
+    ``guide`` ("x" for a lumped mass moving along x only) and the solids it is drawn with."""
+
     name: str
     mass: float
     cog: np.ndarray  # [m], global
@@ -89,6 +92,8 @@ class Contact:
 
 @dataclass(frozen=True)
 class Accelerometer:
+    """A point on a body whose motion a run reports (acceleration, velocity, displacement)."""
+
     name: str
     body: str
     point: np.ndarray  # global position at t = 0 [m]
@@ -203,6 +208,39 @@ class Scenario:
 
 @dataclass(frozen=True, eq=False)
 class Vehicle:
+    """A car as hingebody models it: rigid bodies joined by hinges, contacts where it meets a
+    barrier, accelerometers, and the crashes it is run in. Read one with
+    :func:`hingebody.load_vehicle`; it is plain frozen data, so a changed car is a
+    :func:`dataclasses.replace` of it.
+
+    Attributes
+    ----------
+    name : str
+        As the vehicle TOML names it.
+    bodies : tuple of Body
+        The rigid bodies (mass, CoG and inertia in global axes, SI units).
+    joints : tuple of Joint
+        The kinematic joints between bodies; each free DOF carries a hinge law.
+    contacts : tuple of Contact
+        The points that meet the barrier, each with its crush law.
+    accelerometers : tuple of Accelerometer
+        The points whose accelerations, velocities and displacements a run reports.
+    scenarios : dict of str to Scenario
+        The crashes by name, the first the default.
+    source : str
+        The file it was read from ("" when built in code).
+    description : str
+        Its TOML's description.
+    meta : dict
+        ``[vehicle.meta]``: notes such as ``test_mass`` and, for an identified car, ``identified``.
+
+    Examples
+    --------
+    >>> car = load_vehicle("vehicles/gcm")  # doctest: +SKIP
+    >>> car.mass, car.groups[:2], car.scenario().name  # doctest: +SKIP
+    (1719.0, ['body', 'bumper'], 'us_ncap')
+    """
+
     name: str
     bodies: tuple[Body, ...]
     joints: tuple[Joint, ...]
@@ -215,20 +253,26 @@ class Vehicle:
 
     @property
     def mass(self) -> float:
+        """The total mass of the bodies [kg]."""
         return float(sum(b.mass for b in self.bodies))
 
     @property
     def cog(self) -> np.ndarray:
+        """The CoG of the whole car, global [m]."""
         return np.sum([b.mass * b.cog for b in self.bodies], axis=0) / self.mass
 
     @property
     def groups(self) -> list[str]:
+        """The hinge groups, sorted: those of the joints that carry a law and of the contacts (what
+        :meth:`hingebody.CrashModel.run` scales and identification varies)."""
         return sorted({j.group for j in self.joints if j.laws} | {c.group for c in self.contacts})
 
     def body(self, name: str) -> Body:
+        """The body named ``name`` (StopIteration if there is none)."""
         return next(b for b in self.bodies if b.name == name)
 
     def scenario(self, name: str | None = None) -> Scenario:
+        """The scenario ``name``, default the first; KeyError listing the vehicle's scenarios."""
         if name is None:
             return next(iter(self.scenarios.values()))
         if name not in self.scenarios:
@@ -237,6 +281,7 @@ class Vehicle:
         return self.scenarios[name]
 
     def with_scenario(self, scenario: Scenario) -> Vehicle:
+        """The same car with ``scenario`` first (its default), replacing one of the same name."""
         return replace(self, scenarios={scenario.name: scenario, **self.scenarios})
 
     def summary(self) -> str:

@@ -16,16 +16,13 @@ finite-difference gradients across them, stalls short of it. Residuals larger th
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from ..units import G0
 from .optimisers.base import rounded
 from .targets import Constraint, Target, model_acceleration
-
-if TYPE_CHECKING:
-    from .problem import Problem
 
 OBJECTIVE_FACTOR = 1e-4  # Eq. 3.1
 PENALTY = 10.0  # a failed run counts as this many times the error of a model standing still
@@ -146,7 +143,14 @@ class L1Acceleration:
         return {}
 
 
-def objective(problem: Problem, m: dict[str, float], smooth: bool = False) -> float:
+class Judged(Protocol):
+    """What the measures of a run are judged by: a criterion and the targets (a Problem is one)."""
+
+    criterion: Criterion
+    targets: dict[str, Target]
+
+
+def objective(problem: Judged, m: dict[str, float], smooth: bool = False) -> float:
     """F of the problem's criterion (Eq. 3.1 unless it has another); ``smooth``: the optimiser's
     version with rounded kinks."""
     return problem.criterion.value(m, smooth)
@@ -159,7 +163,7 @@ def noise_level(acc: np.ndarray) -> float:
     return float(np.median(np.abs(d2)) / (0.6745 * np.sqrt(6.0))) if d2.size else 0.0
 
 
-def explained(problem: Problem) -> float | None:
+def explained(problem: Judged) -> float | None:
     """The F that the reference's noise explains (:meth:`L1Acceleration.explained`); None where
     the criterion cannot say."""
     return problem.criterion.explained()
@@ -172,7 +176,7 @@ def resolve(constraints: list[Constraint], raw: dict[str, float]) -> list[Constr
     return [replace(c, lower=value(c, c.lower), upper=value(c, c.upper)) for c in constraints]
 
 
-def error_table(problem: Problem, m: dict[str, float]) -> dict[str, dict[str, float]]:
+def error_table(problem: Judged, m: dict[str, float]) -> dict[str, dict[str, float]]:
     """Seed 001 Tables 1/4/6 per accelerometer: f_acc, f_vel, f_disp (Eq. 2.1, SI units)."""
     return {a: {"f_acc [m/s^2]": m[f"acceleration error: {a}"], "f_vel [m/s]": m[f"velocity error: {a}"],
                 "f_disp [m]": m[f"displacement error: {a}"], "peak [g]": m[f"peak acceleration [g]: {a}"],
