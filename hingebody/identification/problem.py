@@ -331,7 +331,7 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
     t_model = model_time(sc)
     mapping = dict(args.get("mapping") or {})
     names = _accelerometers(vehicle, reference, mapping, args.get("accelerometers"))
-    cfc = int(str(args.get("filter", "CFC60")).removeprefix("CFC"))
+    cfc = args.get("filter", 60)  # parsed by the schema: "CFC20" is 20
     targets = {a: make_target(a, reference, mapping.get(a), t_model, sc.speed, cfc) for a in names}
     w = _weights(names, args.get("weights") or {})
     cons = _constraints(_velocity_constraints(args.get("velocity"), names) + list(constraints or []), targets)

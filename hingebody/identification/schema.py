@@ -242,7 +242,18 @@ def VARIABLES(v: object) -> dict:  # noqa: N802 (a check, named as the other sec
             raise Bad("false is not allowed; allowed: true or [KIND, ...] (or no auto key)", ("auto",))
         return {"auto": _at(KINDS, auto, "auto")}
     return PER_GROUP(v)
-FILTER = choice("CFC10", "CFC20", "CFC30", "CFC60")  # the objective's accelerations
+CFC_CLASSES = (10, 20, 30, 60)  # the classes the objective's accelerations may be filtered at
+
+
+def FILTER(v: object) -> int:  # noqa: N802 (a check, named as the other sections are)
+    """The objective's class, ``"CFC20"`` as a spec or flag writes it, parsed once into 20 (a class
+    already parsed passes as it is)."""
+    names = {f"CFC{c}": c for c in CFC_CLASSES}
+    if isinstance(v, int) and not isinstance(v, bool) and v in CFC_CLASSES:
+        return v
+    if not isinstance(v, str) or v not in names:
+        raise Bad(f"{_show(v)} is not allowed; allowed: {', '.join(map(repr, names))}")
+    return names[v]
 FD_STEPS = mapping(number(1e-6, 0.5, below=True), "{KIND = relative step, ...}", choice(*VARIABLE_KINDS), least=1)
 FD_STEP = number(1e-6, 0.5, below=True)  # relative forward-difference step
 WORKERS = integer(1, 1024)
