@@ -31,17 +31,23 @@ def _scores_text(scores: dict | None) -> str:
             "{magnitude:.2f}, slope {slope:.2f}").format(**scores)
 
 
+def corridors(ax, t_ms: np.ndarray, reference: np.ndarray) -> None:
+    """The ISO/TS 18571 inner and outer corridors about ``reference`` (±0.05 and ±0.5 of its
+    largest magnitude over the window drawn), shaded on ``ax`` over ``t_ms``, the outer first."""
+    peak = float(np.max(np.abs(reference)))
+    for width, alpha in zip(ISO_CORRIDORS[::-1], (0.12, 0.25)):
+        ax.fill_between(t_ms, reference - width * peak, reference + width * peak, color="0.4", alpha=alpha, lw=0,
+                        label=f"ISO/TS 18571 {'outer' if width == max(ISO_CORRIDORS) else 'inner'} corridor "
+                              f"(±{width:g} of max |reference|)")
+
+
 def _draw(ax, model: Trace, reference: Trace, labels: tuple[str, str], cfc: int | None, diff=None,
           channels: bool = True) -> None:
     """The overlay on ``ax`` (and the difference on ``diff``); ``channels``: the legend names them too."""
     m, r = prepare(model, reference, cfc)
     scale, unit = (1 / signals.G, "g") if m.quantity == "acceleration" else (1.0, m.unit)
     t, ym, yr = on_common_grid(m, r)
-    peak = float(np.max(np.abs(yr))) * scale
-    for width, alpha in zip(ISO_CORRIDORS[::-1], (0.12, 0.25)):
-        ax.fill_between(t * 1e3, yr * scale - width * peak, yr * scale + width * peak, color="0.4", alpha=alpha,
-                        lw=0, label=f"ISO/TS 18571 {'outer' if width == max(ISO_CORRIDORS) else 'inner'} corridor "
-                                    f"(±{width:g} of max |reference|)")
+    corridors(ax, t * 1e3, yr * scale)
     turned = " (into the model's frame)" if r.source.get("frame") != reference.source.get("frame") else ""
     ax.plot(r.time * 1e3, r.values * scale, "k", lw=1.4,
             label=f"{labels[1]}: {reference.name}{turned}" if channels else labels[1])

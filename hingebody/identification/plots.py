@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from .. import page
-from ..metrics import ISO_CORRIDORS
+from ..overlays import corridors
 from ..units import G0
 from .problem import Problem
 
@@ -150,11 +150,7 @@ def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path:
         model0 = np.asarray(initial[f"{a}: {channel}"])[target.index] * f
         model = np.asarray(optimal[f"{a}: {channel}"])[target.index] * f
         if k == 0:
-            peak = float(np.max(np.abs(ref)))
-            for width, alpha in zip(ISO_CORRIDORS[::-1], (0.12, 0.25)):
-                ax.fill_between(t, ref - width * peak, ref + width * peak, color="0.4", alpha=alpha, lw=0,
-                                label=f"ISO/TS 18571 {'outer' if width == max(ISO_CORRIDORS) else 'inner'} "
-                                      f"corridor (±{width:g} of max |reference|)")
+            corridors(ax, t, ref)
             if target.cfc != 60:
                 ax.plot(t, target.acc / G0, "k--", lw=0.8, label=f"{ref_name} at CFC{target.cfc} (the objective's)")
         ax.plot(t, ref, "k", lw=1.4, label=f"{ref_name}: {target.reference}")
@@ -191,10 +187,7 @@ def accelerometer_sheet(problem: Problem, initial, optimal, path: Path, ratings:
     for ax, (a, target) in zip(axes.flat, targets):
         t = np.asarray(optimal.time)[target.index] * 1e3
         ref = target.standard / G0
-        peak = float(np.max(np.abs(ref)))
-        for width, alpha in zip(ISO_CORRIDORS[::-1], (0.12, 0.25)):
-            ax.fill_between(t, ref - width * peak, ref + width * peak, color="0.4", alpha=alpha, lw=0,
-                            label=f"ISO/TS 18571 {'outer' if width == max(ISO_CORRIDORS) else 'inner'} corridor")
+        corridors(ax, t, ref)
         ax.plot(t, ref, "k", lw=1.2, label=ref_name)
         ax.plot(t, np.asarray(initial[f"{a}: acceleration x CFC60 [g]"])[target.index], "C0", lw=0.8, label=init_name)
         ax.plot(t, np.asarray(optimal[f"{a}: acceleration x CFC60 [g]"])[target.index], "C3", lw=1.0, label=opt_name)
