@@ -38,6 +38,12 @@ from .errors import InputError
 _TAG = ".hingebody-"  # hidden siblings: .<name>.hingebody-<new|old>-<pid>-<random>
 
 
+def leaves_folder(name: str) -> bool:
+    """Whether ``name``, as a file or folder name, would not stay a name in its folder: a path
+    separator, a control character, or ``.`` / ``..``."""
+    return any(c in "/\\" or ord(c) < 32 or ord(c) == 127 for c in name) or name.strip() in (".", "..")
+
+
 def _hidden(out: Path, kind: str) -> Path:
     return out.with_name(f".{out.name}{_TAG}{kind}-{os.getpid()}-{uuid.uuid4().hex[:8]}")
 

@@ -23,12 +23,10 @@ def figure(width: float = WIDTH, height: float = 6.0, **kw) -> Figure:
     return fig
 
 
-def save(fig: Figure, path: str | Path, *, layout: bool = False) -> Path:
-    """``fig`` as a PNG at :data:`DPI` (``layout``: tight layout first); the folder is made."""
+def save(fig: Figure, path: str | Path) -> Path:
+    """``fig`` as a PNG at :data:`DPI`; the folder is made."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if layout:
-        fig.tight_layout()
     # zlib level 1: a hinge sheet's PNG encodes in a fifth of the default's time, some 40 % larger
     fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": 1})
     return path

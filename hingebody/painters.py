@@ -38,8 +38,8 @@ def _energies(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gi
 def _barrier_force(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
     from . import charts
     from .readers.runfolder import traces_from_result
-    from .result import CRUSH
-    charts.barrier_force({result.vehicle: traces_from_result(result, ["barrier force [N]", f"{CRUSH} [m]"])},
+    from .result import BARRIER_CHANNELS
+    charts.barrier_force({result.vehicle: traces_from_result(result, list(BARRIER_CHANNELS))},
                          folder / "barrier_force.png", title=f"{result.vehicle} — {result.scenario['name']}, "
                          f"{result.scenario['speed [m/s]'] * 3.6:.1f} km/h: barrier force")
 

@@ -26,6 +26,8 @@ FULL_WALL = {"type": "rigid_wall", "description": "full-width rigid wall"}  # a 
 
 
 CRUSH = "CoG displacement x"  # the car's CoG travel along x from t = 0: the force–crush chart's abscissa
+BARRIER_CHANNELS = ("barrier force [N]", f"{CRUSH} [m]")  # what a barrier-force chart draws of a run
+
 
 @dataclass
 class RawRun:

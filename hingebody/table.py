@@ -19,6 +19,7 @@ import numpy as np
 
 from . import shapes
 from .errors import InputError, InputWarning, expect
+from .files import leaves_folder
 from .barriers import TYPE_KEYS, TYPES, Barrier, place
 from .laws import NEGATIVE_MODES, Curve, HingeLaw
 from .units import quantity, split_header, unit_factor
@@ -127,8 +128,7 @@ def _name(where: _Where, key: str, value: object) -> str:
     if bad:
         raise where.error(key, f"name {value.strip()!r} holds {' '.join(map(repr, bad))}, which channel names use "
                                "(name: quantity [unit]); allowed: letters, digits, spaces, _ - . and the like")
-    path = sorted({c for c in value if c in "/\\" or ord(c) < 32 or ord(c) == 127})
-    if path or value.strip() in (".", ".."):
+    if leaves_folder(value):
         raise where.error(key, f"name {value.strip()!r} would name a file outside its folder (curves and groups "
                                "name the identified car's curve files); allowed: letters, digits, spaces, _ - . "
                                "and the like, without '/' or '\\', and not '.' or '..'")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, expect
+from ..errors import expect
 from ..files import work_folder
 from ..provenance import provenance, vehicle_files
 from ..identification.evaluate import executor_for
@@ -114,9 +114,7 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
     """
     from .report import predictions, r2_table, variant_errors, write_calibration
     expect(cal, Calibration, "cal")
-    check_arguments(workers=workers, out=out, resume=resume, progress=progress, report=report)
-    if not isinstance(polish, bool):
-        raise InputError(f"{polish!r} is not True or False", key="polish")
+    check_arguments(workers=workers, out=out, resume=resume, progress=progress, report=report, polish=polish)
     search = _search(strategy)
     expect(options, Options, "options", none=True)
     expect(executor, Executor, "executor", none=True)

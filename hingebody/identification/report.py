@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-
 from ..files import json_ready
 from .optimisers.search import BASIN_BAND
 from .problem import Problem
@@ -42,11 +41,11 @@ def barrier_force_of(problem: Problem, runs: dict, path: Path) -> Path | None:
     if not problem.barrier:
         return None
     from ..charts import barrier_force
-    from ..result import CRUSH
+    from ..result import BARRIER_CHANNELS
     from ..readers import traces_from_result
     ref = problem.source.get("reference path") or problem.source.get("reference")
     label = f"reference {Path(str(ref)).name}" if ref else "reference"
-    drawn = {k: traces_from_result(r, ["barrier force [N]", f"{CRUSH} [m]"]) for k, r in runs.items()}
+    drawn = {k: traces_from_result(r, list(BARRIER_CHANNELS)) for k, r in runs.items()}
     first, *others = drawn  # the identified model, the reference, the others: in the charts' colour order
     return barrier_force({first: drawn[first], label: problem.barrier, **{k: drawn[k] for k in others}}, path,
                          title=f"{problem.vehicle.name}: barrier force against {label}")
@@ -84,9 +83,8 @@ def write_whole(path: Path, text: str) -> None:
 
 
 def write_result(res, folder: Path) -> None:
-    """``folder/result.json``: the OptimizeResult as plain JSON."""
-    write_whole(folder / "result.json", json.dumps(json_ready(res.to_json() if hasattr(res, "to_json") else dict(res)),
-                                                   indent=2) + "\n")
+    """``folder/result.json``: the result (:class:`.named.NamedResult`) as plain JSON."""
+    write_whole(folder / "result.json", json.dumps(json_ready(res.to_json()), indent=2) + "\n")
 
 
 def table_row(cells) -> str:

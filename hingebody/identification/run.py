@@ -49,7 +49,7 @@ def enough_for_a_gradient(budget: int, n: int, key: str) -> None:
 def check_arguments(**given) -> None:
     """The keywords of identify, identify_cases and calibrate checked as the spec checks the keys of
     the same names (:data:`.schema.IDENTIFY`; an array as its list); the flags must be True or False."""
-    flags = {k: given.pop(k) for k in ("resume", "progress", "report") if k in given}
+    flags = {k: given.pop(k) for k in ("resume", "progress", "report", "polish") if k in given}
     for k, v in flags.items():
         if not isinstance(v, bool):
             raise InputError(f"{v!r} is not True or False", key=k)

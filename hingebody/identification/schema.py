@@ -17,6 +17,7 @@ from typing import Any
 from pathlib import Path
 
 from ..errors import InputError
+from ..files import leaves_folder
 from .checks import Bad, _show, integer, number
 from .optimisers import strategies
 from .optimisers.search import SearchOptions
@@ -86,8 +87,7 @@ def file_name(v: object) -> str:
     """A :func:`name` that also names a folder or file (a variant's, a case's): no path separator,
     not ``.`` or ``..``, no control character, so that it cannot leave the folder it is written in."""
     n = name(v)
-    bad = sorted({c for c in n if c in "/\\" or ord(c) < 32 or ord(c) == 127})
-    if bad or n in (".", ".."):
+    if leaves_folder(n):
         raise Bad(f"{_show(v)} is not a name; allowed: a non-empty name without ':', '/', '\\', control "
                   "characters, and not '.' or '..' (it names a folder)")
     return n
