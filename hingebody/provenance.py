@@ -27,9 +27,7 @@ def checksum(path: str | Path) -> str | None:
     if p.is_file():
         files, base = [p], p.parent
     elif p.is_dir():
-        files = sorted(f for f in p.rglob("*") if f.is_file()
-                       and not any(part.startswith(".") or part == "__pycache__" for part in f.relative_to(p).parts))
-        base = p
+        files, base = folder_files(p), p
     else:
         return None
     h = hashlib.sha256()
@@ -39,6 +37,12 @@ def checksum(path: str | Path) -> str | None:
             for block in iter(lambda: fh.read(1 << 20), b""):
                 h.update(block)
     return h.hexdigest()
+
+
+def folder_files(folder: Path) -> list[Path]:
+    """The files of ``folder`` and below, sorted, hidden ones and caches left out."""
+    return sorted(f for f in folder.rglob("*") if f.is_file()
+                  and not any(part.startswith(".") or part == "__pycache__" for part in f.relative_to(folder).parts))
 
 
 def package_version(package: str) -> str | None:

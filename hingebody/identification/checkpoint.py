@@ -100,8 +100,8 @@ class History:
             except (ValueError, IndexError):
                 raise InputError("not a history row", file=str(self.path), row=i) from None
             if ev.id in self.trace_sums or x in self.replay:
-                raise InputError(f"a second row of simulation {ev.id}" if ev.id in self.trace_sums else
-                                 "a second row of the same x: the history was edited; start afresh in a new --out "
+                what = f"simulation {ev.id}" if ev.id in self.trace_sums else "the same x"
+                raise InputError(f"a second row of {what}: the history was edited; start afresh in a new --out "
                                  "folder", file=str(self.path), row=i)
             self.replay[x] = ev
             self.trace_sums[ev.id] = row[-2]

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..provenance import checksum
+from ..provenance import checksum, folder_files
 
 IGNORED = {"source", "meta", "description", "shapes"}  # provenance and drawings, not physics
 
@@ -88,9 +88,8 @@ def file_checksums(files: dict[str, object]) -> dict[str, dict[str, str]]:
 
 def _read_from(folder: Path) -> list[Path]:
     vehicle = (folder / "vehicle.toml").is_file()
-    return sorted(q for q in folder.rglob("*") if q.is_file() and q.suffix != ".md"
-                  and not (vehicle and q.suffix == ".toml" and q.name != "vehicle.toml")
-                  and not any(part.startswith(".") or part == "__pycache__" for part in q.relative_to(folder).parts))
+    return [q for q in folder_files(folder) if q.suffix != ".md"
+            and not (vehicle and q.suffix == ".toml" and q.name != "vehicle.toml")]
 
 
 def changed(saved: dict, now: dict[str, dict[str, str]], files: dict[str, object]) -> list[str]:
@@ -101,5 +100,5 @@ def changed(saved: dict, now: dict[str, dict[str, str]], files: dict[str, object
         base = Path(str(files.get(role) or role))
         for name in sorted(set(old) | set(new)):
             if old.get(name) != new.get(name):
-                out.append(str(base if base.name == name and base.suffix else base / name))
+                out.append(str(base / name if base.is_dir() else base))
     return out

@@ -12,19 +12,18 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 from pathlib import Path
 
 from ..errors import InputError
 from ..files import leaves_folder
-from .checks import Bad, _show, integer, number
+from .checks import Bad, Check, _show, integer, number
 from .optimisers import strategies
 from .optimisers.search import SearchOptions
 from .optimisers.sqp import METHODS, OPTION_NAMES, RULES
 from ..laws import VARIABLES as VARIABLE_KINDS
 
-Check = Callable[[object], Any]  # returns the value checked (and converted)
 _TABLE2 = {field_: name for name, (field_, _) in RULES.items()}  # an Options field's Table 2 name
 
 
