@@ -22,7 +22,7 @@ import numpy as np
 
 from .laws import HingeLaw, in_series
 from .shapes import Shapes
-from .vehicle import Accelerometer, Body, Contact, Joint, ScenarioError, Vehicle
+from .vehicle import Accelerometer, Body, Contact, Joint, Scenario, ScenarioError, Vehicle
 
 TYPES = ("rigid_wall", "offset_rigid", "odb", "pole", "moving_barrier", "vehicle")
 SIDES = ("left", "right")
@@ -119,6 +119,7 @@ class Barrier:
         return self.type == "rigid_wall" and self.angle == 0.0 and self.friction == 0.0
 
     def describe(self) -> str:
+        """One line for a person, as ``hingebody check`` and the pictures' titles print it."""
         b = self
         if b.type == "rigid_wall":
             return "full-width rigid wall" + (f" at {math.degrees(b.angle):g} deg" if b.angle else "") + \
@@ -289,6 +290,17 @@ def honeycomb(c: Contact, y_lo: float, y_hi: float, z0: float = 0.0) -> tuple[tu
         if area > 0:
             out.append((strength * area, HONEYCOMB_STROKE * depth))
     return tuple(sorted(out))
+
+
+def barrier_of(scenario: Scenario) -> Barrier:
+    """The barrier ``scenario`` meets: its own, or the full-width rigid wall when it names none."""
+    b = scenario.barrier
+    if b is None:
+        return Barrier()
+    if not isinstance(b, Barrier):
+        raise TypeError(f"scenario {scenario.name!r}: barrier must be a hingebody.barriers.Barrier, "
+                        f"got {type(b).__name__}")
+    return b
 
 
 def place(barrier: Barrier, v: Vehicle, gap: float = 0.0) -> Placed:

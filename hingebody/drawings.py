@@ -15,7 +15,7 @@ from matplotlib.colors import Normalize
 from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull, QhullError
 
-from .barriers import Barrier, place
+from .barriers import barrier_of, place
 from . import page
 from .result import CrashResult
 from .vehicle import Vehicle
@@ -264,7 +264,7 @@ def model_picture(vehicle: Vehicle, path: Path) -> Path:
     """The undeformed model: side, top and 3-D views, hinges by kind, accelerometers and wall contacts."""
     parts = [v for _, v in _parts(vehicle)]
     sc = vehicle.scenario()
-    wall_x = place(sc.barrier or Barrier(), vehicle, sc.gap).front if vehicle.contacts else None
+    wall_x = place(barrier_of(sc), vehicle, sc.gap).front if vehicle.contacts else None
     lo, hi = _limits(np.vstack(parts), wall_x)
     kinds = [k for k in KIND_STYLE if any(j.kind == k for j in vehicle.joints)]
     hinges = {k: np.array([j.location for j in vehicle.joints if j.kind == k]) for k in kinds}

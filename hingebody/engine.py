@@ -44,7 +44,7 @@ from ._treeplan import (
     CROSS_MASS_FRACTION, PRISMATIC_X, Dof, TreePlan, TreeUnsupported, rotational_mass,
 )
 from ._treestate import Closure, TreeKinematics
-from .barriers import Barrier, place
+from .barriers import barrier_of, place
 from .errors import InputError, SimulationError, expect
 from .laws import HingeLaw, LawBank, Variation, applied, in_series, varied
 from .provenance import ENGINE_VARIABLE
@@ -109,7 +109,7 @@ class CrashModel:
         self.vehicle = vehicle
         self.scenario = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
         self.engine, chosen = _engine(engine)
-        barrier = self.scenario.barrier or Barrier()
+        barrier = barrier_of(self.scenario)
         try:
             self.barrier = place(barrier, vehicle, self.scenario.gap)
         except ScenarioError as e:

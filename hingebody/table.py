@@ -20,7 +20,7 @@ import numpy as np
 from . import shapes
 from .errors import InputError, InputWarning, expect
 from .files import leaves_folder
-from .barriers import TYPE_KEYS, TYPES, Barrier, place
+from .barriers import TYPE_KEYS, TYPES, Barrier, barrier_of, place
 from .laws import NEGATIVE_MODES, Curve, HingeLaw
 from .units import quantity, split_header, unit_factor
 from .vehicle import (
@@ -832,9 +832,9 @@ def _placed_barriers(where: _Where, v: Vehicle, base: Path, seen: tuple[str, ...
     of it once, so that one that cannot be met is an input error naming its key before anything runs."""
     scenarios = dict(v.scenarios)
     for n, sc in v.scenarios.items():
-        b = sc.barrier
-        if b is None:
+        if sc.barrier is None:
             continue
+        b = barrier_of(sc)
         key = f"scenario.{n}.barrier"
         if b.type == "vehicle" and b.other is None:
             if b.vehicle == "self":

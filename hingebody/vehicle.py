@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -17,8 +17,6 @@ from .laws import HingeLaw
 
 if TYPE_CHECKING:
     import trimesh
-
-    from .barriers import Barrier
 
     from .shapes import Shapes
 
@@ -144,6 +142,22 @@ def _in_range(field: str, value: object, *, low_inclusive: bool = False, key: st
     return v
 
 
+class Obstacle(Protocol):
+    """What a :class:`Scenario` reads of its barrier; :class:`hingebody.barriers.Barrier` is the one
+    kind there is (the car's room does not import the barriers' room, which imports it)."""
+
+    @property
+    def moves(self) -> bool:
+        """Whether the barrier is a body of the model (a trolley or a second car)."""
+
+    @property
+    def speed(self) -> float:
+        """A moving barrier's speed towards the car [m/s]."""
+
+    def describe(self) -> str:
+        """One line for a person."""
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A crash: the vehicle moves in +x at ``speed`` into its ``barrier`` (None: the full-width flat
@@ -163,7 +177,7 @@ class Scenario:
     cell_size: tuple[float, float] = (0.25, 0.25)  # height, width [m]
     cell_origin: tuple[float, float] = (0.0, 0.08)  # wall centre y and bottom z of the grid [m]
     step: float = 1e-4  # solver step [s]
-    barrier: Barrier | None = None  # None: the full-width rigid wall
+    barrier: Obstacle | None = None  # None: the full-width rigid wall
 
     def __post_init__(self) -> None:
         struck = self.barrier is not None and self.barrier.moves and self.barrier.speed > 0  # may stand still

@@ -15,16 +15,12 @@ def _modules() -> dict[str, Path]:
 
 
 def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
-    """Modules of the package that ``name`` imports, at module level or lazily inside a function
-    (not under ``if TYPE_CHECKING:``)."""
+    """Modules of the package that ``name`` imports: at module level, lazily inside a function, or
+    for types only under ``if TYPE_CHECKING:`` (a circle for types is a circle too)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     tree = ast.parse(path.read_text())
-    hidden = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If)
-              and "TYPE_CHECKING" in ast.unparse(block.test) for n in ast.walk(block)}
     out = set()
     for node in ast.walk(tree):
-        if id(node) in hidden:
-            continue
         if isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:

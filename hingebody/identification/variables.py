@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..barriers import barrier_of
 from ..errors import InputError
 from ..laws import HingeLaw, Variation, in_series, varied
 from ..vehicle import RANGES, Vehicle
@@ -102,7 +103,7 @@ def variations(variables: list[Variable], values, design: dict[str, float]) -> d
 
 def series_scenarios(vehicle: Vehicle) -> list[str]:
     """The scenarios whose barrier a contact meets through a law in series (honeycomb, other car)."""
-    return [n for n, sc in vehicle.scenarios.items() if sc.barrier is not None and sc.barrier.in_series]
+    return [n for n, sc in vehicle.scenarios.items() if barrier_of(sc).in_series]
 
 
 def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float], upper: list[float]) -> None:
