@@ -4,7 +4,7 @@
 """
 
 import hingebody as hb
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 car = hb.load_vehicle("vehicles/gcm")
 result = hb.simulate(car)  # the vehicle's first scenario: US NCAP, 56 km/h

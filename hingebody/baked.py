@@ -19,7 +19,7 @@ from pathlib import Path
 from .laws import Curve, HingeLaw, Variation, applied
 from .units import split_header
 from .vehicle import Vehicle
-from .vehiclefolder import write_vehicle_folder
+from .vehicle_writer import write_vehicle_folder
 
 CURVES = "curves/identified"  # where the varied curves go, inside the folder
 ROTATIONAL = ("revolute", "torsion", "universal")

@@ -101,7 +101,7 @@ def _one_line_warnings(message, category, filename, lineno, file=None, line=None
 
 def _check(args) -> int:
     from .engine import CrashModel
-    from .table import load_vehicle
+    from .vehicle_reader import load_vehicle
     vehicle = load_vehicle(args.vehicle)
     print(vehicle.summary())
     mobility = CrashModel(vehicle).mobility()
@@ -117,10 +117,10 @@ def _check(args) -> int:
 
 def _simulate(args) -> int:
     if args.out is not None:
-        from .runfolder import check_run_folder
+        from .run_writer import check_run_folder
         check_run_folder(args.out)  # now, not after the crash
     from .engine import CrashModel
-    from .table import load_vehicle
+    from .vehicle_reader import load_vehicle
     vehicle = load_vehicle(args.vehicle)
     try:
         scenario = vehicle.scenario(args.scenario)
@@ -149,7 +149,7 @@ def _simulate(args) -> int:
         raise InputError(e.message, key="--scale") from None
     except ValueError as e:  # a law a variation makes invalid
         raise InputError(str(e.args[0]), key="--scale") from None
-    from .painters import Painters
+    from .plot_run import Painters
     with Painters(model.scene, args.frames, args.gif) if args.out and not args.no_plots else nullcontext() as painters:
         result = model.run(scales, progress=sys.stderr.isatty())  # the painters load matplotlib meanwhile
         return _report_run(args, vehicle, scenario, result, painters)
@@ -174,17 +174,17 @@ def _report_run(args, vehicle, scenario, result, painters) -> int:
         f"{g} {v:.0f} %" for g, v in s["wall impulse share per load path [%]"].items()))
     if s["broken hinges [s]"]:
         print("broken: " + ", ".join(f"{k} at {t * 1e3:.1f} ms" for k, t in s["broken hinges [s]"].items()))
-    from .runfolder import invalid_because
+    from .run_writer import invalid_because
     problem = invalid_because(result)
     if problem:
         print(f"hingebody: INVALID RESULT: {problem}", file=sys.stderr)
     if args.out is not None:
-        from .runfolder import write_run
+        from .run_writer import write_run
         files = write_run(result, vehicle, args.out, pictures=not args.no_plots, painters=painters)
         print(f"wrote {len(files)} files to {args.out}{' (marked invalid in summary.json)' if problem else ''}: "
               + ", ".join(f.name for f in files))
     if args.json:
-        from .runfolder import summary_dict
+        from .run_writer import summary_dict
         print(json.dumps(summary_dict(result), indent=2))
     return EXIT_INVALID if problem else 0
 
@@ -219,8 +219,8 @@ def _compare(args) -> int:
     from .files import atomic_folder, check_out
     from .files import json_ready
     from .metrics import compare, format_table
-    from .overlays import plot_overlays
-    from .charts import barrier_force
+    from .plot_overlays import plot_overlays
+    from .plot_traces import barrier_force
     from .readers import read_reference, read_run, traces_from_result
     mapping = _mapping(args.map)
     problem = None
@@ -240,7 +240,7 @@ def _compare(args) -> int:
             print(f"hingebody: INVALID RESULT: {problem}", file=sys.stderr)
     else:
         from .engine import simulate
-        from .table import load_vehicle
+        from .vehicle_reader import load_vehicle
         vehicle = load_vehicle(run)
         mapping = mapping or _shared([f"{a.name}: acceleration x" for a in vehicle.accelerometers], reference)
         try:
@@ -248,7 +248,7 @@ def _compare(args) -> int:
         except KeyError as e:
             raise InputError(e.args[0], key="--scenario") from None
         model, label = result, f"{vehicle.name} (simulated)"
-        from .runfolder import invalid_because
+        from .run_writer import invalid_because
         problem = invalid_because(result)
         if problem:
             print(f"hingebody: INVALID RESULT: {problem}", file=sys.stderr)
@@ -324,10 +324,10 @@ def _variables(items: list[str]) -> dict:
 def _identify(args) -> int:
     from .files import check_out
     from .identification import identify
-    from .identification.run import HISTORY
-    from .identification.schema import IDENTIFY, validate
+    from .identification.procedure import HISTORY
+    from .identification.spec_rules import IDENTIFY, validate
     from .identification.cases import MARKER as CASES, Cases
-    from .identification.spec import is_spec, load_spec, problem_from_spec
+    from .identification.spec_reader import is_spec, load_spec, problem_from_spec
     groups, split = _groups(args.groups) if args.groups is not None else (None, None)
     if args.method is not None:
         raise InputError("is now --subproblem (the SQP's subproblem solver: slsqp or trust-constr; local or global "
@@ -396,8 +396,8 @@ def _identify_cases(cases, run: dict, options, resume: bool) -> int:
 
 def _calibrate(args) -> int:
     from .files import check_out
-    from .calibration.run import MARKER, calibrate
-    from .calibration.spec import load_calibration
+    from .calibration.procedure import MARKER, calibrate
+    from .calibration.spec_reader import load_calibration
     cal, strategy, options, run = load_calibration(args.spec)
     spec_out = run.pop("out")
     out = check_out(args.out if args.out is not None else spec_out or "calibrate", marker=MARKER,
@@ -524,7 +524,7 @@ def _add_identify(sub) -> None:
 def _add_calibrate(sub) -> None:
     """``hingebody calibrate SPEC``"""
     p = sub.add_parser("calibrate", help="calibrate a substitute on an array of variant references (seed 000)")
-    p.add_argument("spec", type=Path, metavar="SPEC", help="calibration spec TOML (see hingebody.calibration.spec)")
+    p.add_argument("spec", type=Path, metavar="SPEC", help="calibration spec TOML (see docs/calibration.md)")
     p.add_argument("--out", help="output folder (default: the spec's out, else ./calibrate)")
     p.add_argument("--resume", action="store_true", help="continue in --out from its histories without re-running")
     p.set_defaults(func=_calibrate)
@@ -547,7 +547,7 @@ def _add_derive(sub) -> None:
 
 def _derive(args) -> int:
     from .derive import derive
-    from .table import load_vehicle
+    from .vehicle_reader import load_vehicle
     from .units import quantity
     values = {}
     for key, flag, dim in (("mass", "--mass", "mass"), ("speed", "--speed", "speed")):
@@ -597,7 +597,7 @@ def main(argv: list[str] | None = None) -> int:
         COMMAND.reset(token)
 
 
-def run() -> None:
+def command() -> None:
     """The ``hingebody`` command: :func:`main`, then the process ends without tearing the interpreter
     down (0.2–0.3 s of module finalizers: numba's LLVM, exudyn). Every file is closed and every
     painter joined by then; the output streams are flushed here."""
@@ -608,4 +608,4 @@ def run() -> None:
 
 
 if __name__ == "__main__":
-    run()
+    command()

@@ -7,7 +7,7 @@ and inertia scaled together (its density changes, its CoG stays), so that the ca
 follow from the bodies — and, from a test's own header (NHTSA EV5 VEHICLE record, ISO-MME ``Mass test
 object 1`` / ``Velocity test object 1``), takes the test vehicle's mass and impact speed and adds a
 scenario named after the test. The folder is the source vehicle's, copied, with its ``vehicle.toml``
-rewritten (:mod:`.vehiclefolder`) and a note of where it came from in ``[vehicle.meta]``.
+rewritten (:mod:`.vehicle_writer`) and a note of where it came from in ``[vehicle.meta]``.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import InputError
-from .table import load_vehicle
+from .vehicle_reader import load_vehicle
 from .vehicle import RANGES, Vehicle
-from .vehiclefolder import write_vehicle_folder
+from .vehicle_writer import write_vehicle_folder
 
 
 TEST_SPEED_MAX = 30.0  # [m/s]: a test header's speed above it (108 km/h) is a unit mistake

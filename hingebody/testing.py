@@ -22,7 +22,7 @@ import math
 import os
 from pathlib import Path
 
-from . import metrics, overlays
+from . import metrics, plot_overlays
 from .readers import read_reference, traces_from_result, write_csv
 from .trace import Trace
 
@@ -188,7 +188,7 @@ def assert_matches(result, reference, channels: dict[str, str] | list[str] | Non
             failing.append(name)
     if failing:
         out = Path(plot_dir) if plot_dir is not None else _caller_dir()
-        plots = [overlays.plot_overlay(metrics.pick_channel(model, n, "model"),
+        plots = [plot_overlays.plot_overlay(metrics.pick_channel(model, n, "model"),
                                       metrics.pick_channel(reference, mapping[n], "reference"),
                                       out / f"mismatch_{metrics.slug(n)}.png", cfc=cfc,
                                       scores=comparison[n]["ISO 18571"]) for n in failing]

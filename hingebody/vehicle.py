@@ -1,7 +1,7 @@
 """What a vehicle *is*: bodies, hinges, groups, barrier contacts, accelerometers, scenarios.
 
 Pure data (numpy arrays and plain values, SI units, global coordinates with
-x forward in the travel direction, z up). Readers live in :mod:`hingebody.table`.
+x forward in the travel direction, z up). Readers live in :mod:`hingebody.vehicle_reader`.
 """
 
 from __future__ import annotations

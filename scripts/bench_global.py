@@ -39,7 +39,7 @@ import numpy as np
 import hingebody as hb
 from hingebody.identification import make_problem
 from hingebody.identification.optimisers import DEOptions, ScreenOptions, SearchOptions, SurrogateOptions
-from hingebody.identification.run import identify
+from hingebody.identification.procedure import identify
 
 ROOT = Path(__file__).resolve().parents[1]
 NEAR = {"body": 0.9, "frame": 0.85, "bumper": 1.15, "subframe": 0.9, "bumper_subframe": 1.1}

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import hingebody as hb
 from hingebody.identification import identify, make_problem
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 

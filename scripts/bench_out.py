@@ -28,28 +28,28 @@ marks, t0, w0 = [], T(), W()
 def mark(name):
     global t0, w0
     marks.append((name, T() - t0, W() - w0)); t0, w0 = T(), W()
-import hingebody.cli; from hingebody.table import load_vehicle; mark("import hingebody, table")
+import hingebody.cli; from hingebody.vehicle_reader import load_vehicle; mark("import hingebody, table")
 from hingebody.engine import CrashModel; mark("import engine (exudyn)")
 v = load_vehicle(sys.argv[1]); m = CrashModel(v); mark("load vehicle, build model")
 r = m.run(); mark("crash (incl. result)")
 import matplotlib; matplotlib.use("Agg")
-from hingebody import charts, drawings; mark("import matplotlib, charts, drawings")
+from hingebody import plot_traces, plot_scenes; mark("import matplotlib, plot_traces, plot_scenes")
 from pathlib import Path
 import numpy as np
 out = Path(sys.argv[2]); out.mkdir(exist_ok=True)
-from hingebody import runfolder
-runfolder._csv(out / "traces.csv", {"time [s]": r.time, **r.channels})
+from hingebody import run_writer
+run_writer._csv(out / "traces.csv", {"time [s]": r.time, **r.channels})
 hc = {"time [s]": r.time}
 for n, tr in r.hinges.items():
     hc.update({f"{n}: {k}": np.asarray(x, dtype=float) for k, x in tr.items()})
-runfolder._csv(out / "hinges.csv", hc); mark("traces.csv, hinges.csv")
-charts.pulses(r, out / "pulses.png"); mark("pulses.png")
-charts.energies(r, out / "energy.png"); mark("energy.png")
-from hingebody import painters
-painters._barrier_force(r, v, out, None, False); mark("barrier_force.png")
-charts.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
-drawings.load_paths(r, out / "load_paths.png"); mark("load_paths.png")
-drawings.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png")
+run_writer._csv(out / "hinges.csv", hc); mark("traces.csv, hinges.csv")
+plot_traces.pulses(r, out / "pulses.png"); mark("pulses.png")
+plot_traces.energies(r, out / "energy.png"); mark("energy.png")
+from hingebody import plot_run
+plot_run._barrier_force(r, v, out, None, False); mark("barrier_force.png")
+plot_traces.hinge_paths(r, v, out / "hinges.png"); mark("hinges*.png")
+plot_scenes.load_paths(r, out / "load_paths.png"); mark("load_paths.png")
+plot_scenes.deformation_sequence(r, v, [0, 20, 40, 60, 80, 100], out / "sequence.png")
 mark("sequence.png (6 frames; imports trimesh)")
 print(json.dumps(marks))
 """

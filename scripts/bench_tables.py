@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hingebody.errors import InputError  # noqa: E402
-from hingebody.table import load_vehicle  # noqa: E402
+from hingebody.vehicle_reader import load_vehicle  # noqa: E402
 
 
 def big_gcm(folder: Path, rows: int, duplicate_at: int | None = None) -> Path:

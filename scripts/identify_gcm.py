@@ -30,7 +30,7 @@ import numpy as np
 import hingebody as hb
 from hingebody.identification import identify, make_problem
 from hingebody.metrics import compare
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -114,8 +114,8 @@ def main() -> None:
     vehicle = Path(args.vehicle).resolve()
     shown = str(vehicle.relative_to(ROOT)) if vehicle.is_relative_to(ROOT) else str(vehicle)
     figures: dict = {"vehicle": shown, "scenario": args.scenario, "factors": s.tolist(), "groups": {}}
-    from hingebody import page
-    fig = page.figure(page.WIDTH, 2.0 * len(GROUPS) + 1.0, layout="constrained")
+    from hingebody import plot_page
+    fig = plot_page.figure(plot_page.WIDTH, 2.0 * len(GROUPS) + 1.0, layout="constrained")
     axes = fig.subplots(len(GROUPS), 2, sharex=True, squeeze=False)
     for j, g in enumerate(GROUPS):
         row = {}
@@ -135,7 +135,7 @@ def main() -> None:
         figures["groups"][g] = row
     for ax in axes[-1]:
         ax.set_xlabel("scale factor of the group [–]", fontsize=8)
-    page.legend_outside(fig, axes[0, 0], ncol=2)
+    plot_page.legend_outside(fig, axes[0, 0], ncol=2)
     steps = [r["F (Eq. 3.1) [g]"]["fd step"] for r in figures["groups"].values()]
     figures["fd_step"] = max(1e-3, float(np.max(steps)))
     figures["noise"] = {g: r["F (Eq. 3.1) [g]"]["relative noise"] for g, r in figures["groups"].items()}
@@ -145,7 +145,7 @@ def main() -> None:
     fig.suptitle(f"{Path(args.vehicle).name} / {args.scenario}: the objective along each group's factor (reference: "
                  "all factors 0.9)\nF and f_vel are sums over the samples: they grow with the sample rate", fontsize=9)
     args.out.mkdir(parents=True, exist_ok=True)
-    page.save(fig, args.out / "noise_study.png")
+    plot_page.save(fig, args.out / "noise_study.png")
     (args.out / "noise_study.json").write_text(json.dumps(figures, indent=2))
     print(f"{'group':<16} {'F noise':>10} {'rel.':>9} {'Moré-Wild':>10} {'F curv.':>10} {'h(F)':>9} "
           f"{'f_vel noise':>12} {'h(f_vel)':>9}")

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import hingebody as hb
 from hingebody.identification import split_groups
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 TRUTH = {"rail_L": 0.75, "rail_R": 1.25}

@@ -29,7 +29,7 @@ import hingebody as hb
 from hingebody.derive import derive
 from hingebody.laws import Variation
 from hingebody.metrics import compare
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 GCM = ROOT / "vehicles" / "gcm"

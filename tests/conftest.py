@@ -86,15 +86,15 @@ def toy_strategy():
 @pytest.fixture
 def drawn(monkeypatch):
     """Every picture saved while the test runs: {file name: (figure, path)}, through the one saver."""
-    from hingebody import page
+    from hingebody import plot_page
     figures: dict = {}
-    save = page.save
+    save = plot_page.save
 
     def keep(fig, path, **kw):
         out = save(fig, path, **kw)
         figures[Path(path).name] = (fig, out)
         return out
-    monkeypatch.setattr(page, "save", keep)
+    monkeypatch.setattr(plot_page, "save", keep)
     return figures
 
 

@@ -20,7 +20,7 @@ import pytest
 import hingebody as hb
 from hingebody.identification import Options, identify, make_problem
 from hingebody.laws import Variation
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 from .conftest import ROOT, krash4
 

@@ -26,8 +26,8 @@ from hingebody.files import json_ready
 from hingebody.calibration import load_calibration
 from hingebody.identification import DEOptions, evolve
 from hingebody.calibration.report import r2_table
-from hingebody.calibration.run import calibrate
-from hingebody.identification.hybrid import make_criterion
+from hingebody.calibration.procedure import calibrate
+from hingebody.identification.objective_normalised import make_criterion
 from hingebody.identification.problem import Target
 from hingebody.calibration.variants import with_mass
 from hingebody.identification.arrays import ArrayCriterion
@@ -526,7 +526,7 @@ def test_one_model_against_several_tests_in_their_own_scenarios(tmp_path):
     for mph in (35, 25, 30):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            from hingebody.runfolder import write_run
+            from hingebody.run_writer import write_run
             write_run(hb.CrashModel(ref, f"{mph}mph").run(), ref, tmp_path / f"test{mph}", pictures=False)
     (tmp_path / "spec.toml").write_text(MULTI_SCENARIO_SPEC)
     cal, strategy, options, _ = load_calibration(tmp_path / "spec.toml")

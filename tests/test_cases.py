@@ -17,7 +17,7 @@ import pytest
 
 import hingebody as hb
 from hingebody.derive import derive
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 from .conftest import cli_run, krash4
 
@@ -109,7 +109,7 @@ def test_a_resume_replays_every_case(two_tests):
 
 
 def _cases(folder):
-    from hingebody.identification.spec import load_spec, problem_from_spec
+    from hingebody.identification.spec_reader import load_spec, problem_from_spec
     cases, run, options = problem_from_spec(load_spec(folder / "spec.toml"))
     return cases, options
 

@@ -10,9 +10,9 @@ import hingebody as hb
 
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = ["hingebody.readers", "hingebody.readers.csv", "hingebody.readers.ev5", "hingebody.readers.isomme",
-           "hingebody.readers.runfolder", "hingebody.metrics", "hingebody.testing", "hingebody.calibration.run",
-           "hingebody.identification.problem", "hingebody.identification.run", "hingebody.table", "hingebody.engine",
-           "hingebody.result"]
+           "hingebody.readers.runfolder", "hingebody.metrics", "hingebody.testing", "hingebody.calibration.procedure",
+           "hingebody.identification.problem", "hingebody.identification.procedure", "hingebody.vehicle_reader",
+           "hingebody.engine", "hingebody.result"]
 
 
 @pytest.mark.parametrize("name", MODULES)

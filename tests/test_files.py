@@ -120,7 +120,7 @@ def test_writer_killed_at_random_points(tmp_path):
 
 KILL_RUN = textwrap.dedent("""
     import pickle, sys
-    from hingebody.runfolder import write_run
+    from hingebody.run_writer import write_run
     results, vehicle = pickle.load(open(sys.argv[1], "rb"))
     print("ready", flush=True)
     for n in range(10**6):
@@ -142,8 +142,8 @@ def test_write_run_killed_at_random_points(tmp_path):
     """Two different crashes written in turn into one folder and killed at random: the data files
     of the folder always come from one run."""
     from hingebody.engine import CrashModel
-    from hingebody.runfolder import write_run
-    from hingebody.table import load_vehicle
+    from hingebody.run_writer import write_run
+    from hingebody.vehicle_reader import load_vehicle
     vehicle = load_vehicle(VEHICLES / "krash" / "model1.toml")
     model = CrashModel(vehicle)
     results = [model.run(), model.run({"contact": 1.2})]
@@ -183,7 +183,7 @@ def test_write_run_killed_at_random_points(tmp_path):
 
 def _write_in_worker(args):
     result, vehicle, out = args
-    from hingebody.runfolder import write_run
+    from hingebody.run_writer import write_run
     return sorted(p.name for p in write_run(result, vehicle, out))
 
 
@@ -192,7 +192,7 @@ def test_write_run_in_a_pool_worker(tmp_path):
     import multiprocessing
 
     from hingebody.engine import CrashModel
-    from hingebody.table import load_vehicle
+    from hingebody.vehicle_reader import load_vehicle
     vehicle = load_vehicle(VEHICLES / "krash" / "model1.toml")
     result = CrashModel(vehicle).run()
     with multiprocessing.get_context("fork").Pool(1) as pool:

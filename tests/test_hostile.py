@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from hingebody.cli import main
 from hingebody.errors import InputError, InputWarning
-from hingebody.table import BARRIER_DIMS, load_vehicle
+from hingebody.vehicle_reader import BARRIER_DIMS, load_vehicle
 from hingebody.readers import read_csv
 from hingebody.vehicle import MAX_STEPS, Scenario
 
@@ -297,7 +297,7 @@ def test_argparse_errors_are_one_line():
 
 
 def test_energy_balance_over_5_percent_is_invalid():
-    from hingebody.runfolder import invalid_because, summary_dict
+    from hingebody.run_writer import invalid_because, summary_dict
     from hingebody.result import CrashResult
 
     def result(err):
@@ -366,8 +366,8 @@ def test_an_invalid_run_exits_4_and_is_marked(capsys, tmp_path, monkeypatch):
     """The CLI wiring of the 5 % rule, with the limit lowered so that KRASH model 1 (0.002 %) breaks it."""
     import json
 
-    import hingebody.runfolder
-    monkeypatch.setattr(hingebody.runfolder, "BALANCE_INVALID", 1e-6)
+    import hingebody.run_writer
+    monkeypatch.setattr(hingebody.run_writer, "BALANCE_INVALID", 1e-6)
     code, err = cli(capsys, "simulate", VEHICLES / "krash" / "model1.toml", "--out", tmp_path / "run", "--no-plots")
     assert code == 4 and "hingebody: INVALID RESULT: energy balance error" in err
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
@@ -471,7 +471,7 @@ def tiny(tmp_path_factory) -> tuple[Path, Path]:
 def stubbed(monkeypatch):
     """identify and calibrate stop where they would start simulating, after checking what they got."""
     import hingebody.identification
-    import hingebody.calibration.run
+    import hingebody.calibration.procedure
     from hingebody.identification import DEOptions, Options, Problem
     from hingebody.calibration.variants import Calibration
 
@@ -503,7 +503,7 @@ def stubbed(monkeypatch):
     import hingebody.identification.cases
     monkeypatch.setattr(hingebody.identification, "identify", identify)
     monkeypatch.setattr(hingebody.identification.cases, "identify_cases", identify_cases)
-    monkeypatch.setattr(hingebody.calibration.run, "calibrate", calibrate)
+    monkeypatch.setattr(hingebody.calibration.procedure, "calibrate", calibrate)
 
 
 def clean_or_valid(capsys, *args) -> str:
@@ -846,7 +846,7 @@ def test_a_reference_or_noise_study_of_another_scenario_is_warned_about(tmp_path
     import hingebody as hb
     from hingebody.errors import InputWarning
     from hingebody.identification import make_problem
-    from hingebody.runfolder import write_run
+    from hingebody.run_writer import write_run
     car, ref = tiny
     own = tmp_path / "car"
     shutil.copytree(car, own)
@@ -1050,7 +1050,7 @@ def test_names_bounds_and_api_keywords_fuzz(capsys, tmp_path, tiny, stubbed, mon
     an argument of the wrong type) or reaches the run with what it would run; nothing is written
     outside --out."""
     import random
-    from hingebody.identification import run as run_module
+    from hingebody.identification import procedure as run_module
     car, ref = tiny
     rnd = random.Random(33)
     seen = {"valid": 0, "error": 0}

@@ -25,11 +25,11 @@ from hingebody.errors import InputError, SimulationError
 from hingebody.identification import (DEOptions, Options, ScreenOptions, SearchOptions, SurrogateOptions, evaluate,
                                       identify, load_spec, make_problem, problem_from_spec, split_groups)
 from hingebody.identification.evaluate import SerialExecutor
-from hingebody.identification.objective import measures, objective
+from hingebody.identification.objective_l1 import measures, objective
 from hingebody.identification.problem import coarsened
 from hingebody.identification.ratings import attainable, ratings
 from hingebody.readers import traces_from_result
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 from .conftest import ROOT, kill_after_lines, needs_10146, readable
 
@@ -417,7 +417,7 @@ def test_tube_crush_factor_returns_to_its_fe_derived_curve(x0):
     from dataclasses import replace
 
     from hingebody.identification.evaluate import run_point
-    from hingebody.identification.objective import objective
+    from hingebody.identification.objective_l1 import objective
     tube = hb.load_vehicle(ROOT / "vehicles" / "tube_crush")
     fe = hb.read_csv(ROOT / "vehicles" / "tube_crush" / "reference" / f"{CONDITION_1}.csv")
     acc = fe["mass acceleration CFC60"]
@@ -592,7 +592,7 @@ def test_the_report_rates_every_accelerometer_initial_and_identified(krash5, tmp
 def test_the_worked_case_against_test_10146_reads_as_its_comments_say():
     """vehicles/gcm/identify_10146.toml: the three fitted channels, CFC20, the split groups with
     their onsets and the rebound-capable unloading, the crossmembers' velocity bounds only."""
-    from hingebody.identification.spec import load_spec, problem_from_spec
+    from hingebody.identification.spec_reader import load_spec, problem_from_spec
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         problem, run, _ = problem_from_spec(load_spec(ROOT / "vehicles" / "gcm" / "identify_10146.toml"))

@@ -18,7 +18,7 @@ from hingebody.metrics import (
     iso18571,
     normalised_l2,
 )
-from hingebody.overlays import plot_overlays
+from hingebody.plot_overlays import plot_overlays
 from hingebody.readers import read_ev5
 from hingebody.trace import SAE_J211, Trace
 

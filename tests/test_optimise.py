@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hingebody.identification.objective import OBJECTIVE_FACTOR
+from hingebody.identification.objective_l1 import OBJECTIVE_FACTOR
 from hingebody.identification.optimisers import (Bound, DEOptions, Options, Point, ScreenOptions, SearchOptions,
                                                  SurrogateOptions, Traces, better, distinct, minimize, solve)
 from hingebody.identification.optimisers import surrogate
@@ -217,7 +217,7 @@ def test_the_surrogate_finds_the_global_well_from_a_hundred_points():
     assert found == [0, 2, 3, 4, 5]
     short, long = [], []
     for n, calls in ((40, short), (80, long)):
-        surrogate.search(lambda ps, c=calls: [(c.append(tuple(p)) or _rastrigin(np.asarray(p)), 0.0) for p in ps],
+        surrogate.msrs(lambda ps, c=calls: [(c.append(tuple(p)) or _rastrigin(np.asarray(p)), 0.0) for p in ps],
                          lo, hi, n, seed=0, x0=np.ones(3))
     assert len(short) == 40 and long[:40] == short
 
@@ -324,7 +324,7 @@ def test_a_strategy_registered_here_is_selectable_by_name(toy_strategy):
     """A strategy registered outside the package (conftest's toy) is a name like the built-in ones:
     SearchOptions by name or by its options, the schema's [search] keys, a clear error otherwise."""
     from hingebody.errors import InputError
-    from hingebody.identification.schema import SEARCH, Table, validate
+    from hingebody.identification.spec_rules import SEARCH, Table, validate
     options_cls, calls = toy_strategy
     phase, _ = _global("toy", _rastrigin, 3, np.ones(3))
     assert phase.message == "toy" and calls == [4]

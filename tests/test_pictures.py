@@ -3,8 +3,8 @@ import pytest
 from PIL import Image
 
 import hingebody as hb
-from hingebody import drawings
-from hingebody.drawings import _Motion
+from hingebody import plot_scenes
+from hingebody.plot_scenes import _Motion
 
 from .conftest import VEHICLES, readable
 
@@ -36,21 +36,21 @@ def test_poses_carry_hinges_with_both_bodies(frame3d):
 
 def test_deformation_sequence_shows_motion(frame3d, tmp_path):
     vehicle, result = frame3d
-    still = drawings.deformation_sequence(result, vehicle, [0, 0], tmp_path / "still.png")
-    moved = drawings.deformation_sequence(result, vehicle, [0, 90], tmp_path / "moved.png")
+    still = plot_scenes.deformation_sequence(result, vehicle, [0, 0], tmp_path / "still.png")
+    moved = plot_scenes.deformation_sequence(result, vehicle, [0, 90], tmp_path / "moved.png")
     a, b = _pixels(still), _pixels(moved)
     assert a.shape == b.shape and a.shape[1] > 1.5 * a.shape[0] and a.shape[1] >= 600
     differs = np.flatnonzero(np.any(a != b, axis=(0, 2)))  # pixel columns that differ
     assert len(differs) > 0.1 * a.shape[1]
     assert differs.min() > 0.4 * a.shape[1]  # only the second frame column changed
-    three = Image.open(drawings.deformation_sequence(result, vehicle, [0, 45, 90], tmp_path / "three.png"))
-    six = Image.open(drawings.deformation_sequence(result, vehicle, [0, 20, 40, 60, 80, 90], tmp_path / "six.png"))
+    three = Image.open(plot_scenes.deformation_sequence(result, vehicle, [0, 45, 90], tmp_path / "three.png"))
+    six = Image.open(plot_scenes.deformation_sequence(result, vehicle, [0, 20, 40, 60, 80, 90], tmp_path / "six.png"))
     assert six.width == three.width == a.shape[1] and six.height > 1.6 * three.height  # a grid, not a strip
 
 
 def test_animation_frames(frame3d, tmp_path):
     vehicle, result = frame3d
-    gif = Image.open(drawings.animation(result, vehicle, tmp_path / "crash.gif", fps=20))
+    gif = Image.open(plot_scenes.animation(result, vehicle, tmp_path / "crash.gif", fps=20))
     assert gif.format == "GIF" and gif.size == (480, 300)
     assert gif.n_frames == len(result.poses["time [s]"][::2]) > 10
     gif.seek(0)
@@ -61,7 +61,7 @@ def test_animation_frames(frame3d, tmp_path):
 
 def test_model_picture(frame3d, tmp_path):
     vehicle, _ = frame3d
-    img = Image.open(drawings.model_picture(vehicle, tmp_path / "model.png"))
+    img = Image.open(plot_scenes.model_picture(vehicle, tmp_path / "model.png"))
     assert img.format == "PNG" and img.height > img.width > 400
     assert len(np.unique(_pixels(img.filename).reshape(-1, 3), axis=0)) > 50  # drawn, not blank
 
@@ -70,7 +70,7 @@ def test_the_model_pictures_labels_do_not_overlap(gcm_run, drawn, tmp_path):
     """The GCM's nine accelerometers, several close together: no two labels cover each other, and
     each names the accelerometers it points at."""
     vehicle, _ = gcm_run
-    drawings.model_picture(vehicle, tmp_path / "model.png")
+    plot_scenes.model_picture(vehicle, tmp_path / "model.png")
     fig, png = drawn["model.png"]
     readable(fig, png, "model.png")
     for ax in fig.axes[:2]:  # the side and the top view
@@ -84,7 +84,7 @@ def test_the_model_pictures_labels_do_not_overlap(gcm_run, drawn, tmp_path):
 
 def test_load_paths(frame3d, tmp_path):
     _, result = frame3d
-    img = Image.open(drawings.load_paths(result, tmp_path / "loads.png"))
+    img = Image.open(plot_scenes.load_paths(result, tmp_path / "loads.png"))
     assert img.format == "PNG" and img.height > img.width / 2 > 300
     red = _pixels(img.filename)
     assert np.count_nonzero((red[..., 0] > 150) & (red[..., 1] < 80)) > 500  # loaded cells in the heat map
@@ -94,7 +94,7 @@ def test_the_load_cells_sit_at_their_positions_on_the_barrier_in_mm(gcm_run, dra
     """The heat map's cell edges are the scenario's grid: columns of cell_size[1] about cell_origin's y,
     rows of cell_size[0] up from its z, in mm."""
     vehicle, result = gcm_run
-    drawings.load_paths(result, tmp_path / "loads.png")
+    plot_scenes.load_paths(result, tmp_path / "loads.png")
     fig, png = drawn["loads.png"]
     readable(fig, png, "load_paths.png")
     sc = vehicle.scenario()
@@ -117,7 +117,7 @@ FORKED = """
 import sys
 from pathlib import Path
 import hingebody as hb
-from hingebody.painters import Painters
+from hingebody.plot_run import Painters
 vehicle = hb.load_vehicle(sys.argv[1])
 with Painters(vehicle, [0.0, 20.0]) as p:
     print(len(p._jobs))
@@ -134,7 +134,7 @@ def test_painters_forked_before_the_crash_draw_what_this_process_draws(frame3d, 
     import subprocess
     import sys
 
-    from hingebody import painters as painters_
+    from hingebody import plot_run as painters_
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("one core: the painters are not forked")
     out = subprocess.run([sys.executable, "-c", FORKED, str(vehicles_dir / "frame3d"), str(tmp_path / "forked")],
@@ -154,7 +154,7 @@ DIED = """
 import sys
 from pathlib import Path
 import hingebody as hb
-from hingebody.painters import Painters
+from hingebody.plot_run import Painters
 vehicle = hb.load_vehicle(sys.argv[1])
 p = Painters(vehicle)
 proc, _ = p._jobs[0]
@@ -177,7 +177,7 @@ def test_a_painter_that_died_has_its_part_drawn_here(tmp_path, vehicles_dir):
 
 
 def test_unused_painters_end(frame3d):
-    from hingebody import painters as painters_
+    from hingebody import plot_run as painters_
     with painters_.Painters(frame3d[0]) as p:
         procs = [proc for proc, _ in p._jobs]
     assert all(not proc.is_alive() and proc.exitcode == 0 for proc in procs)
@@ -185,13 +185,13 @@ def test_unused_painters_end(frame3d):
 
 def test_a_hinge_sheet_drawn_alone_is_the_sheet_of_the_whole_set(frame3d, tmp_path):
     """The painters draw hinge sheets apart: sheet 2 alone is, byte for byte, sheet 2 of all."""
-    from hingebody import charts
+    from hingebody import plot_traces
     vehicle, result = frame3d
     (tmp_path / "all").mkdir()
     (tmp_path / "one").mkdir()
-    per_sheet = -(-len(charts.hinge_panels(result)) // 3)
-    every = charts.hinge_paths(result, vehicle, tmp_path / "all" / "hinges.png", per_sheet=per_sheet)
-    alone = charts.hinge_paths(result, vehicle, tmp_path / "one" / "hinges.png", per_sheet=per_sheet, sheets=[1])
+    per_sheet = -(-len(plot_traces.hinge_panels(result)) // 3)
+    every = plot_traces.hinge_paths(result, vehicle, tmp_path / "all" / "hinges.png", per_sheet=per_sheet)
+    alone = plot_traces.hinge_paths(result, vehicle, tmp_path / "one" / "hinges.png", per_sheet=per_sheet, sheets=[1])
     assert [p.name for p in every] == ["hinges_1.png", "hinges_2.png", "hinges_3.png"]
     assert [p.name for p in alone] == ["hinges_2.png"]
     assert alone[0].read_bytes() == every[1].read_bytes()
@@ -207,9 +207,9 @@ def test_hinge_sheets_draw_the_hinges_that_did_work(gcm_run):
     """A GCM frontal crash: the crush and bending hinges of the front end are drawn; hinges that
     stayed elastic with next to no work are not (their work, the integral of force over
     deformation, computed here from the traces)."""
-    from hingebody import charts
+    from hingebody import plot_traces
     _, result = gcm_run
-    drawn = charts.drawn_hinges(result)
+    drawn = plot_traces.drawn_hinges(result)
     work = {}
     for name, h in result.hinges.items():
         x = h[next(k for k in h if k.startswith("deformation"))]
@@ -228,33 +228,33 @@ def test_hinge_sheets_draw_the_hinges_that_did_work(gcm_run):
 def test_a_left_and_right_pair_shares_a_panel(gcm_run):
     """Mirror hinges (tokens L and R swapped) that both did work share a panel; every drawn hinge
     is in exactly one panel, in the result's order."""
-    from hingebody import charts
+    from hingebody import plot_traces
     _, result = gcm_run
-    panels = charts.hinge_panels(result)
+    panels = plot_traces.hinge_panels(result)
     assert ("rail_crush_L", "rail_crush_R") in panels and ("engine_mount_L", "engine_mount_R") in panels
     assert ("bumper_1",) in panels and ("dash",) in panels
     flat = [n for p in panels for n in p]
-    assert sorted(flat) == sorted(charts.drawn_hinges(result)) and len(flat) == len(set(flat))
-    assert all(len(p) == 1 or p[1] == charts._mirror(p[0]) for p in panels)
-    assert charts._mirror("a_L_b:L") == "a_R_b:R" and charts._mirror("LR_x") == "LR_x"
+    assert sorted(flat) == sorted(plot_traces.drawn_hinges(result)) and len(flat) == len(set(flat))
+    assert all(len(p) == 1 or p[1] == plot_traces._mirror(p[0]) for p in panels)
+    assert plot_traces._mirror("a_L_b:L") == "a_R_b:R" and plot_traces._mirror("LR_x") == "LR_x"
 
 
 def test_pictures_are_shared_out_once_each_and_sheets_counted_as_drawn(gcm_run):
-    from hingebody import charts
-    from hingebody.painters import SHEET_PANELS, split
+    from hingebody import plot_traces
+    from hingebody.plot_run import SHEET_PANELS, split
     _, result = gcm_run
     parts = split(result, [0.0, 50.0], gif=True)
     jobs = [job for part in parts for job in part]
-    sheets = -(-len(charts.hinge_panels(result)) // SHEET_PANELS)
+    sheets = -(-len(plot_traces.hinge_panels(result)) // SHEET_PANELS)
     assert len(parts) == 2 and all(parts) and len(jobs) == len(set(jobs)) == sheets + 6
 
 
 def test_every_picture_of_a_run_is_readable_on_a_page(gcm_run, drawn, tmp_path):
     """simulate --out's pictures of a GCM crash (six sequence frames): within A4 at 150 dpi, axes
     with units, legend entries that each draw something."""
-    from hingebody import painters
+    from hingebody import plot_run
     vehicle, result = gcm_run
-    for part in painters.split(result, [0, 20, 40, 60, 80, 100], gif=False):
+    for part in plot_run.split(result, [0, 20, 40, 60, 80, 100], gif=False):
         for job in part:
             job(result, vehicle, tmp_path, [0, 20, 40, 60, 80, 100], False)
     assert {"pulses.png", "energy.png", "barrier_force.png", "load_paths.png", "sequence.png", "hinges_1.png",
@@ -269,9 +269,9 @@ def test_hinge_panels_use_the_tables_units_and_tell_left_right_and_the_curve_apa
     """At most 12 panels to an A4 sheet; the rails' crush in mm and the subframe mount's bending in
     deg, as their curve tables give them (read here from the files' headers); a pair's left and
     right paths and the loading curve in three colours, each named in the panel's legend."""
-    from hingebody import charts
+    from hingebody import plot_traces
     vehicle, result = gcm_run
-    charts.hinge_paths(result, vehicle, tmp_path / "hinges.png")
+    plot_traces.hinge_paths(result, vehicle, tmp_path / "hinges.png")
     panels = {ax.get_title(): ax for name in drawn for ax in drawn[name][0].axes if ax.get_visible()}
     assert max(sum(ax.get_visible() for ax in fig.axes) for fig, _ in drawn.values()) <= 12
     curves = VEHICLES / "gcm" / "curves"
@@ -293,14 +293,14 @@ def test_hinge_panels_use_the_tables_units_and_tell_left_right_and_the_curve_apa
 def test_the_force_crush_chart_is_the_barrier_force_over_the_cogs_travel(gcm_run, drawn, tmp_path):
     """The CoG displacement of the run is the double integral of the barrier force over the car's
     mass from the impact speed (momentum: the wall is the only force along x), within 0.1 mm."""
-    from hingebody import painters
+    from hingebody import plot_run
     vehicle, result = gcm_run
     t, force = result.time, result["barrier force [N]"]
     v = result.scenario["speed [m/s]"] - np.concatenate([[0.0], np.cumsum(0.5 * (force[1:] + force[:-1])
                                                                           * np.diff(t))]) / vehicle.mass
     x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
     np.testing.assert_allclose(result["CoG displacement x [m]"], x, atol=1e-4)
-    painters._barrier_force(result, vehicle, tmp_path, None, False)
+    plot_run._barrier_force(result, vehicle, tmp_path, None, False)
     fig, png = drawn["barrier_force.png"]
     readable(fig, png, "barrier_force.png")
     crush = fig.axes[1]
@@ -312,7 +312,7 @@ def test_model_against_reference_names_the_runs_and_shades_the_iso_corridors(gcm
     """compare's overlays: the runs in the legend, R and its components in the title as rated, the
     ISO/TS 18571 corridors ±0.05 and ±0.5 of the reference's largest |a| (computed here from the
     reference's CFC60 trace), the difference panel, and every channel on one sheet."""
-    from hingebody import overlays
+    from hingebody import plot_overlays
     from hingebody.metrics import compare
     from hingebody.readers import traces_from_result
     vehicle, result = gcm_run
@@ -320,7 +320,7 @@ def test_model_against_reference_names_the_runs_and_shades_the_iso_corridors(gcm
     mapping = {"B_pillar_bot: acceleration x": "B_pillar_bot: acceleration x",
                "engine_top: acceleration x": "engine_top: acceleration x"}
     comparison = compare(result, softer, mapping)
-    files = overlays.plot_overlays(result, softer, mapping, tmp_path, comparison=comparison,
+    files = plot_overlays.plot_overlays(result, softer, mapping, tmp_path, comparison=comparison,
                                    labels=("gcm nominal", "gcm frame 0.8"))
     assert [f.name for f in files] == ["B_pillar_bot_acceleration_x.png", "engine_top_acceleration_x.png",
                                        "all_channels.png"]

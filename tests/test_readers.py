@@ -330,7 +330,7 @@ def test_a_run_and_a_run_folder_read_as_dataframes(tmp_path, vehicles_dir):
     pytest.importorskip("pandas")
     import hingebody as hb
     from hingebody.readers import read_run
-    from hingebody.runfolder import write_run
+    from hingebody.run_writer import write_run
     vehicle = hb.load_vehicle(vehicles_dir / "krash" / "model1.toml")
     result = hb.simulate(vehicle)
     write_run(result, vehicle, tmp_path / "run", pictures=False)

@@ -17,7 +17,7 @@ import pytest
 import hingebody as hb
 from hingebody.errors import InputError
 from hingebody.identification import identify, make_problem
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 from .conftest import krash4
 

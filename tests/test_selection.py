@@ -17,7 +17,7 @@ import pytest
 import hingebody as hb
 from hingebody.identification import split_groups
 from hingebody.laws import Variation
-from hingebody.runfolder import write_run
+from hingebody.run_writer import write_run
 
 from .conftest import ROOT, cli_run, krash4, needs_10146
 

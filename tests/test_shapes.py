@@ -50,7 +50,7 @@ def test_union_with_a_given_mass_spreads_it_by_volume():
 
 
 def test_loading_a_vehicle_of_primitives_needs_no_trimesh_and_its_mesh_comes_on_demand():
-    code = ("import json, sys, pickle; from hingebody.table import load_vehicle; "
+    code = ("import json, sys, pickle; from hingebody.vehicle_reader import load_vehicle; "
             f"v = load_vehicle({str(VEHICLES / 'gcm')!r}); assert 'trimesh' not in sys.modules; "
             "b = pickle.loads(pickle.dumps(v)).bodies[0]; "
             "assert b.mesh.is_volume and 'trimesh' in sys.modules; print(json.dumps(b.mesh.bounds.tolist()))")

@@ -1,4 +1,4 @@
-"""Tests for the vehicle reader (hingebody.table): SI conversion, defaults and user mistakes."""
+"""Tests for the vehicle reader (hingebody.vehicle_reader): SI conversion, defaults and user mistakes."""
 
 import math
 import tempfile
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from hingebody.errors import InputError
 from hingebody.laws import Curve
-from hingebody.table import HINGE_FIELDS, load_vehicle
+from hingebody.vehicle_reader import HINGE_FIELDS, load_vehicle
 from hingebody.vehicle import Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]

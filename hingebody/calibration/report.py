@@ -11,10 +11,10 @@ import numpy as np
 
 from ..identification.arrays import split
 from .variants import Calibration
-from ..identification.hybrid import INTRUSION, PEAK, ZERO_VELOCITY
-from ..identification.objective import objective
+from ..identification.objective_normalised import INTRUSION, PEAK, ZERO_VELOCITY
+from ..identification.objective_l1 import objective
 from ..files import json_ready
-from .. import page
+from .. import plot_page
 from ..identification.plots import accelerometer_sheet, plot_accelerometer, plot_curves
 from ..identification.report import table_row, write_result, write_whole
 
@@ -146,7 +146,7 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
     if details:
         initial, optimal = (d.get("result") for d in details)
         if optimal is not None:
-            from ..runfolder import write_run
+            from ..run_writer import write_run
             write_run(optimal, nominal.vehicle, folder / "best", pictures=True)
         if initial is not None and optimal is not None:
             for a, t in nominal.targets.items():
@@ -201,7 +201,7 @@ def plot_scatter(res, path: Path) -> Path:
     multi-model; validation points filled (R² and its bootstrap interval from them only),
     calibration points hollow."""
     targets = list(res["r2"])
-    fig = page.figure(page.WIDTH, min(2.9 * len(targets) + 0.8, page.A4[1]), layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, min(2.9 * len(targets) + 0.8, plot_page.A4[1]), layout="constrained")
     axes = fig.subplots(len(targets), len(LABELS), squeeze=False)
     for i, t in enumerate(targets):
         for j, lab in enumerate(LABELS):
@@ -224,13 +224,13 @@ def plot_scatter(res, path: Path) -> Path:
             ax.set_ylabel(f"substitute {t}", fontsize=7)
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3)
-    page.legend_outside(fig, axes[0][0], ncol=2)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, axes[0][0], ncol=2)
+    return plot_page.save(fig, path)
 
 
 def plot_generations(res, path: Path) -> Path:
     """The objective of the best point per generation of the phase and SQP iteration, multi- and single-model."""
-    fig = page.figure(page.WIDTH, 4.5, layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, 4.5, layout="constrained")
     ax = fig.subplots()
     for k, (label, rows) in enumerate(res["iterations"].items()):
         ax.plot([r["simulations"] for r in rows], [r["f"] for r in rows], "x--" if label.endswith("polish") else "o-",
@@ -239,5 +239,5 @@ def plot_generations(res, path: Path) -> Path:
     ax.set_ylabel("objective Φ* (seed 000 Eq. 28) [–]")
     ax.set_yscale("log")
     ax.grid(alpha=0.3)
-    page.legend_outside(fig, ax, ncol=2)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, ax, ncol=2)
+    return plot_page.save(fig, path)

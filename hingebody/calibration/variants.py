@@ -25,7 +25,7 @@ from scipy.stats import qmc
 
 from ..errors import InputError, SimulationError
 from ..vehicle import Vehicle
-from ..identification.hybrid import INTRUSION
+from ..identification.objective_normalised import INTRUSION
 from ..identification.problem import Problem, make_problem
 
 SETS = ("calibration", "validation")
@@ -201,7 +201,7 @@ def references(cal: Calibration, folder: Path, executor, progress=None) -> dict[
     and cached in ``folder/NAME`` (``hingebody simulate --out`` layout plus ``variant.json``); a
     cached run is reused when its variant, scenario and the reference vehicle's files are unchanged."""
     from ..readers import read_reference, read_run
-    from ..runfolder import write_run
+    from ..run_writer import write_run
     spec = cal.objective if isinstance(cal.objective, dict) else {}
     hinges = dict(spec.get("intrusion") or {}) | cal.reference_intrusion  # the reference vehicle's names
     out: dict[str, tuple[dict, dict[str, float]]] = {}

@@ -14,7 +14,7 @@ import numpy as np
 
 from .checkpoint import History, NoHistory
 from .evaluate import Evaluation, Evaluator, raw_model
-from .objective import objective, resolve
+from .objective_l1 import objective, resolve
 from .optimisers.base import BudgetExhausted, max_violation
 from .problem import Constraint, Problem
 

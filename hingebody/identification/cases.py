@@ -28,12 +28,12 @@ from ..vehicle import Vehicle
 from .arrays import ArrayEvaluator, array_constraints, array_problem, model_evaluators, raw_constraints, split
 from .evaluate import ProblemFunction, executor_for
 from .named import NamedResult
-from .objective import OBJECTIVE_FACTOR, error_table, objective
-from .optimisers.search import SearchOptions
+from .objective_l1 import OBJECTIVE_FACTOR, error_table, objective
+from .optimisers.global_method import SearchOptions
 from .optimisers.sqp import Options, solve
 from .problem import Problem
 from .ratings import attainable, ratings
-from .run import _global, check_arguments, default_options, enough_for_a_gradient, session
+from .procedure import _global, check_arguments, default_options, enough_for_a_gradient, session
 from .variables import outer
 
 MARKER = "cases"  # every several-case identification folder holds it from the start
@@ -187,7 +187,7 @@ def _inputs(cases: Cases) -> dict[str, object]:
 def _write(res: NamedResult, cases: Cases, prob: Problem, folder: Path, details: dict | None) -> None:
     """result.json, tables.md, the identified car's vehicle/; with ``details``, the objective history
     and each case's best/ and model-vs-reference plots."""
-    from ..runfolder import write_run
+    from ..run_writer import write_run
     from .plots import plot_accelerometer, plot_history
     from .report import write_result, write_vehicle, write_whole
     write_result(res, folder)

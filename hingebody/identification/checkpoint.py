@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import InputError
 from .evaluate import Evaluation, all_penalties
 from .fingerprint import changed, file_checksums, problem_digest
-from .objective import objective
+from .objective_l1 import objective
 from .problem import Problem
 from .variables import inner, outer
 

@@ -1,6 +1,6 @@
 """The checks every value of a spec, a flag or an options object goes through: a number in a
 range, an integer; a value that does not fit raises :class:`Bad` saying what is allowed.
-:mod:`.schema` builds the spec's sections from them, the optimiser's ``Options`` checks itself
+:mod:`.spec_rules` builds the spec's sections from them, the optimiser's ``Options`` checks itself
 with them, so that a rule is written once."""
 
 from __future__ import annotations

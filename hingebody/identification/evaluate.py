@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, SimulationError, SimulationWarning
-from .objective import OBJECTIVE_FACTOR, measures, objective, penalty_measures, residuals
+from .objective_l1 import OBJECTIVE_FACTOR, measures, objective, penalty_measures, residuals
 from .optimisers.base import BudgetExhausted, Point, Traces, key
 from .problem import Problem
 

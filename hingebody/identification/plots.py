@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from .. import page
-from ..overlays import corridors
+from .. import plot_page
+from ..plot_overlays import corridors
 from ..units import G0
 from .problem import Problem
 
@@ -36,7 +36,7 @@ def plot_history(res, path: Path, problem: Problem | None = None, history: Path 
     polishes) shaded, with the best so far; below it seed 001 Fig. 9: F and the largest constraint
     violation per iteration of the best start."""
     rows = _history_rows(history)
-    fig = page.figure(page.WIDTH, 7.5 if rows else 4.5, layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, 7.5 if rows else 4.5, layout="constrained")
     axes = fig.subplots(2 if rows else 1, 1, squeeze=False)[:, 0]
     if rows:
         ax = axes[0]
@@ -85,7 +85,7 @@ def plot_history(res, path: Path, problem: Problem | None = None, history: Path 
                 va="top", fontsize=7, color="0.3")
     pairs = [hl for a in [*axes, *twin] for hl in zip(*a.get_legend_handles_labels())]
     fig.legend(*zip(*pairs), loc="outside lower center", ncol=2, fontsize=7)
-    return page.save(fig, path)
+    return plot_page.save(fig, path)
 
 
 def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | None:
@@ -97,7 +97,7 @@ def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | 
     f = np.array([float(r["f"]) for r in rows])
     cols = min(3, problem.n)
     nrows = -(-problem.n // cols)
-    fig = page.figure(page.WIDTH, min(2.6 * nrows + 1.2, page.A4[1]), layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, min(2.6 * nrows + 1.2, plot_page.A4[1]), layout="constrained")
     axes = fig.subplots(nrows, cols, squeeze=False, sharey=True)
     starts = res.get("global", {}).get("candidates", [])
     x = res.x_dict
@@ -118,8 +118,8 @@ def plot_candidates(res, problem: Problem, history: Path, path: Path) -> Path | 
     for ax in list(axes.flat)[problem.n:]:
         ax.set_visible(False)
     fig.suptitle(f"{problem.vehicle.name}: {len(rows)} simulations ({res['method']})", fontsize=10)
-    page.legend_outside(fig, axes.flat[0], ncol=4)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, axes.flat[0], ncol=4)
+    return plot_page.save(fig, path)
 
 
 def _rating(scores: dict | None, a: str, which: str) -> dict | None:
@@ -139,7 +139,7 @@ def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path:
     ``ratings`` (``res["ratings"]``): R initial and identified in the title."""
     t = np.asarray(optimal.time)[target.index] * 1e3
     ref_name, init_name, opt_name = _labels(problem)
-    fig = page.figure(page.WIDTH, 10.5, layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, 10.5, layout="constrained")
     axes = fig.subplots(6, 1, sharex=True, height_ratios=[3, 1, 3, 1, 3, 1])
     quantities = (("acceleration x CFC60 [g]", target.standard / G0, "acceleration [g]\nCFC60", "g"),
                   ("velocity x [m/s]", target.vel, "velocity [m/s]\nCFC180", "m/s"),
@@ -171,8 +171,8 @@ def plot_accelerometer(a: str, target, initial, optimal, problem: Problem, path:
                   f"{r1['corridor']:.2f}, phase {r1['phase']:.2f}, magnitude {r1['magnitude']:.2f}, "
                   f"slope {r1['slope']:.2f})" if r0 else f"\nISO/TS 18571 R {r1['overall R']:.3f}")
     axes[0].set_title(title, fontsize=9)
-    page.legend_outside(fig, axes[0], ncol=2)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, axes[0], ncol=2)
+    return plot_page.save(fig, path)
 
 
 def accelerometer_sheet(problem: Problem, initial, optimal, path: Path, ratings: dict | None = None) -> Path:
@@ -181,7 +181,7 @@ def accelerometer_sheet(problem: Problem, initial, optimal, path: Path, ratings:
     targets = list(problem.targets.items())
     cols = 1 if len(targets) == 1 else 2
     rows = math.ceil(len(targets) / cols)
-    fig = page.figure(page.WIDTH, min(2.4 * rows + 1.3, page.A4[1]), layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, min(2.4 * rows + 1.3, plot_page.A4[1]), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     ref_name, init_name, opt_name = _labels(problem)
     for ax, (a, target) in zip(axes.flat, targets):
@@ -201,8 +201,8 @@ def accelerometer_sheet(problem: Problem, initial, optimal, path: Path, ratings:
     for ax in list(axes.flat)[len(targets):]:
         ax.set_visible(False)
     fig.suptitle(f"{problem.vehicle.name} against {ref_name}: every accelerometer", fontsize=10)
-    page.legend_outside(fig, axes.flat[0], ncol=3)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, axes.flat[0], ncol=3)
+    return plot_page.save(fig, path)
 
 
 NEAR_RIGID = 20.0  # a curve whose peak exceeds this many times that of every other curve of its kind in the group
@@ -241,7 +241,7 @@ def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
     panels = curve_panels(problem)
     cols = min(2, len(panels))
     rows = -(-len(panels) // cols)
-    fig = page.figure(page.WIDTH, min(3.0 * rows + 0.6, page.A4[1]), layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, min(3.0 * rows + 0.6, plot_page.A4[1]), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax, (g, kind, curves) in zip(axes.flat, panels):
         rot = kind.startswith("bending")
@@ -263,4 +263,4 @@ def plot_curves(problem: Problem, x: dict[str, float], path: Path) -> Path:
         ax.set_visible(False)
     fig.suptitle(f"{problem.vehicle.name}: loading curves before (dashed) and after the identification (solid)",
                  fontsize=10)
-    return page.save(fig, path)
+    return plot_page.save(fig, path)

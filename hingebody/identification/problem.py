@@ -1,5 +1,5 @@
 """What to identify: design groups, bounds, the reference on the model's grid (:mod:`.targets`),
-weights, constraints and the criterion F (:mod:`.objective`, :mod:`.hybrid`)."""
+weights, constraints and the criterion F (:mod:`.objective_l1`, :mod:`.objective_normalised`)."""
 
 from __future__ import annotations
 
@@ -16,9 +16,9 @@ from ..laws import Variation
 from ..result import CrashResult
 from ..trace import Trace
 from ..vehicle import RANGES, Scenario, Vehicle
-from .hybrid import make_criterion
-from .objective import Criterion, L1Acceleration
-from .schema import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
+from .objective_normalised import make_criterion
+from .objective_l1 import Criterion, L1Acceleration
+from .spec_rules import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
 from .targets import CONSTRAINT_KINDS, Constraint, Target, make_target, model_time
 from .variables import (DEFAULT_BOUNDS, ONSET_UNIT, Variable, check_bounds, default_bounds, inner, make_variables,
                         outer, variations)
@@ -266,7 +266,7 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
         ``noise_study.json``, else 1e-2.
     objective : str or dict, optional
         "l1-acceleration" (Eq. 3.1, the default) or a seed 000 objective
-        (:func:`.hybrid.make_criterion`).
+        (:func:`.objective_normalised.make_criterion`).
     source : dict, optional
         Where the vehicle and reference came from, for the report.
     design : dict, optional
@@ -295,7 +295,7 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
     expect(reference, (dict, str, Path, CrashResult), "reference")
     paths = {}
     if not isinstance(vehicle, Vehicle):  # a path, as the CLI takes it
-        from ..table import load_vehicle
+        from ..vehicle_reader import load_vehicle
         paths["vehicle path"], vehicle = str(vehicle), load_vehicle(vehicle)
     if isinstance(reference, CrashResult):
         from ..readers import traces_from_result

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from ..files import json_ready
-from .optimisers.search import BASIN_BAND
+from .optimisers.global_method import BASIN_BAND
 from .problem import Problem
 
 
@@ -20,7 +20,7 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
         return
     initial, optimal = (d.get("result") for d in details)
     if optimal is not None:
-        from ..runfolder import write_run
+        from ..run_writer import write_run
         write_run(optimal, problem.vehicle, folder / "best", pictures=True)
     from .plots import accelerometer_sheet, plot_accelerometer, plot_candidates, plot_curves, plot_history
     plot_history(res, folder / "objective_history.png", problem, folder / "history.csv")
@@ -40,7 +40,7 @@ def barrier_force_of(problem: Problem, runs: dict, path: Path) -> Path | None:
     where the reference has a ``barrier force`` channel (another model's run)."""
     if not problem.barrier:
         return None
-    from ..charts import barrier_force
+    from ..plot_traces import barrier_force
     from ..result import BARRIER_CHANNELS
     from ..readers import traces_from_result
     ref = problem.source.get("reference path") or problem.source.get("reference")

@@ -48,7 +48,7 @@ class Target:
 
     @property
     def smoothing(self) -> float:
-        """ε [m/s²] of the optimiser's rounded |r| (:func:`.objective.smoothed`)."""
+        """ε [m/s²] of the optimiser's rounded |r| (:func:`.objective_l1.smoothed`)."""
         return SMOOTHING * float(np.sqrt(np.mean(np.square(self.acc))))
 
 

@@ -4,14 +4,14 @@
 - :mod:`.strategies`: the registry of the global phase's strategies, by name:
   :mod:`.screen` (a Latin hypercube), :mod:`.de` (differential evolution, seed 000 §4.5),
   :mod:`.surrogate` (a radial-basis model of F, Regis & Shoemaker's MSRS);
-- :mod:`.search`: the global method: the phase, the distinct candidates the SQP polishes, the
+- :mod:`.global_method`: the global method: the phase, the distinct candidates the SQP polishes, the
   basins found and the one rule that keeps the better of two results.
 """
 
 from .base import Bound, BudgetExhausted, Point, Traces
 from .de import DEOptions, evolve
 from .screen import ScreenOptions
-from .search import SearchOptions, basins, better, distinct, explore, minimize
+from .global_method import SearchOptions, basins, better, distinct, explore, minimize
 from .sqp import Options, StartResult, solve
 from .strategies import Strategy, register
 from .surrogate import SurrogateOptions

@@ -46,10 +46,10 @@ class SurrogateOptions:
 def phase(batch, lower, upper, x0, options: SurrogateOptions, *, seed: int = 0, round: int = 0,
           on_generation=None) -> OptimizeResult:
     """Regis & Shoemaker's radial-basis search of F; a round to ``2**round`` times the points."""
-    return search(batch, lower, upper, options.points * 2 ** round, seed, x0, on_generation)
+    return msrs(batch, lower, upper, options.points * 2 ** round, seed, x0, on_generation)
 
 
-def search(batch, lower, upper, evaluations: int, seed: int = 0, x0=None, on_generation=None) -> OptimizeResult:
+def msrs(batch, lower, upper, evaluations: int, seed: int = 0, x0=None, on_generation=None) -> OptimizeResult:
     """Minimise with the surrogate. ``batch(points) -> [(f, max violation), …]``; ``evaluations``
     points in all. Returns x, fun, maxcv of the best point, nit (batches) and message."""
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)

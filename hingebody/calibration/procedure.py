@@ -17,8 +17,8 @@ from ..identification.evaluate import ProblemFunction
 from ..identification.named import NamedResult
 from ..identification.optimisers import Options, SearchOptions, better, solve
 from ..identification.optimisers.sqp import FINE_TOL_FUN
-from ..identification.run import Progress, check_arguments, enough_for_a_gradient, session
-from ..identification.schema import CALIBRATION_STRATEGY
+from ..identification.procedure import Progress, check_arguments, enough_for_a_gradient, session
+from ..identification.spec_rules import CALIBRATION_STRATEGY
 from ..identification.arrays import (ArrayEvaluator, array_constraints, array_problem, batch_for, model_evaluators,
                                     raw_constraints)
 from .variants import Calibration, references

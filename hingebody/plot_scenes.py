@@ -16,7 +16,7 @@ from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull, QhullError
 
 from .barriers import barrier_of, place
-from . import page
+from . import plot_page
 from .result import CrashResult
 from .vehicle import Vehicle
 
@@ -165,10 +165,10 @@ def deformation_sequence(result: CrashResult, vehicle: Vehicle, frames_ms: list[
     cols = min(SEQUENCE_COLS, len(frames_ms))
     grid_rows = -(-len(frames_ms) // cols)
     left, right, bottom, top, gap = 0.75, 0.85, 0.45, 0.55, 0.45  # [in]; fixed margins: no layout pass
-    col_in = (page.WIDTH - left - right) / cols
+    col_in = (plot_page.WIDTH - left - right) / cols
     frame_in = col_in * sum(_heights(motion)) / width + 0.3  # [in] a frame's side and top view
-    size = (page.WIDTH, min(grid_rows * (frame_in + gap) + bottom + top, page.A4[1]))
-    fig = page.figure(*size)
+    size = (plot_page.WIDTH, min(grid_rows * (frame_in + gap) + bottom + top, plot_page.A4[1]))
+    fig = plot_page.figure(*size)
     outer = fig.add_gridspec(grid_rows, cols, left=left / size[0], right=1 - right / size[0], bottom=bottom / size[1],
                              top=1 - top / size[1], wspace=0.06, hspace=gap / frame_in)
     axes = []
@@ -195,14 +195,14 @@ def deformation_sequence(result: CrashResult, vehicle: Vehicle, frames_ms: list[
     fig.suptitle(f"{result.vehicle} — {result.scenario['name']}, {result.scenario['speed [m/s]'] * 3.6:.1f} km/h, "
                  f"{result.barrier['description']}: deformation sequence", fontsize=10, y=1 - 0.08 / size[1],
                  va="top")
-    return page.save(fig, path)
+    return plot_page.save(fig, path)
 
 
 def animation(result: CrashResult, vehicle: Vehicle, path: Path, fps: int = 20, every: int = 2) -> Path:
     """Animated GIF of the side and top views over every ``every``-th recorded pose."""
     motion = _Motion(result, vehicle)
     norm = _energy_norm(motion)
-    fig = page.figure(8, 5, layout="constrained")
+    fig = plot_page.figure(8, 5, layout="constrained")
     axes = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": _heights(motion)})
     views = [_View(ax, motion, axis, norm) for ax, (_, axis, _) in zip(axes, VIEWS)]
     for ax, (title, _, label) in zip(axes, VIEWS):
@@ -269,10 +269,10 @@ def model_picture(vehicle: Vehicle, path: Path) -> Path:
     kinds = [k for k in KIND_STYLE if any(j.kind == k for j in vehicle.joints)]
     hinges = {k: np.array([j.location for j in vehicle.joints if j.kind == k]) for k in kinds}
     span = hi - lo
-    plot_w = page.WIDTH - 0.9  # [in] the views' width
+    plot_w = plot_page.WIDTH - 0.9  # [in] the views' width
     heights = [plot_w * span[2] / span[0], plot_w * span[1] / span[0], 3.2]  # side, top, 3-D [in]
-    size = (page.WIDTH, min(sum(heights) + 2.4, page.A4[1]))
-    fig = page.figure(*size)
+    size = (plot_page.WIDTH, min(sum(heights) + 2.4, plot_page.A4[1]))
+    fig = plot_page.figure(*size)
     grid = fig.add_gridspec(3, 1, height_ratios=heights, left=0.7 / size[0], right=1 - 0.2 / size[0],
                             bottom=1.05 / size[1], top=1 - 0.45 / size[1], hspace=0.45 * 3 / sum(heights) * 2)
     axes = [fig.add_subplot(grid[0]), fig.add_subplot(grid[1])]
@@ -321,7 +321,7 @@ def model_picture(vehicle: Vehicle, path: Path) -> Path:
     fig.suptitle(f"{vehicle.name}: {len(vehicle.bodies)} bodies, {len(vehicle.joints)} joints, "
                  f"{len(vehicle.contacts)} wall contacts, {vehicle.mass:.0f} kg", fontsize=10, y=1 - 0.1 / size[1],
                  va="top")
-    return page.save(fig, path)
+    return plot_page.save(fig, path)
 
 
 def load_paths(result: CrashResult, path: Path) -> Path:
@@ -333,7 +333,7 @@ def load_paths(result: CrashResult, path: Path) -> Path:
     edges = result.summary.get("load cell edges [mm]") or {"y": np.arange(impulse.shape[1] + 1),
                                                            "z": np.arange(impulse.shape[0] + 1)}
     y, z = np.asarray(edges["y"]), np.asarray(edges["z"])
-    fig = page.figure(page.WIDTH, 2.2 + 0.3 * len(shares) + 8.0 * (z[-1] - z[0]) / (y[-1] - y[0]),
+    fig = plot_page.figure(plot_page.WIDTH, 2.2 + 0.3 * len(shares) + 8.0 * (z[-1] - z[0]) / (y[-1] - y[0]),
                       layout="constrained")
     ax, ax2 = fig.subplots(2, 1, height_ratios=[0.3 * max(len(shares), 2), 6.5 * (z[-1] - z[0]) / (y[-1] - y[0])])
     names = sorted(shares, key=shares.get)
@@ -365,4 +365,4 @@ def load_paths(result: CrashResult, path: Path) -> Path:
     fig.colorbar(im, ax=ax2, label="impulse [kN·s]", shrink=0.8)
     fig.suptitle(f"{result.vehicle} — {result.scenario['name']}, {result.scenario['speed [m/s]'] * 3.6:.1f} km/h, "
                  f"{result.barrier['description']}: load paths", fontsize=10)
-    return page.save(fig, path)
+    return plot_page.save(fig, path)

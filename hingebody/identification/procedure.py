@@ -18,11 +18,11 @@ from ..provenance import provenance, vehicle_files
 from .checkpoint import History, Iterations, NoHistory, check_problem
 from .evaluate import Evaluation, Evaluator, ProblemFunction, executor_for, raw_model
 from .identifiability import identifiability
-from .objective import error_table, explained, objective, resolve
-from .optimisers.search import BASIN_BAND, SearchOptions, basins, minimize, stalled
+from .objective_l1 import error_table, explained, objective, resolve
+from .optimisers.global_method import BASIN_BAND, SearchOptions, basins, minimize, stalled
 from .optimisers.sqp import FINE_TOL_FUN, Options, StartResult, solve
 from .problem import Problem, coarsened
-from .schema import IDENTIFY, OPTIONS, validate
+from .spec_rules import IDENTIFY, OPTIONS, validate
 from .selection import SelectOptions
 from .named import NamedResult
 from .ratings import attainable, ratings
@@ -48,7 +48,7 @@ def enough_for_a_gradient(budget: int, n: int, key: str) -> None:
 
 def check_arguments(**given) -> None:
     """The keywords of identify, identify_cases and calibrate checked as the spec checks the keys of
-    the same names (:data:`.schema.IDENTIFY`; an array as its list); the flags must be True or False."""
+    the same names (:data:`.spec_rules.IDENTIFY`; an array as its list); the flags must be True or False."""
     flags = {k: given.pop(k) for k in ("resume", "progress", "report", "polish") if k in given}
     for k, v in flags.items():
         if not isinstance(v, bool):
@@ -170,7 +170,7 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         What :func:`~hingebody.identification.make_problem` returns.
     method : {"local", "global"}
         "local": the SQP from x₀ and the further starts. "global": first explore the bounds
-        (``search``, :mod:`.optimisers.search`), then polish the best distinct candidates.
+        (``search``, :mod:`.optimisers.global_method`), then polish the best distinct candidates.
     search : SearchOptions, optional
         The global method: its strategy (a registered name or its options, :mod:`.optimisers.strategies`),
         polishes, their budget.

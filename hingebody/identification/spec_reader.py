@@ -40,13 +40,13 @@ Paths are relative to the spec file. Keys (only ``vehicle`` and ``reference`` re
     peak_acceleration = {B_pillar_bot = [30, 45]}   # [g], [lower, upper]
     dynamic_crush = {B_pillar_bot = [0.5, 0.7]}     # [m]
     [objective]                          # default seed 001's Eq. 3.1 (kind = "l1-acceleration")
-    kind = "hybrid"                      # or "normalised" (seed 000 Eq. 24/26/27); see identify.hybrid
+    kind = "hybrid"                      # or "normalised" (seed 000 Eq. 24/26/27); see docs/identification.md
     beta = 0.5
     peak = "B_pillar_bot"                # Eq. 30: peak CFC60 at this accelerometer
     intrusion = {firewall = "dash"}      # Eq. 31: final deformation of these hinges
     gamma = {peak = 1.0, firewall = 1.0}
     reference = {"intrusion [m]: firewall" = 0.017}   # target values a file reference lacks
-    [search]                             # the global method (identify --global; identification.optimisers.search)
+    [search]                             # the global method (identify --global; optimisers.global_method)
     global = true                        # x0 first, then a phase and the SQP from its best candidates (default false)
     strategy = "de"                      # a registered strategy: "de", "screen", "surrogate" (optimisers.strategies)
     population = 24                      # the strategy's settings as further keys: de's population, generations,
@@ -87,8 +87,8 @@ from .optimisers import Options, SearchOptions, strategies
 from .cases import Cases
 from .selection import SelectOptions, candidates
 from .problem import Constraint, Problem, make_problem, split_groups
-from .run import default_options
-from .schema import IDENTIFY, validate
+from .procedure import default_options
+from .spec_rules import IDENTIFY, validate
 
 CONSTRAINT_KEYS = {"velocity": "velocity error", "displacement": "displacement error",
                    "peak_acceleration": "peak acceleration [g]", "dynamic_crush": "dynamic crush [m]"}
@@ -142,7 +142,7 @@ def _constraints(data: dict) -> tuple[object, list[Constraint]]:
 def problem_from_spec(spec: dict) -> tuple[Problem | Cases, dict, Options]:
     """(Problem, or :class:`.cases.Cases` for a spec with ``[[case]]``, keyword arguments of
     :func:`identify`, Options) from a spec dict (``load_spec`` or flags)."""
-    from ..table import load_vehicle
+    from ..vehicle_reader import load_vehicle
     where = spec.get("_file")
     spec = validate(spec, IDENTIFY, file=where)
     for key in ("vehicle",) if spec.get("case") else ("vehicle", "reference"):

@@ -29,9 +29,9 @@ import numpy as np
 from ..errors import InputError
 from ..metrics import f_norm_eq27, normalised_l2
 from ..units import G0
-from .objective import PENALTY, L1Acceleration, residuals
+from .objective_l1 import PENALTY, L1Acceleration, residuals
 from .targets import Target
-from .schema import OBJECTIVE, Table, validate
+from .spec_rules import OBJECTIVE, Table, validate
 
 QUANTITIES = ("acceleration", "velocity", "displacement")
 PEAK = "peak CFC60 [g]"
@@ -89,7 +89,7 @@ def target_values(result, targets: dict[str, Target], t_model: np.ndarray, peak:
 @dataclass(frozen=True, eq=False)
 class NormalisedCriterion:
     """A seed 000 objective (normalised or hybrid) bound to one problem's targets and reference
-    target values (an :class:`.objective.Criterion`)."""
+    target values (an :class:`.objective_l1.Criterion`)."""
 
     kind: str
     targets: dict[str, Target]

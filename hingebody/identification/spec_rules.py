@@ -20,7 +20,7 @@ from ..errors import InputError
 from ..files import leaves_folder
 from .checks import Bad, Check, _show, integer, number
 from .optimisers import strategies
-from .optimisers.search import SearchOptions
+from .optimisers.global_method import SearchOptions
 from .optimisers.sqp import METHODS, OPTION_NAMES, RULES
 from ..laws import VARIABLES as VARIABLE_KINDS
 

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .files import atomic_folder
-from .table import load_vehicle
+from .vehicle_reader import load_vehicle
 
 Editor = Callable[[Path], None]  # writes its own files into the new folder (tables, curves)
 

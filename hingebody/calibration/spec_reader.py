@@ -11,7 +11,7 @@
     reference_intrusion = {wheel = "wheel_pillar_L"}  # the reference vehicle's hinge where its name differs
     workers = 2
     out = "out/calibrate"
-    [objective]                              # identify.hybrid: kind "hybrid" or "normalised"
+    [objective]                              # kind "hybrid" or "normalised"
     kind = "hybrid"
     beta = 0.5
     peak = "B_pillar_bot"
@@ -55,7 +55,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..identification.optimisers import Options, strategies
 from ..identification.optimisers.sqp import FINE_TOL_FUN
-from ..identification.schema import CALIBRATE, CALIBRATION_STRATEGY, validate
+from ..identification.spec_rules import CALIBRATE, CALIBRATION_STRATEGY, validate
 from .variants import Calibration, Variant, latin_hypercube
 
 
@@ -63,7 +63,7 @@ from .variants import Calibration, Variant, latin_hypercube
 def load_calibration(path: str | Path) -> tuple[Calibration, object, Options, dict]:
     """(Calibration, the strategy's options, SQP options, run keywords: polish, workers, scheduler,
     out) from a spec."""
-    from ..table import load_vehicle
+    from ..vehicle_reader import load_vehicle
     path = Path(path)
     where = str(path)
     try:

@@ -1,5 +1,5 @@
 """Pictures of a crash: pulses per accelerometer, energies, the barrier force, hinge paths over
-their curves; each an A4-wide page (:mod:`hingebody.page`)."""
+their curves; each an A4-wide page (:mod:`hingebody.plot_page`)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib import rc_context
 from matplotlib.ticker import FixedLocator, MaxNLocator
 
-from . import page
+from . import plot_page
 from .laws import Variation, varied
 from .result import CRUSH, CrashResult
 from .units import unit_factor
@@ -23,7 +23,7 @@ from .vehicle import Vehicle
 def pulses(result: CrashResult, path: Path) -> Path:
     """Acceleration (raw and CFC60), velocity and displacement (CFC180) of every accelerometer."""
     names = [k.split(":")[0] for k in result.channels if k.endswith("velocity x [m/s]")]
-    fig = page.figure(8.0, 10.0, layout="constrained")
+    fig = plot_page.figure(8.0, 10.0, layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
     t = result.time * 1e3
     for i, name in enumerate(names):
@@ -40,14 +40,14 @@ def pulses(result: CrashResult, path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_title(f"{result.vehicle} — {result.scenario['name']}, "
                       f"{result.scenario['speed [m/s]'] * 3.6:.1f} km/h", fontsize=10)
-    page.legend_outside(fig, axes[0], ncol=3)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, axes[0], ncol=3)
+    return plot_page.save(fig, path)
 
 
 def energies(result: CrashResult, path: Path) -> Path:
     """Kinetic energy, absorbed energy per group and the balance error over time."""
     t = result.time * 1e3
-    fig = page.figure(8.0, 7.5, layout="constrained")
+    fig = plot_page.figure(8.0, 7.5, layout="constrained")
     ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1])
     ax.plot(t, result["energy kinetic [J]"] / 1e3, "k", lw=2, label="kinetic")
     groups = [k for k in result.channels if k.startswith("energy group ")]
@@ -70,8 +70,8 @@ def energies(result: CrashResult, path: Path) -> Path:
     ax2.set_xlabel("time [ms]")
     ax2.grid(alpha=0.3)
     ax.set_title(f"{result.vehicle} — {result.scenario['name']}: energy", fontsize=10)
-    page.legend_outside(fig, ax, ncol=3)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, ax, ncol=3)
+    return plot_page.save(fig, path)
 
 
 RUN_COLOURS = ("C3", "k", "C0", "C2", "C4")  # the model first, the reference second
@@ -82,7 +82,7 @@ def barrier_force(runs: dict[str, dict], path: Path, title: str = "") -> Path:
     (label: its traces by name, :func:`hingebody.readers.traces_from_result` for a result); a run
     without a CoG displacement has its force–time curve only. Raw faint, CFC60 drawn."""
     from .signals import cfc_filter
-    fig = page.figure(8.0, 7.5, layout="constrained")
+    fig = plot_page.figure(8.0, 7.5, layout="constrained")
     ax, ax2 = fig.subplots(2, 1)
     for i, (label, traces) in enumerate(runs.items()):
         force = traces["barrier force"].to_si()
@@ -101,8 +101,8 @@ def barrier_force(runs: dict[str, dict], path: Path, title: str = "") -> Path:
     if not ax2.lines:
         ax2.text(0.5, 0.5, "no CoG displacement in these traces", ha="center", va="center", transform=ax2.transAxes)
     ax.set_title(title or "barrier force", fontsize=10)
-    page.legend_outside(fig, ax, ncol=2)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, ax, ncol=2)
+    return plot_page.save(fig, path)
 
 
 IDLE_SHARE = 1e-3  # a hinge whose work stays below this share of the busiest hinge's is listed, not drawn
@@ -181,8 +181,8 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
                              f"in hinges.csv): " + ", ".join(idle), width=150) if idle and last else []
         foot = 0.1 + 0.12 * len(note)  # [in] the note
         height = PANEL_IN * rows + foot + 0.55
-        fig = page.figure(page.WIDTH, height)
-        fig.subplots_adjust(left=0.6 / page.WIDTH, right=1 - 0.1 / page.WIDTH, bottom=(foot + 0.45) / height,
+        fig = plot_page.figure(plot_page.WIDTH, height)
+        fig.subplots_adjust(left=0.6 / plot_page.WIDTH, right=1 - 0.1 / plot_page.WIDTH, bottom=(foot + 0.45) / height,
                             top=1 - 0.5 / height, wspace=0.42, hspace=0.5)
         axes = fig.subplots(rows, cols, squeeze=False)
         for ax, panel in zip(axes.flat, chunk):
@@ -194,7 +194,7 @@ def _hinge_sheets(result: CrashResult, vehicle: Vehicle, path: Path, per_sheet: 
                      + (f" (sheet {s // per_sheet + 1} of {n})" if n > 1 else ""), fontsize=10)
         if note:
             fig.text(0.01, 0.06 / height, "\n".join(note), fontsize=6.5, va="bottom")
-        sheets.append(page.save(fig, path.with_name(f"{path.stem}_{s // per_sheet + 1}{path.suffix}")
+        sheets.append(plot_page.save(fig, path.with_name(f"{path.stem}_{s // per_sheet + 1}{path.suffix}")
                                 if len(panels) > per_sheet else path))
     return sheets
 

@@ -73,7 +73,7 @@ def smoothed(r: np.ndarray, eps: float) -> float:
 
 class Criterion(Protocol):
     """F of a problem from a run's measures: Eq. 3.1 (:class:`L1Acceleration`), a seed 000
-    objective (:mod:`.hybrid`) or an array's (:mod:`hingebody.calibration.variants`)."""
+    objective (:mod:`.objective_normalised`) or an array's (:mod:`hingebody.calibration.variants`)."""
 
     @property
     def kind(self) -> str:

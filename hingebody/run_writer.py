@@ -14,7 +14,7 @@ import numpy as np
 
 from .provenance import provenance, vehicle_files
 from .files import atomic_folder, check_out, json_ready
-from .painters import Painters
+from .plot_run import Painters
 from .result import CrashResult
 from .vehicle import Vehicle
 

@@ -20,43 +20,43 @@ from .vehicle import Vehicle
 def _hinge_sheet(k: int) -> Callable:
     """Hinge sheet ``k``."""
     def draw(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-        from . import charts
-        charts.hinge_paths(result, vehicle, folder / "hinges.png", per_sheet=SHEET_PANELS, sheets=[k])
+        from . import plot_traces
+        plot_traces.hinge_paths(result, vehicle, folder / "hinges.png", per_sheet=SHEET_PANELS, sheets=[k])
     return draw
 
 
 def _pulses(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import charts
-    charts.pulses(result, folder / "pulses.png")
+    from . import plot_traces
+    plot_traces.pulses(result, folder / "pulses.png")
 
 
 def _energies(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import charts
-    charts.energies(result, folder / "energy.png")
+    from . import plot_traces
+    plot_traces.energies(result, folder / "energy.png")
 
 
 def _barrier_force(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import charts
+    from . import plot_traces
     from .readers.runfolder import traces_from_result
     from .result import BARRIER_CHANNELS
-    charts.barrier_force({result.vehicle: traces_from_result(result, list(BARRIER_CHANNELS))},
+    plot_traces.barrier_force({result.vehicle: traces_from_result(result, list(BARRIER_CHANNELS))},
                          folder / "barrier_force.png", title=f"{result.vehicle} — {result.scenario['name']}, "
                          f"{result.scenario['speed [m/s]'] * 3.6:.1f} km/h: barrier force")
 
 
 def _load_paths(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import drawings
-    drawings.load_paths(result, folder / "load_paths.png")
+    from . import plot_scenes
+    plot_scenes.load_paths(result, folder / "load_paths.png")
 
 
 def _sequence(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import drawings
-    drawings.deformation_sequence(result, vehicle, frames_ms, folder / "sequence.png")
+    from . import plot_scenes
+    plot_scenes.deformation_sequence(result, vehicle, frames_ms, folder / "sequence.png")
 
 
 def _animation(result: CrashResult, vehicle: Vehicle, folder: Path, frames_ms, gif: bool) -> None:
-    from . import drawings
-    drawings.animation(result, vehicle, folder / "animation.gif")
+    from . import plot_scenes
+    plot_scenes.animation(result, vehicle, folder / "animation.gif")
 
 
 SHEET_PANELS = 12  # hinge panels per sheet, 3 × 4 on an A4 page (matplotlib is not imported here)
@@ -71,7 +71,7 @@ PARTS = 2  # painters
 def split(result: CrashResult, frames_ms, gif: bool, parts: int = PARTS) -> list[list[Callable]]:
     """Every picture of a run, shared out into ``parts`` lists of about equal drawing time (the
     longest first, each to the least loaded part); a hinge sheet is a picture of its own."""
-    from .charts import hinge_panels  # (in a painter, or where the pictures are drawn anyway)
+    from .plot_traces import hinge_panels  # (in a painter, or where the pictures are drawn anyway)
     panels = len(hinge_panels(result))
     n = max(1, -(-panels // SHEET_PANELS))
     jobs = [(_hinge_sheet(k), SHEET + PANEL * min(SHEET_PANELS, panels - k * SHEET_PANELS)) for k in range(n)]
@@ -194,7 +194,7 @@ def _paint(conn, parent_ends: list, index: int, vehicle: Vehicle, frames_ms, gif
         ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
-    from . import charts, drawings  # noqa: F401  (loaded while the crash runs)
+    from . import plot_traces, plot_scenes  # noqa: F401  (loaded while the crash runs)
     try:
         result, folder = conn.recv()
     except EOFError:  # closed unused

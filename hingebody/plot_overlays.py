@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import page, signals
+from . import plot_page, signals
 from .metrics import ISO_CORRIDORS, on_common_grid, pick_channel, prepare, slug
 from .readers import traces_from_result
 from .trace import Trace
@@ -70,14 +70,14 @@ def plot_overlay(model: Trace, reference: Trace, path: str | Path, *, cfc: int |
     """One channel: model and reference (SI, valid part, filtered as compared) over time [ms] in the
     ISO corridors, the difference below; ``labels`` name the runs (default: :func:`run_label`)."""
     labels = labels or (run_label(model), run_label(reference))
-    fig = page.figure(page.WIDTH, 6.5, layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, 6.5, layout="constrained")
     ax, diff = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1])
     _draw(ax, model, reference, labels, cfc, diff)
     diff.set_xlabel("time [ms]")
     text = title or f"{labels[0]} against {labels[1]}: {model.name}"
     ax.set_title(text + ("\n" + _scores_text(scores) if scores else ""), fontsize=9)
-    page.legend_outside(fig, ax, ncol=2)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, ax, ncol=2)
+    return plot_page.save(fig, path)
 
 
 def plot_overlays(model_traces, reference: dict[str, Trace], mapping: dict[str, str], out_dir: str | Path, *,
@@ -103,7 +103,7 @@ def overlay_sheet(pairs: list[tuple[str, Trace, Trace]], scores: dict[str, dict 
     """Every (name, model, reference) pair on one A4 sheet, two across, each with its R."""
     cols = 1 if len(pairs) == 1 else 2
     rows = math.ceil(len(pairs) / cols)
-    fig = page.figure(page.WIDTH, min(2.3 * rows + 1.4, page.A4[1]), layout="constrained")
+    fig = plot_page.figure(plot_page.WIDTH, min(2.3 * rows + 1.4, plot_page.A4[1]), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax, (name, m, r) in zip(axes.flat, pairs):
         names = labels or (run_label(m), run_label(r))
@@ -118,5 +118,5 @@ def overlay_sheet(pairs: list[tuple[str, Trace, Trace]], scores: dict[str, dict 
     first = pairs[0]
     names = labels or (run_label(first[1]), run_label(first[2]))
     fig.suptitle(f"{names[0]} against {names[1]}: every channel", fontsize=10)
-    page.legend_outside(fig, axes.flat[0], ncol=2)
-    return page.save(fig, path)
+    plot_page.legend_outside(fig, axes.flat[0], ncol=2)
+    return plot_page.save(fig, path)
