@@ -10,7 +10,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "InputError": "errors", "ReaderWarning": "errors", "SimulationError": "errors", "SimulationWarning": "errors",
     "Curve": "laws", "HingeLaw": "laws", "LawBank": "laws", "run_history": "laws",
-    "compare": "metrics", "CrashResult": "result", "load_vehicle": "table", "assert_matches": "testing",
+    "compare": "metrics", "CrashResult": "result", "load_vehicle": "vehicle_reader", "assert_matches": "testing",
     "Trace": "trace", "from_result": "readers", "read_csv": "readers", "read_ev5": "readers",
     "read_isomme": "readers", "read_reference": "readers", "read_run": "readers", "Vehicle": "vehicle",
     "CrashModel": "engine", "simulate": "engine",
