@@ -193,8 +193,8 @@ def _result(cal: Calibration, nominal, runs: dict, search: SearchOptions, option
             predictions: list, r2: dict, simulations: dict, wall_time: float) -> NamedResult:
     multi, single = runs["multi"], runs["single"]
     ones = np.ones(len(cal.groups))
-    return NamedResult.of(
-        nominal.scales(multi["x"]), nominal.scales(ones), fun=multi["fun"], fun0=multi["fun0"],
+    return NamedResult.fitted(
+        nominal.parameters.fitted(multi["x"], ones), fun=multi["fun"], fun0=multi["fun0"],
         success=multi["success"], message=multi["message"], nit=multi["phase"]["generations"],
         nfev=multi["phase"]["points"], maxcv=multi["maxcv"], phase=multi["phase"], polish=multi.get("polish"),
         single={"x": nominal.scales(single["x"]), "fun": single["fun"], "fun0": single["fun0"],

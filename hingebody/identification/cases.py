@@ -141,8 +141,8 @@ def identify_cases(cases: Cases, *, method: str = "local", search: SearchOptions
         finally:
             for h in histories.values():
                 h.close()
-        res = NamedResult.of(
-            prob.scales(best.x), prob.scales(start), fun=best.fun, fun0=objective(prob, at["initial"].measures),
+        res = NamedResult.fitted(
+            prob.parameters.fitted(best.x, start), fun=best.fun, fun0=objective(prob, at["initial"].measures),
             success=best.success, message=f"{method} ({len(cases.problems)} cases): {best.message}", nit=best.nit,
             nfev=nfev, maxcv=best.maxcv, method=method, start=best.label,
             cases=_per_case(cases, at, details),

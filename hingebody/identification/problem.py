@@ -18,12 +18,14 @@ from ..trace import Trace
 from ..vehicle import RANGES, Scenario, Vehicle
 from .objective_normalised import make_criterion
 from .objective_l1 import Criterion, L1Acceleration
+from .parameters import Parameter, Parameters
 from .spec_rules import FD_STEP, LIMIT, NONNEGATIVE, PROBLEM, checked, validate
 from .targets import CONSTRAINT_KINDS, Constraint, Target, make_target, model_time
 from .variables import (DEFAULT_BOUNDS, ONSET_UNIT, Variable, check_bounds, default_bounds, inner, make_variables,
                         outer, variations)
 
-__all__ = ["Constraint", "Problem", "Target", "coarsened", "make_problem", "model_time", "split_groups"]
+__all__ = ["Constraint", "Parameter", "Parameters", "Problem", "Target", "coarsened", "make_problem", "model_time",
+           "split_groups"]
 
 DEFAULT_FD_STEP = 1e-2  # relative forward-difference step when no noise study is given
 NOISE_STUDY_FILE = "noise_study.json"  # looked up in the vehicle's folder (scripts/noise_study.py)
@@ -33,18 +35,24 @@ NOISE_STUDY_FILE = "noise_study.json"  # looked up in the vehicle's folder (scri
 class Problem:
     """Seed 001 Eq. 3.1: min Σ wᵢ Σₜ |a_ref,i − a_i(x)|·1e-4 subject to bounds and constraints.
 
-    Build it with :func:`make_problem`; ``vehicle`` already carries the split groups.
+    Build it with :func:`make_problem`; ``vehicle`` already carries the split groups. The design
+    variables are :attr:`parameters` (:class:`.parameters.Parameters`: name, the raw model's value,
+    bounds, FD step); ``groups``, ``lower``, ``upper``, ``variables`` and ``steps`` are views of them.
+
+    Examples
+    --------
+    >>> problem = make_problem("vehicles/gcm", "out/ref", scenario="ece_r33")  # doctest: +SKIP
+    >>> problem.parameters["frame"].max, problem.groups  # doctest: +SKIP
+    (2.0, ['body', 'bumper', 'bumper_subframe', 'frame', 'subframe'])
     """
 
     vehicle: Vehicle
     scenario: Scenario
-    groups: list[str]
-    lower: np.ndarray
-    upper: np.ndarray
+    parameters: Parameters
     targets: dict[str, Target]
     weights: dict[str, float]
     constraints: list[Constraint]
-    criterion: Criterion  # F: Eq. 3.1 (objective.L1Acceleration), a seed 000 objective or an array's
+    criterion: Criterion  # F: Eq. 3.1 (objective_l1.L1Acceleration), a seed 000 objective or an array's
     fd_step: float = DEFAULT_FD_STEP
     noise: float | None = None
     fd_source: str = "default"
@@ -52,22 +60,38 @@ class Problem:
     source: dict = field(default_factory=dict)  # vehicle, reference, scenario as the user named them
     key: str = field(default_factory=lambda: uuid.uuid4().hex)
     design: dict[str, float] = field(default_factory=dict)  # factors the run multiplies x by (a variant's)
-    variables: list[Variable] = field(default_factory=list)  # per label of ``groups``; default each group's force
-    fd_kinds: dict[str, float] = field(default_factory=dict)  # relative FD step of a kind, where not fd_step
+    fd_kinds: dict[str, float] = field(default_factory=dict)  # the relative FD step of a kind, as the user gave it
     barrier: dict = field(default_factory=dict)  # the reference's barrier force and CoG travel, for the pictures
 
-    def __post_init__(self) -> None:
-        if not self.variables:
-            self.variables = [Variable(g) for g in self.groups]
+    @property
+    def groups(self) -> list[str]:
+        """The variables' names (labels: ``frame``, ``frame.onset``), in order."""
+        return list(self.parameters)
+
+    @property
+    def variables(self) -> list[Variable]:
+        """The variables' groups and kinds, in order."""
+        return self.parameters.variables
+
+    @property
+    def lower(self) -> np.ndarray:
+        """The lower bounds, in the optimiser's units."""
+        return self.parameters.lower
+
+    @property
+    def upper(self) -> np.ndarray:
+        """The upper bounds, in the optimiser's units."""
+        return self.parameters.upper
 
     @property
     def n(self) -> int:
-        return len(self.groups)
+        """The number of design variables."""
+        return len(self.parameters)
 
     @property
     def steps(self) -> np.ndarray:
         """The relative FD step of every variable (in the optimiser's units)."""
-        return np.array([self.fd_kinds.get(v.kind, self.fd_step) for v in self.variables])
+        return self.parameters.steps
 
     def scales(self, x) -> dict[str, float]:
         """{label: value} of a point, in the user's units (factors, onsets in m or rad)."""
@@ -114,6 +138,7 @@ class Problem:
         return x
 
     def describe(self) -> dict:
+        """The problem as ``problem.json`` records it (and ``result.json``'s ``problem``)."""
         return {"vehicle": self.vehicle.name, "scenario": self.scenario.name, "groups": list(self.groups),
                 "bounds": {g: [float(f"{lo:.12g}"), float(f"{hi:.12g}")] for g, lo, hi in  # an onset's round trip
                            zip(self.groups, outer(self.variables, self.lower), outer(self.variables, self.upper))},
@@ -341,8 +366,9 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
     unknown = sorted(set(fd_steps or {}) - {v.kind for v in kinds})
     if unknown:
         raise InputError(f"FD steps of kind(s) {', '.join(unknown)}, which no variable has", key="fd_steps")
-    return Problem(vehicle, sc, [v.label for v in kinds], lower, upper, targets, w, cons, criterion, step, noise,
-                   origin, splits, dict(source or {}), design=dict(args.get("design") or {}), variables=kinds,
+    steps = [dict(fd_steps or {}).get(v.kind, step) for v in kinds]
+    return Problem(vehicle, sc, Parameters.of(kinds, lower, upper, steps), targets, w, cons, criterion, step, noise,
+                   origin, splits, dict(source or {}), design=dict(args.get("design") or {}),
                    fd_kinds=dict(fd_steps or {}), barrier=_barrier_traces(reference))
 
 
@@ -430,8 +456,8 @@ def _constraints(cons: list[Constraint], targets: dict[str, Target]) -> list[Con
     return cons
 
 
-def _bounds(vehicle: Vehicle, variables: list[Variable], bounds) -> tuple[np.ndarray, np.ndarray]:
-    """Per variable, in the optimiser's units: the given (lower, upper) of every factor, or per
+def _bounds(vehicle: Vehicle, variables: list[Variable], bounds) -> tuple[list[float], list[float]]:
+    """Per variable, in the user's units: the given (lower, upper) of every factor, or per
     label, else the kind's default (:func:`.variables.default_bounds`); checked for valid laws."""
     labels = [v.label for v in variables]
     given: dict = {}
@@ -457,7 +483,7 @@ def _bounds(vehicle: Vehicle, variables: list[Variable], bounds) -> tuple[np.nda
         if v.kind != "onset" and not low <= a < b <= high:
             raise InputError(f"bounds of {v.label}: {a:g} .. {b:g}; allowed: within {allowed}", key="bounds")
     check_bounds(vehicle, variables, list(lo), list(hi))
-    return inner(variables, lo), inner(variables, hi)
+    return list(lo), list(hi)
 
 
 def _velocity_constraints(velocity, accelerometers: list[str]) -> list[Constraint]:

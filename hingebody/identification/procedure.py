@@ -364,8 +364,9 @@ def _result(problem: Problem, ev: Evaluator, method: str, best: StartResult, fou
             level: float | None, ident: dict, *, verdict: tuple[bool, str], nfev: int, simulations: dict,
             t_start: float) -> NamedResult:
     x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
-    return NamedResult.of(
-        problem.scales(best.x), problem.scales(initial), fun=best.fun, fun0=objective(problem, x0_ev.measures),
+    se = ident["acceleration"]["standard error"] if "acceleration" in ident else None
+    return NamedResult.fitted(
+        problem.parameters.fitted(best.x, initial, se), fun=best.fun, fun0=objective(problem, x0_ev.measures),
         success=verdict[0], message=verdict[1], nit=best.nit, nfev=nfev, maxcv=best.maxcv,
         start=best.label, method=method, fun_explained=level,
         basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],

@@ -92,6 +92,17 @@ def table_row(cells) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
 
+def _parameter_table(params) -> list[str]:
+    """The design variables: start, identified value, bounds, standard error (units: factor; onset m or rad)."""
+    lines = ["## Parameters (factors; an onset in m or rad)", "",
+             table_row(["name", "kind", "start", "identified", "min", "max", "standard error (acceleration)"]),
+             table_row(["---"] * 7)]
+    for n, p in params.items():
+        se = "" if p.stderr is None else f"{p.stderr:.3g}"
+        lines.append(table_row([n, p.kind, f"{p.init_value:.5g}", f"{p.value:.5g}", f"{p.min:g}", f"{p.max:g}", se]))
+    return lines
+
+
 def tables(res, problem: Problem) -> str:
     """Markdown: errors initial/optimal (Tables 4/6), iterations (Table 3), starts (Table 7), identifiability."""
     g = problem.groups
@@ -101,6 +112,7 @@ def tables(res, problem: Problem) -> str:
               f"{res['maxcv']:.3g}, {res['nit']} iterations, {res['nfev']} simulations, {res['wall_time']:.1f} s wall; "
               f"forward-difference step {res['fd_step']:g} relative ({res['fd_source']}), noise "
               f"{'not measured' if res['noise'] is None else format(res['noise'], 'g')}."), "",
+             *_parameter_table(res["params"]), "",
              "## Errors per accelerometer (seed 001 Eq. 2.1, SI units)", "",
              _sums_note(problem), "",
              table_row(["accelerometer", "f_acc initial [m/s²]", "f_acc optimal", "f_vel initial [m/s]",

@@ -200,7 +200,6 @@ def restricted(problem: Problem, labels: list[str], x: np.ndarray) -> tuple[Prob
     """The problem of the kept variables only (the others at their raw value), and ``x`` on them."""
     idx = [problem.groups.index(g) for g in labels]
     kinds = {v.kind for i, v in enumerate(problem.variables) if i in idx}
-    sub = replace(problem, groups=list(labels), lower=problem.lower[idx], upper=problem.upper[idx],
-                  variables=[problem.variables[i] for i in idx],
+    sub = replace(problem, parameters=problem.parameters.subset(list(labels)),
                   fd_kinds={k: s for k, s in problem.fd_kinds.items() if k in kinds})
     return sub, x[idx]
