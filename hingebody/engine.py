@@ -375,6 +375,7 @@ class CrashModel:
 
     @staticmethod
     def n_steps_for(sc: Scenario) -> int:
+        """The number of solver steps of scenario ``sc``: ``duration / step``, rounded."""
         return int(round(sc.duration / sc.step))
 
     def _solver_settings(self) -> exu.SimulationSettings:

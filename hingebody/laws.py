@@ -72,6 +72,7 @@ class Curve:
 
     @property
     def slopes(self) -> np.ndarray:
+        """The slope of each segment, ``diff(f) / diff(x)`` [N/m or N·m/rad]; one fewer than the points."""
         return np.diff(self.f) / np.diff(self.x)
 
     @functools.cached_property
@@ -86,6 +87,15 @@ class Curve:
         return float(self.f[0]), self.x.copy(), dk
 
     def scaled(self, xf: float, ff: float, name: str | None = None) -> Curve:
+        """The curve with its deformations multiplied by ``xf`` and its forces by ``ff``.
+
+        Parameters
+        ----------
+        xf, ff : float
+            Factors of the deformation and the force (moment) axis.
+        name : str, optional
+            The new curve's name (default: this one's); the unit is kept.
+        """
         return Curve(name or self.name, self.x * xf, self.f * ff, self.unit)
 
 
@@ -114,6 +124,7 @@ class HingeLaw:
 
     @property
     def negative_curve(self) -> Curve | None:
+        """The negative side's curve: its own, the loading curve when ``"mirror"``, None when free or elastic."""
         if isinstance(self.negative, Curve):
             return self.negative
         return self.curve if self.negative == "mirror" else None
@@ -283,6 +294,7 @@ class Variation:
 
     @property
     def changes_laws(self) -> bool:
+        """Whether onset, stretch or unloading differ from neutral (the force factor alone leaves the laws)."""
         return (self.onset, self.stretch, self.unloading) != (0.0, 1.0, 1.0)
 
 
@@ -329,6 +341,7 @@ class History:
 
     @property
     def plastic_energy(self) -> np.ndarray:
+        """Energy dissipated so far, work less elastic energy, per sample [J]."""
         return self.work - self.elastic_energy
 
 

@@ -310,4 +310,12 @@ def _mr(p: dict, key: str, f: float = 1.0, fmt: str = ".1f") -> str:
 
 
 def slug(text: str) -> str:
+    """``text`` as a file name: every run of characters other than letters, digits, ``.``, ``_`` and
+    ``-`` one ``_``, none at the ends (``"channel"`` when nothing is left).
+
+    Examples
+    --------
+    >>> slug("B_pillar_bot: acceleration x CFC60 [g]")
+    'B_pillar_bot_acceleration_x_CFC60_g'
+    """
     return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "channel"

@@ -130,6 +130,7 @@ class CrashResult:
                        f"{', '.join(map(repr, near or list(self.channels)[:6]))}")
 
     def keys(self) -> list[str]:
+        """The names it can be indexed with: ``"time [s]"``, then the channels, each with its unit."""
         return ["time [s]", *self.channels]
 
     def to_pandas(self):

@@ -43,6 +43,8 @@ def invalid_because(result: CrashResult) -> str | None:
 
 
 def summary_dict(result: CrashResult) -> dict:
+    """The run's ``summary.json`` less its provenance, JSON-ready: ``valid`` (and ``invalid because``,
+    see :func:`invalid_because`), the result's summary, its ``scales``, ``variations`` when any, and ``pulse``."""
     problem = invalid_because(result)
     return json_ready({"valid": problem is None, **({"invalid because": problem} if problem else {}),
                         **result.summary, "scales": result.scales,

@@ -90,6 +90,7 @@ class Trace:
 
     @property
     def si_unit(self) -> str:
+        """The SI unit of its quantity (``"m/s^2"`` for an acceleration); its own unit for an unknown quantity."""
         return QUANTITIES.get(self.quantity, ("", self.unit))[1]
 
     def to_unit(self, unit: str) -> Trace:

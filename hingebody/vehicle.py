@@ -27,7 +27,23 @@ GUIDES = ("free", "x")
 @dataclass(frozen=True, eq=False)
 class Body:
     """A rigid body: ``mass`` [kg], ``cog`` and the ``inertia`` about it in global axes [kg·m²], its
-    ``guide`` ("x" for a lumped mass moving along x only) and the solids it is drawn with."""
+    ``guide`` ("x" for a lumped mass moving along x only) and the solids it is drawn with.
+
+    Attributes
+    ----------
+    name : str
+        Unique among the vehicle's bodies.
+    mass : float
+        [kg].
+    cog : ndarray, shape (3,)
+        Centre of gravity at t = 0, global [m].
+    inertia : ndarray, shape (3, 3)
+        Inertia tensor about the CoG in global axes [kg·m²].
+    guide : str
+        ``"free"`` (default) or ``"x"``: constrained to translate along global x (lumped-mass models).
+    shapes : Shapes or None
+        Its solids, for drawing (and, when read, the source of mass and inertia without explicit ones).
+    """
 
     name: str
     mass: float
@@ -51,6 +67,25 @@ class Joint:
     e1 = axis. Free DOFs: prismatic/spring translate along e1, revolute/torsion
     rotate about e1, universal rotates about e2 and e3, rigid has none. A
     ``spring`` is a force element along e1 with no kinematic constraint.
+
+    Attributes
+    ----------
+    name : str
+        Unique among the vehicle's hinges and contacts.
+    group : str
+        The hinge group a run scales and identification varies (e.g. ``"frame"``).
+    kind : str
+        One of :data:`JOINT_KINDS`: revolute, universal, torsion, prismatic, rigid, spring.
+    parent, child : str
+        The bodies it joins; a crush axis points from parent to child.
+    location : ndarray, shape (3,)
+        The joint's point at t = 0, global [m].
+    frame : ndarray, shape (3, 3)
+        Columns e1 (= axis), e2, e3: unit vectors of the joint axes, global.
+    laws : tuple of HingeLaw
+        One per free DOF, in the order of :attr:`dofs` (two for universal, none for rigid).
+    row : int or None
+        Row of the hinge table it came from (None: inline or built in code).
     """
 
     name: str
@@ -65,6 +100,7 @@ class Joint:
 
     @property
     def dofs(self) -> tuple[str, ...]:
+        """Its free DOFs in the joint frame: ``"ux"`` (along e1), ``"rx"`` (about e1), ``"ry"``, ``"rz"``."""
         return {"revolute": ("rx",), "torsion": ("rx",), "prismatic": ("ux",), "spring": ("ux",),
                 "universal": ("ry", "rz"), "rigid": ()}[self.kind]
 
@@ -76,7 +112,25 @@ class Joint:
 
 @dataclass(frozen=True, eq=False)
 class Contact:
-    """A body point (sphere of ``radius``) that can touch the wall, with its contact law."""
+    """A body point (sphere of ``radius``) that can touch the wall, with its contact law.
+
+    Attributes
+    ----------
+    name : str
+        Unique among the vehicle's hinges and contacts.
+    body : str
+        The body it is fixed to.
+    point : ndarray, shape (3,)
+        Its centre at t = 0, global [m].
+    law : HingeLaw
+        Force [N] over penetration of the barrier [m]; its negative side free (a contact never pulls).
+    radius : float
+        Radius of the contact sphere [m] (0: a point).
+    group : str
+        The group a run scales and identification varies (default ``"contact"``).
+    width, height : float or None
+        The face it stands for, across y and along z [m] (what a honeycomb barrier feels; None: 100 mm).
+    """
 
     name: str
     body: str
@@ -90,7 +144,17 @@ class Contact:
 
 @dataclass(frozen=True)
 class Accelerometer:
-    """A point on a body whose motion a run reports (acceleration, velocity, displacement)."""
+    """A point on a body whose motion a run reports (acceleration, velocity, displacement).
+
+    Attributes
+    ----------
+    name : str
+        Unique among the vehicle's accelerometers; its channels are named after it.
+    body : str
+        The body it is fixed to.
+    point : ndarray, shape (3,)
+        Its position at t = 0, global [m].
+    """
 
     name: str
     body: str
@@ -165,6 +229,31 @@ class Scenario:
 
     Construction checks every value (:class:`ScenarioError` naming the field and the allowed
     range), so a scenario that exists can be run without an exudyn or numpy failure.
+
+    Attributes
+    ----------
+    name : str
+        As the vehicle's ``[scenario.NAME]`` names it.
+    speed : float
+        The vehicle's initial speed in +x [m/s] (0 allowed when a moving barrier strikes it).
+    duration : float
+        Simulated time [s].
+    sample_rate : float
+        Output rate [Hz]: the solver rate ``1 / step`` divided by a whole number (default 10 kHz).
+    gravity : bool
+        Gravity 9.81 m/s² in −z on (default off).
+    gap : float
+        Distance from the foremost contact to the barrier at t = 0 [m].
+    cells : tuple of int
+        Load-cell grid on the barrier's face: rows x columns (default 4 x 9).
+    cell_size : tuple of float
+        A cell's height and width [m].
+    cell_origin : tuple of float
+        The grid's centre y and bottom z [m].
+    step : float
+        Solver step [s] (default 0.1 ms, at most 1 ms).
+    barrier : Obstacle or None
+        What the car meets (:class:`hingebody.barriers.Barrier`); None: the full-width flat rigid wall.
     """
 
     name: str
