@@ -155,6 +155,16 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
 
 
 def tables(res, cal: Calibration) -> str:
+    """The calibration's ``tables.md`` (Markdown): the multi- and single-model factors, the validation set's
+    R² with bootstrap intervals, each variant's objective (Φ, Ψ) and predicted against reference target values.
+
+    Parameters
+    ----------
+    res : NamedResult
+        What :func:`hingebody.calibrate` returns (``single``, ``r2``, ``errors``, ``predictions``, ...).
+    cal : Calibration
+        The calibration it solved.
+    """
     g = list(res.names)
     lines = [f"# Calibration of {cal.substitute.name} on {len(cal.of('calibration'))} variants "
              f"(validation: {len(cal.of('validation'))})", "",

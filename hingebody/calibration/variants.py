@@ -47,6 +47,7 @@ class Variant:
     map: dict[str, str] | None = None
 
     def describe(self) -> dict:
+        """The variant as JSON-ready data: factors, ``mass [kg]``, set, reference, and scenario and map when given."""
         out = {"factors": dict(self.factors), "mass [kg]": self.mass, "set": self.set,
                "reference": None if self.reference is None else str(self.reference)}
         return out | {k: v for k, v in (("scenario", self.scenario), ("map", self.map)) if v}
@@ -148,9 +149,12 @@ class Calibration:
                                  f"bounds that hold {start:g}", key="bounds")
 
     def of(self, kind: str) -> list[Variant]:
+        """The variants of set ``kind`` (``"calibration"`` or ``"validation"``), in their order."""
         return [v for v in self.variants if v.set == kind]
 
     def describe(self) -> dict:
+        """The calibration as plain data (vehicles by name, every setting, each variant's
+        :meth:`Variant.describe`): what a calibration's ``problem.json`` and result record of it."""
         return {"substitute": self.substitute.name, "reference vehicle": getattr(self.reference_vehicle, "name", None),
                 "scenario": self.scenario, "groups": list(self.groups), "bounds": self.bounds,
                 "accelerometers": self.accelerometers, "objective": self.objective, "velocity": self.velocity,
@@ -160,6 +164,23 @@ class Calibration:
                 **{k: str(v) for k, v in self.source.items()}}
 
     def variant_problem(self, v: Variant, reference: dict, intrusion: dict[str, float]) -> Problem:
+        """The identification problem of the substitute in variant ``v`` (its test mass, scenario, map
+        and design factors) against ``reference``.
+
+        Parameters
+        ----------
+        v : Variant
+        reference : dict
+            The variant's reference traces (as :func:`hingebody.read_reference` reads them).
+        intrusion : dict of str to float
+            Reference intrusion values [m] by objective key (from a simulated reference), which the
+            objective's own ``reference`` entries override.
+
+        Returns
+        -------
+        Problem
+            On InputError, the error is raised again naming the variant.
+        """
         spec = self.objective
         if intrusion and spec is not None and not isinstance(spec, str):
             spec = {**spec, "reference": {**intrusion, **dict(spec.get("reference") or {})}}

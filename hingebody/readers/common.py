@@ -57,13 +57,16 @@ class Files:
         return sorted(n for k, n in self.names.items() if k.endswith(suffix.lower()))
 
     def find(self, name: str) -> str | None:
+        """The file's real name for relative ``name`` (any case, ``/`` separated), or None when there is none."""
         return self.names.get(name.lower())
 
     def where(self, name: str) -> str:
+        """``name`` as a message names it: ``test.zip:test/Channel/test.001`` in a zip, else its path on disk."""
         real = self.find(name) or name
         return f"{self.path}:{real}" if self._zip is not None else str(self.path / real)
 
     def read(self, name: str) -> bytes:
+        """The bytes of file ``name``; InputError naming it when it is missing or cannot be read."""
         real = self.find(name)
         if real is None:
             raise InputError("missing file", file=self.where(name))
@@ -73,6 +76,7 @@ class Files:
             raise InputError(f"cannot read: {e}", file=self.where(name)) from None  # incl. encrypted members
 
     def text(self, name: str) -> str:
+        """The text of file ``name``, decoded as :func:`decode` does."""
         return decode(self.read(name))[0]
 
 
@@ -127,6 +131,8 @@ class Skipper:
         self.errors: list[InputError] = []
 
     def skip(self, key: str, error: InputError, *, missing_file: bool = False) -> None:
+        """Note channel ``key`` as skipped for ``error`` (raise it when ``strict``); ``missing_file``: its
+        channel file is not there, which :meth:`result` warns about in one line with the others."""
         if self.strict:
             raise error
         self.skipped[key] = str(error)
