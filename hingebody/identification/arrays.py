@@ -60,6 +60,7 @@ class ArrayEvaluator:
 
     @property
     def simulations(self) -> int:
+        """The simulations its evaluators have run, all models together (replayed ones not counted)."""
         return sum(ev.simulations for ev in self.evaluators.values())
 
 
@@ -81,9 +82,12 @@ class ArrayCriterion:
         return bool(self.coefficients) and next(iter(self.problems.values())).criterion.kind == "l1-acceleration"
 
     def parts(self, m: dict[str, float]) -> dict[str, float]:
+        """Each model's own F from the merged measures ``m``, by model name."""
         return {n: objective(p, split(m, n)) for n, p in self.problems.items()}
 
     def value(self, m: dict[str, float], smooth: bool = False) -> float:
+        """F over the models from the merged measures ``m``: Σⱼ cⱼ·Fⱼ for Eq. 3.1 models, else √(Σⱼ Fⱼ²)
+        (Σⱼ Fⱼ² when ``squared``); ``smooth`` is ignored, the models' own F are taken as they are."""
         parts = self.parts(m)
         v = list(parts.values())
         if next(iter(self.problems.values())).criterion.kind == "l1-acceleration":
@@ -92,15 +96,19 @@ class ArrayCriterion:
         return s if self.squared else float(np.sqrt(s))
 
     def measures(self, result) -> dict[str, float]:
+        """None of its own (empty): an array's runs are its models', whose measures :class:`ArrayEvaluator` merges."""
         return {}  # an array's runs are its variants' (ArrayEvaluator merges their measures)
 
     def penalty(self) -> dict[str, float]:
+        """Empty: each model's evaluator charges its own failed runs."""
         return {}
 
     def explained(self) -> None:
+        """None: no F that the references' noise explains is known for an array."""
         return None
 
     def describe(self) -> dict:
+        """The criterion for ``problem.json``: the model names, ``squared`` and any coefficients."""
         return {"models": list(self.problems), "squared": self.squared,
                 **({"coefficients": dict(self.coefficients)} if self.coefficients else {})}
 

@@ -65,6 +65,7 @@ class Cases:
 
     @property
     def first(self) -> Problem:
+        """The first case's problem; its design variables and bounds are every case's."""
         return next(iter(self.problems.values()))
 
     @cached_property
@@ -79,6 +80,8 @@ class Cases:
         return {n: self.weights[n] / norm for n, norm in self.norms.items()}
 
     def describe(self) -> dict:
+        """The cases for ``problem.json``: each problem's description with its weight W_c and normaliser
+        N_c, and the source files."""
         return {"cases": {n: {**p.describe(), "weight": self.weights[n], "normaliser N": self.norms[n]}
                           for n, p in self.problems.items()}, **{k: str(v) for k, v in self.source.items()}}
 

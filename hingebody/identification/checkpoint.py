@@ -150,10 +150,12 @@ class History:
         return hashlib.sha256(data).hexdigest()[:32]
 
     def next_id(self) -> int:
+        """A new simulation id, one past the last (on resume: past the highest in the history)."""
         self._next += 1
         return self._next - 1
 
     def append(self, ev: Evaluation) -> None:
+        """Write ``ev``'s residual traces (when it has them), then its row with its check, flushed to disk."""
         traces = self._write_traces(ev, ev.residuals) if ev.residuals is not None else ""
         cells = [str(ev.id), *(_num(v) for v in outer(self.problem.variables, ev.x)),
                  _num(objective(self.problem, ev.measures)), *(_num(ev.measures[k]) for k in self.names),
@@ -161,6 +163,7 @@ class History:
         _write_line(self.fh, [*cells, self._check(cells)])
 
     def close(self) -> None:
+        """Close ``history.csv``."""
         self.fh.close()
 
 
@@ -175,11 +178,14 @@ class Iterations:
                               "simulations", "elapsed [s]", "trust radius", "status"])
 
     def append(self, start: str, row: dict) -> None:
+        """Write one iteration of start ``start``: ``row`` holds iteration, x (the optimiser's), f, max
+        violation, simulations, elapsed [s] and, optionally, trust radius and status; flushed to disk."""
         _write_line(self.fh, [start, row["iteration"], *(_num(v) for v in self.convert(row["x"])), _num(row["f"]),
                               _num(row["max violation"]), row["simulations"], f"{row['elapsed [s]']:.2f}",
                               f"{row['trust radius']:.4g}" if "trust radius" in row else "", row.get("status", "")])
 
     def close(self) -> None:
+        """Close ``iterations.csv``."""
         self.fh.close()
 
 
@@ -220,14 +226,18 @@ class NoHistory:
         self.replay: dict = {}
 
     def traces(self, id: int) -> None:
+        """None: nothing is replayed."""
         return None
 
     def next_id(self) -> int:
+        """A new simulation id: 0, 1, 2, ..."""
         self._next += 1
         return self._next - 1
 
     def append(self, ev) -> None:
+        """Nothing: the simulation is not recorded."""
         pass
 
     def close(self) -> None:
+        """Nothing to close."""
         pass

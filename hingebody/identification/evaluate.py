@@ -77,6 +77,7 @@ class SerialExecutor(Executor):
     """Runs each task at once in this process (debugging, tests, one-core machines)."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Run ``fn(*args, **kwargs)`` now; a done Future holding its result or the exception it raised."""
         f: Future = Future()
         try:
             f.set_result(fn(*args, **kwargs))
@@ -141,6 +142,7 @@ class Evaluation:
 
     @property
     def failed(self) -> bool:
+        """Whether the simulation failed: its status does not start with ``"ok"``."""
         return not self.status.startswith("ok")
 
 
@@ -254,6 +256,8 @@ class ProblemFunction:
         return [self.point(ev, t) for ev, t in zip(evs, tr)]
 
     def point(self, ev: Evaluation, traces: dict | None = None) -> Point:
+        """``ev`` as the optimisers' Point: F, the constrained measures, the smoothed F and the status;
+        with the run's residual ``traces`` (Eq. 3.1 on one model) also the weighted residuals of its trace model."""
         m = ev.measures
         p = Point(np.array(ev.x), objective(self.problem, m), {c.name: m[c.name] for c in self.constraints},
                   objective(self.problem, m, smooth=True), ev.status)

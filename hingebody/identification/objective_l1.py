@@ -122,13 +122,17 @@ class L1Acceleration:
     fine: bool = False
 
     def value(self, m: dict[str, float], smooth: bool = False) -> float:
+        """F = 1e-4 · Σ wᵢ f_i,acc from the measures ``m`` (:func:`measures`); ``smooth``: with the Huber-
+        rounded acceleration errors instead."""
         key = "smoothed acceleration error" if smooth else "acceleration error"
         return OBJECTIVE_FACTOR * sum(w * m[f"{key}: {a}"] for a, w in self.weights.items())
 
     def measures(self, result) -> dict[str, float]:
+        """None of its own (empty): Eq. 3.1 needs only Eq. 2.1's measures (:func:`measures`)."""
         return {}
 
     def penalty(self) -> dict[str, float]:
+        """Empty: a failed run's Eq. 2.1 measures are charged by :func:`penalty_measures`."""
         return {}
 
     def explained(self) -> float:
@@ -140,6 +144,7 @@ class L1Acceleration:
             for a, t in self.targets.items())
 
     def describe(self) -> dict:
+        """Empty: the default criterion needs no entry in ``problem.json``."""
         return {}
 
 

@@ -107,6 +107,8 @@ class NormalisedCriterion:
     fine = True
 
     def channels(self) -> list[tuple[str, str, float]]:
+        """``(quantity, accelerometer, weight)`` of each channel in Φ: ωᵢ times the accelerometer's weight,
+        the quantities with ω = 0 left out."""
         return [(q, a, self.omega[q] * self.weights.get(a, 1.0)) for a in self.targets for q in QUANTITIES
                 if self.omega.get(q, 0.0) > 0]
 
@@ -162,9 +164,12 @@ class NormalisedCriterion:
         return float(np.sqrt(self.beta * phi ** 2 + (1.0 - self.beta) * self.psi(m) ** 2))
 
     def explained(self) -> None:
+        """None: the F that the reference's noise explains is not known for a seed 000 objective."""
         return None
 
     def describe(self) -> dict:
+        """The criterion for ``problem.json``: kind, β, ω, peak, intrusion, γ, the reference target values and
+        the intrusion floor [m]."""
         return {"kind": self.kind, "beta": self.beta, "omega": dict(self.omega), "peak": self.peak,
                 "intrusion": dict(self.intrusion), "gamma": dict(self.gamma), "reference": dict(self.reference),
                 "intrusion floor [m]": self.intrusion_floor}

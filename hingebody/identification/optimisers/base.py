@@ -53,10 +53,12 @@ class Point:
 
     @property
     def failed(self) -> bool:
+        """Whether its simulation failed (the status does not start with ``"ok"``)."""
         return not self.status.startswith("ok")
 
     @property
     def merit(self) -> float:
+        """The F the optimiser compares points by: ``smooth`` where given, else ``f``."""
         return self.f if self.smooth is None else self.smooth
 
 
