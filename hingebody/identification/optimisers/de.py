@@ -46,6 +46,8 @@ class DEOptions:
     penalty: float | None = field(default=None, metadata={"range": (0, math.inf), "above": True})  # None: 10·f(x₀)
 
     def check(self) -> None:
+        """Raise ValueError naming the first setting out of range (population, CR, F, strategy, generations,
+        penalty)."""
         if self.population < 5:
             raise ValueError(f"population {self.population}: at least 5")
         if not 0 <= self.cr <= 1 or not 0 < self.f <= 2:
@@ -69,6 +71,13 @@ def phase(batch, lower, upper, x0, options: DEOptions, *, seed: int = 0, round: 
 
 
 def initial_population(lower: np.ndarray, upper: np.ndarray, options: DEOptions, x0=None) -> np.ndarray:
+    """DE's first generation: ``options.population`` Latin-hypercube points (seeded with ``options.seed``)
+    in the box ``[lower, upper]``, the first replaced by ``x0`` clipped to the box when given.
+
+    Returns
+    -------
+    ndarray, shape (population, n)
+    """
     u = qmc.LatinHypercube(d=len(lower), seed=options.seed).random(options.population)
     pop = lower + u * (upper - lower)
     if x0 is not None:

@@ -68,9 +68,11 @@ class SearchOptions:
 
     @property
     def name(self) -> str:
+        """The registered name of its strategy (e.g. ``"de"``)."""
         return self.phase()[0].name
 
     def check(self) -> None:
+        """Raise ValueError naming the first setting out of range, the strategy's own settings first."""
         _, settings = self.phase()
         settings.check()
         if self.polish < 1 or self.rounds < 1:
@@ -87,6 +89,7 @@ class SearchOptions:
             raise ValueError(f"refine {self.refine}: a TolFun > 0, or None")
 
     def budget(self, n: int) -> int:
+        """MaxFunEvals of each polish for ``n`` design variables: ``polish_fev``, default 40·n."""
         return self.polish_fev if self.polish_fev is not None else 40 * n
 
 

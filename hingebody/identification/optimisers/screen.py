@@ -19,6 +19,7 @@ class ScreenOptions:
     points: int = field(default=64, metadata={"range": (1, 100_000)})
 
     def check(self) -> None:
+        """Raise ValueError when ``points`` is below 1."""
         if self.points < 1:
             raise ValueError(f"points {self.points}: at least 1")
 

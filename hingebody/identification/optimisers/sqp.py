@@ -96,6 +96,7 @@ class Options:
                 raise InputError(e.message, key=f"options.{name}") from None
 
     def budget(self, n: int) -> int:
+        """MaxFunEvals for ``n`` design variables: ``max_fev``, default 100·n."""
         return self.max_fev if self.max_fev is not None else 100 * n
 
     def with_names(self, options: Mapping[str, object]) -> Options:
@@ -122,6 +123,30 @@ OPTION_NAMES = {"TolFun": "tol_fun", "TolX": "tol_x", "TolCon": "tol_con", "MaxI
 
 @dataclass
 class StartResult:
+    """One SQP run (:func:`solve`) from one start.
+
+    Attributes
+    ----------
+    label : str
+        The start's name (``"x0"``, or a candidate's label).
+    x0, x : ndarray
+        Where it started and where it ended.
+    fun, fun0 : float
+        F at ``x`` and at the start (its first iterate).
+    maxcv : float
+        The largest constraint violation at ``x``.
+    nit : int
+        Iterations, the start not counted.
+    nfev : int
+        Distinct points it asked for (finite-difference neighbours included, cached ones too).
+    success : bool
+        Converged, within TolCon, and the run at ``x`` did not fail.
+    message : str
+        Why it ended.
+    iterations : list of dict
+        The rows that ``on_iteration`` got, one per iterate.
+    """
+
     label: str
     x0: np.ndarray
     x: np.ndarray
@@ -173,6 +198,7 @@ class Model:
                 self.parts.append((v0, np.array([_column(m, i, n, steps, central) for i in range(n)])))
 
     def f(self, d: np.ndarray) -> tuple[float, np.ndarray]:
+        """The model's rounded F at x + d (the linearised residuals through :func:`.base.rounded`) and its gradient."""
         s, ds = rounded(self.r + self.J @ d, self.eps)
         return self.factor * s, self.factor * (self.J.T @ ds)
 
@@ -220,9 +246,11 @@ class QuasiNewton:
             self.B = _damped_bfgs(previous.B, self.x - previous.x, self.grad - previous.grad)
 
     def f(self, d: np.ndarray) -> tuple[float, np.ndarray]:
+        """The quadratic model of the merit at x + d, f₀ + ∇f·d + ½ dᵀBd, and its gradient."""
         return self.f0 + float(self.grad @ d + 0.5 * d @ self.B @ d), self.grad + self.B @ d
 
     def g(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The linearised scaled constraints at x + d (g ≥ 0 when met) and their Jacobian."""
         return self.g0 + self.gjac @ d + self.shift, self.gjac
 
 

@@ -59,6 +59,7 @@ def register(name: str, options: type) -> Callable:
 
 
 def names() -> tuple[str, ...]:
+    """The names of the registered strategies, in the order they were registered."""
     return tuple(REGISTRY)
 
 

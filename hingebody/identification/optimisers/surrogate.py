@@ -38,6 +38,7 @@ class SurrogateOptions:
     points: int = field(default=160, metadata={"range": (1, 100_000)})
 
     def check(self) -> None:
+        """Raise ValueError when ``points`` is below 1."""
         if self.points < 1:
             raise ValueError(f"points {self.points}: at least 1")
 
