@@ -46,6 +46,7 @@ class SelectOptions:
     fit_fev: int | None = None  # simulations of one round's fit (default 30 per variable)
 
     def check(self) -> None:
+        """Raise InputError for an unknown or empty ``kinds``, or a budget, gain, distinct or probe out of range."""
         bad = [k for k in self.kinds if k not in KINDS]
         if bad or not self.kinds:
             raise InputError(f"select.kinds: {bad or 'none'}; allowed: {', '.join(KINDS)}", key="select.kinds")
@@ -81,6 +82,7 @@ class Subspace:
     base: np.ndarray
 
     def embed(self, p) -> np.ndarray:
+        """The full point: ``base`` with the kept variables set to ``p``."""
         x = self.base.copy()
         x[self.keep] = p
         return x

@@ -61,6 +61,7 @@ def renamed(new: str) -> Check:
 
 
 def flag(v: object) -> bool:
+    """A boolean, ``true`` or ``false`` (no 0, 1 or strings)."""
     if not isinstance(v, bool):
         raise Bad(f"{_show(v)} is not true or false; allowed: true, false")
     return v
@@ -93,6 +94,7 @@ def file_name(v: object) -> str:
 
 
 def choice(*options: object) -> Check:
+    """A check accepting exactly one of ``options`` (same type and value: ``1`` is not ``1.0`` nor ``True``)."""
     allowed = ", ".join(map(_show, options))
 
     def check(v: object) -> object:

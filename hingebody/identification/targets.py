@@ -64,6 +64,7 @@ class Constraint:
 
     @property
     def name(self) -> str:
+        """The measure it bounds, ``"KIND: ACCELEROMETER"`` (a key of the run's measures)."""
         return f"{self.kind}: {self.accelerometer}"
 
 

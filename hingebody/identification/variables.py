@@ -139,8 +139,10 @@ def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float]
 
 
 def inner(variables: list[Variable], values) -> np.ndarray:
+    """The optimiser's numbers of user ``values``, one per variable (:meth:`Variable.inner`)."""
     return np.array([v.inner(float(u)) for v, u in zip(variables, values)])
 
 
 def outer(variables: list[Variable], x) -> list[float]:
+    """The user's values [factor, m or rad] of the optimiser's ``x``, one per variable (:meth:`Variable.outer`)."""
     return [v.outer(float(u)) for v, u in zip(variables, x)]
