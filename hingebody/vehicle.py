@@ -100,7 +100,7 @@ class Joint:
 
     @property
     def dofs(self) -> tuple[str, ...]:
-        """Its free DOFs in the joint frame: ``"ux"`` (along e1), ``"rx"`` (about e1), ``"ry"``, ``"rz"``."""
+        """Its free DOFs in the joint frame: ``"ux"`` along e1, ``"rx"`` about e1, ``"ry"``/``"rz"`` about e2/e3."""
         return {"revolute": ("rx",), "torsion": ("rx",), "prismatic": ("ux",), "spring": ("ux",),
                 "universal": ("ry", "rz"), "rigid": ()}[self.kind]
 

@@ -81,7 +81,7 @@ class Cases:
 
     def describe(self) -> dict:
         """The cases for ``problem.json``: each problem's description with its weight W_c and normaliser
-        N_c, and the source files."""
+        N_c, and where it came from (``source``: the vehicle's and the spec's paths)."""
         return {"cases": {n: {**p.describe(), "weight": self.weights[n], "normaliser N": self.norms[n]}
                           for n, p in self.problems.items()}, **{k: str(v) for k, v in self.source.items()}}
 

@@ -178,8 +178,8 @@ class Iterations:
                               "simulations", "elapsed [s]", "trust radius", "status"])
 
     def append(self, start: str, row: dict) -> None:
-        """Write one iteration of start ``start``: ``row`` holds iteration, x (the optimiser's), f, max
-        violation, simulations, elapsed [s] and, optionally, trust radius and status; flushed to disk."""
+        """Write one iteration of start ``start``: ``row`` holds iteration, x (the optimiser's, written in the
+        user's units), f, max violation, simulations, elapsed [s] and, optionally, trust radius and status."""
         _write_line(self.fh, [start, row["iteration"], *(_num(v) for v in self.convert(row["x"])), _num(row["f"]),
                               _num(row["max violation"]), row["simulations"], f"{row['elapsed [s]']:.2f}",
                               f"{row['trust radius']:.4g}" if "trust radius" in row else "", row.get("status", "")])
