@@ -335,7 +335,8 @@ class Vehicle:
     description : str
         Its TOML's description.
     meta : dict
-        ``[vehicle.meta]``: notes such as ``test_mass`` and, for an identified car, ``identified``.
+        ``[vehicle.meta]``: notes such as ``test_mass`` [kg], ``rear_body`` and, for an identified car,
+        ``identified``.
 
     Examples
     --------
