@@ -30,3 +30,22 @@ def test_every_public_function_has_a_numpydoc_parameters_or_returns_section():
                and not any(s in (getattr(hb, n).__doc__ or "") for s in ("Parameters\n", "Returns\n"))]
     assert not missing, f"public functions without numpydoc sections: {', '.join(missing)}"
 
+
+
+def test_every_public_name_of_the_package_has_a_docstring():
+    """Every class, function, method and property whose name has no leading underscore, in the modules
+    whose name has none, says what it is."""
+    import ast
+    missing = []
+
+    def walk(body, prefix, path):
+        for n in body:
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and not n.name.startswith("_"):
+                if not ast.get_docstring(n):
+                    missing.append(f"{path.relative_to(ROOT)}: {prefix}{n.name}")
+                if isinstance(n, ast.ClassDef):
+                    walk(n.body, f"{prefix}{n.name}.", path)
+    for path in sorted((ROOT / "hingebody").rglob("*.py")):
+        if path.name == "__init__.py" or not path.name.startswith("_"):
+            walk(ast.parse(path.read_text()).body, "", path)
+    assert not missing, "public names without a docstring: " + ", ".join(missing)

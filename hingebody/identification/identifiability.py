@@ -25,6 +25,24 @@ FLAG_CONDITION = 1e-3
 
 
 def identifiability(problem: Problem, evaluator: Evaluator, x: np.ndarray) -> dict:
+    """Singular values, Gauss–Newton standard errors and undeterminable groups at the optimum ``x``.
+
+    Parameters
+    ----------
+    problem : Problem
+    evaluator : Evaluator
+        Runs the n + 1 forward-difference points of the Jacobian (on the problem's executor).
+    x : ndarray
+        The optimum, in the optimiser's units.
+
+    Returns
+    -------
+    dict
+        Per quantity (acceleration, velocity, displacement): ``singular values``, ``condition
+        number``, ``residual rms``, ``standard error`` {name: σ in the user's units} and ``weakest
+        direction``; ``undeterminable groups`` (from the velocity residuals); or ``error`` when a
+        Jacobian run failed.
+    """
     d = fd_steps(problem.steps, problem.lower, problem.upper, x)
     evs, res = evaluator.residual_traces(fd_points(x, d))
     failed = [ev.status for ev, r in zip(evs, res) if ev.failed or r is None]

@@ -88,6 +88,7 @@ class Progress:
         self.t0 = self.last = time.perf_counter()
 
     def iteration(self, label: str, row: dict) -> None:
+        """An optimiser's iteration ``row`` (iteration, f, max violation) of start or stage ``label``."""
         phase = label != self.state["start"]  # a start, a polish, a round of the selection, the phase
         self.state.update(start=label, it=row["iteration"], f=row["f"], maxcv=row["max violation"])
         if row["max violation"] <= 1e-6:
@@ -95,6 +96,7 @@ class Progress:
         self._show(force=phase)
 
     def simulation(self, ev) -> None:
+        """One more finished simulation ``ev``."""
         self.sims += 1
         self._show()
 
@@ -114,6 +116,7 @@ class Progress:
                   f"{s['best']:.5g}, {elapsed / 60:.1f} min{left}", file=sys.stderr, flush=True)
 
     def close(self) -> None:
+        """End the bar (a terminal's)."""
         if self.bar is not None:
             self.bar.close()
 
@@ -483,6 +486,7 @@ def _verdict(method: str, best: StartResult, others: list[StartResult], level: f
 
 
 def history_lookup(ev: Evaluator, x) -> Evaluation:
+    """The evaluation of point ``x`` that ``ev`` has run or replayed."""
     return ev.cache[Evaluator.key(x)]
 
 
