@@ -65,6 +65,13 @@ class Trace:
     valid_until: float | None = None
     description: str = ""
 
+    @property
+    def cfc(self) -> int | None:
+        """The class of :attr:`filter_class` as a number (``"CFC60"`` is 60), None when unfiltered or
+        of no CFC class."""
+        m = re.fullmatch(r"CFC(\d+)", self.filter_class or "")
+        return int(m.group(1)) if m else None
+
     def __post_init__(self) -> None:
         self.time = np.asarray(self.time, dtype=float)
         self.values = np.asarray(self.values, dtype=float)

@@ -89,6 +89,11 @@ def test_recovers_known_factors_from_the_raw_model(recovery):
     for key in ("x", "fun", "fun0", "success", "message", "nit", "nfev", "maxcv", "x0", "errors", "wall_time"):
         assert key in written
     assert written["x"] == res.x_dict and written["x0"] == res.x0_dict and "names" not in written  # scripts read it
+    se = res.identifiability["acceleration"]["standard error"]
+    for g, p in written["params"].items():  # lmfit's shape: the value, its start, bounds and standard error
+        assert (p["value"], p["init value"], p["min"], p["max"], p["stderr"]) == (res.x_dict[g], 1.0, 0.1, 2.0, se[g])
+    assert f"| frame | force | 1 | {res.x_dict['frame']:.5g} | 0.1 | 2 | {se['frame']:.3g} |" in \
+        (out / "tables.md").read_text()
     with open(out / "history.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == res.simulations["simulated"]

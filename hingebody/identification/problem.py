@@ -89,6 +89,12 @@ class Problem:
         return len(self.parameters)
 
     @property
+    def cfc(self) -> int:
+        """The SAE J211 class of the objective's accelerations, model and reference alike (60 unless
+        ``make_problem(filter=…)`` chose a lower one)."""
+        return next(iter(self.targets.values())).cfc
+
+    @property
     def steps(self) -> np.ndarray:
         """The relative FD step of every variable (in the optimiser's units)."""
         return self.parameters.steps
@@ -152,7 +158,7 @@ class Problem:
                                  "upper": c.upper} for c in self.constraints],
                 "fd step (relative)": self.fd_step, "noise (relative)": self.noise, "fd step from": self.fd_source,
                 **({"objective": d} if (d := self.criterion.describe()) else {}),
-                **({"filter": f"CFC{c}"} if (c := next(iter(self.targets.values())).cfc) != 60 else {}),
+                **({"filter": f"CFC{self.cfc}"} if self.cfc != 60 else {}),
                 **({"design factors": dict(self.design)} if self.design else {}),
                 **{k: str(v) for k, v in self.source.items()}}
 

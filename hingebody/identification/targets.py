@@ -93,7 +93,7 @@ def _filtered(tr: Trace, cfc: int) -> Trace:
     tr = tr.valid().to_si().in_model_frame()
     if tr.filter_class is None and not (cfc == 180 and _is_hingebody_run(tr) and tr.quantity != "acceleration"):
         tr = tr.filtered(cfc)
-    elif tr.filter_class is not None and cfc < int(str(tr.filter_class).removeprefix("CFC")):
+    elif tr.cfc is not None and cfc < tr.cfc:
         tr = tr.filtered(cfc)
     return tr
 
