@@ -113,14 +113,8 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
     >>> {target: r2["multi"]["R2"] for target, r2 in res.r2.items()}  # doctest: +SKIP
     """
     from .report import predictions, r2_table, variant_errors, write_calibration
-    expect(cal, Calibration, "cal")
-    check_arguments(workers=workers, out=out, resume=resume, progress=progress, report=report, polish=polish)
-    search = _search(strategy)
-    expect(options, Options, "options", none=True)
-    expect(executor, Executor, "executor", none=True)
-    options = options or Options(tol_fun=FINE_TOL_FUN)
-    if polish:
-        enough_for_a_gradient(options.budget(len(cal.groups)), len(cal.groups), "options.MaxFunEvals")
+    search, options = _settings(cal, strategy, polish, options, executor, workers=workers, out=out, resume=resume,
+                                progress=progress, report=report)
     t_start = time.perf_counter()
     entry, settings = search.phase()
     description = {**cal.describe(), "strategy": entry.name, entry.name: vars(settings), "polish": polish,
@@ -149,17 +143,35 @@ def calibrate(cal: Calibration, *, strategy: str | object = CALIBRATION_STRATEGY
                 h.close()
         measures = {k: e.measures for k, e in at.items()}
         pred = predictions(cal, problems, measures)
-        simulations = {"simulated": sum(ev.simulations for ev in evaluators.values()),
-                       "replayed": sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values()),
-                       "multi": runs["multi"]["simulations"], "single": runs["single"]["simulations"]}
         res = _result(cal, problems[cal.single], runs, search, options, log,
                       errors=variant_errors(cal, problems, measures),
-                      predictions=pred, r2=r2_table(pred), simulations=simulations,
+                      predictions=pred, r2=r2_table(pred), simulations=_simulations(evaluators, runs),
                       wall_time=time.perf_counter() - t_start)
         res["provenance"] = provenance(_inputs(cal))
         if folder is not None:
             write_calibration(res, cal, problems, folder, details, figures=report)
         return res
+
+
+def _settings(cal: Calibration, strategy, polish: bool, options: Options | None, executor, **given
+              ) -> tuple[SearchOptions, Options]:
+    """:func:`calibrate`'s arguments checked: the strategy and the polish's options (default TolFun 1e-8)."""
+    expect(cal, Calibration, "cal")
+    check_arguments(**given, polish=polish)
+    search = _search(strategy)
+    expect(options, Options, "options", none=True)
+    expect(executor, Executor, "executor", none=True)
+    options = options or Options(tol_fun=FINE_TOL_FUN)
+    if polish:
+        enough_for_a_gradient(options.budget(len(cal.groups)), len(cal.groups), "options.MaxFunEvals")
+    return search, options
+
+
+def _simulations(evaluators: dict, runs: dict) -> dict[str, int]:
+    """What the calibration simulated and replayed, and what each set's optimiser asked for."""
+    return {"simulated": sum(ev.simulations for ev in evaluators.values()),
+            "replayed": sum(sum(e.replayed for e in ev.cache.values()) for ev in evaluators.values()),
+            "multi": runs["multi"]["simulations"], "single": runs["single"]["simulations"]}
 
 
 def _variants(cal: Calibration, folder: Path | None, ex, histories: dict, resume: bool,

@@ -322,39 +322,17 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
     --------
     >>> problem = make_problem(load_vehicle("vehicles/gcm"), read_run("out/ref"), scenario="ece_r33")  # doctest: +SKIP
     """
-    expect(vehicle, (Vehicle, str, Path), "vehicle")
-    expect(reference, (dict, str, Path, CrashResult), "reference")
-    paths = {}
-    if not isinstance(vehicle, Vehicle):  # a path, as the CLI takes it
-        from ..vehicle_reader import load_vehicle
-        paths["vehicle path"], vehicle = str(vehicle), load_vehicle(vehicle)
-    if isinstance(reference, CrashResult):
-        from ..readers import traces_from_result
-        reference = traces_from_result(reference)
-    elif not isinstance(reference, dict):
-        from ..readers import read_reference
-        paths["reference path"], reference = str(reference), read_reference(reference)
+    vehicle, reference, paths = _loaded(vehicle, reference)
     source = {**paths, **(source or {})}
     expect(scenario, (str, Scenario), "scenario", none=True)
-    expect(constraints, (list, tuple), "constraints", none=True)
-    for i, c in enumerate(constraints or []):
-        expect(c, Constraint, f"constraints[{i}]")
-        checked(c.lower, LIMIT, f"constraints[{i}].lower")
-        checked(c.upper, LIMIT, f"constraints[{i}].upper")
+    _check_constraints(constraints)
     given = {"groups": groups, "splits": splits, "mapping": mapping, "accelerometers": accelerometers,
              "weights": weights, "bounds": bounds, "velocity": velocity, "design": design, "variables": variables,
              "fd_steps": fd_steps, "filter": filter}
     args = validate({k: v for k, v in given.items() if v is not None}, PROBLEM)
     splits = args.get("splits") or {}
     vehicle = split_groups(vehicle, splits) if splits else vehicle
-    try:
-        sc = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
-    except KeyError as e:
-        raise InputError(e.args[0], key="scenario") from None
-    unknown_design = sorted(set(args.get("design") or {}) - set(vehicle.groups))
-    if unknown_design:
-        raise InputError(f"design factor(s) for {', '.join(unknown_design)}, which the vehicle has no group of; "
-                         f"groups: {', '.join(vehicle.groups)}", key="design")
+    sc = _scenario(vehicle, scenario, args.get("design") or {})
     variables, fd_steps = args.get("variables"), args.get("fd_steps")
     chosen = _groups(vehicle, args.get("groups"), splits, variables)
     kinds = make_variables(vehicle, chosen, dict(variables or {}))
@@ -376,6 +354,45 @@ def make_problem(vehicle: Vehicle | str | Path, reference: dict[str, Trace] | st
     return Problem(vehicle, sc, Parameters.of(kinds, lower, upper, steps), targets, w, cons, criterion, step, noise,
                    origin, splits, dict(source or {}), design=dict(args.get("design") or {}),
                    fd_kinds=dict(fd_steps or {}), barrier=_barrier_traces(reference))
+
+
+def _loaded(vehicle: Vehicle | str | Path, reference) -> tuple[Vehicle, dict[str, Trace], dict[str, str]]:
+    """The vehicle and the reference traces, read where they are paths (the paths kept for the report)."""
+    expect(vehicle, (Vehicle, str, Path), "vehicle")
+    expect(reference, (dict, str, Path, CrashResult), "reference")
+    paths = {}
+    if not isinstance(vehicle, Vehicle):  # a path, as the CLI takes it
+        from ..vehicle_reader import load_vehicle
+        paths["vehicle path"], vehicle = str(vehicle), load_vehicle(vehicle)
+    if isinstance(reference, CrashResult):
+        from ..readers import traces_from_result
+        reference = traces_from_result(reference)
+    elif not isinstance(reference, dict):
+        from ..readers import read_reference
+        paths["reference path"], reference = str(reference), read_reference(reference)
+    return vehicle, reference, paths
+
+
+def _check_constraints(constraints) -> None:
+    """Further constraints as given: Constraint objects with finite, plausible bounds."""
+    expect(constraints, (list, tuple), "constraints", none=True)
+    for i, c in enumerate(constraints or []):
+        expect(c, Constraint, f"constraints[{i}]")
+        checked(c.lower, LIMIT, f"constraints[{i}].lower")
+        checked(c.upper, LIMIT, f"constraints[{i}].upper")
+
+
+def _scenario(vehicle: Vehicle, scenario: str | Scenario | None, design: dict[str, float]) -> Scenario:
+    """The crash the problem runs, and its design factors checked against the vehicle's groups."""
+    try:
+        sc = scenario if isinstance(scenario, Scenario) else vehicle.scenario(scenario)
+    except KeyError as e:
+        raise InputError(e.args[0], key="scenario") from None
+    unknown_design = sorted(set(design) - set(vehicle.groups))
+    if unknown_design:
+        raise InputError(f"design factor(s) for {', '.join(unknown_design)}, which the vehicle has no group of; "
+                         f"groups: {', '.join(vehicle.groups)}", key="design")
+    return sc
 
 
 def _barrier_traces(reference: dict[str, Trace]) -> dict[str, Trace]:
@@ -465,6 +482,17 @@ def _constraints(cons: list[Constraint], targets: dict[str, Target]) -> list[Con
 def _bounds(vehicle: Vehicle, variables: list[Variable], bounds) -> tuple[list[float], list[float]]:
     """Per variable, in the user's units: the given (lower, upper) of every factor, or per
     label, else the kind's default (:func:`.variables.default_bounds`); checked for valid laws."""
+    given = _given_bounds(variables, bounds)
+    stretch = {v.group: given.get(v.label, DEFAULT_BOUNDS["stretch"])[0] for v in variables if v.kind == "stretch"}
+    lo, hi = zip(*[given.get(v.label) or default_bounds(vehicle, v, stretch.get(v.group, 1.0)) for v in variables])
+    for v, a, b in zip(variables, lo, hi):
+        _check_bound(v, a, b)
+    check_bounds(vehicle, variables, list(lo), list(hi))
+    return list(lo), list(hi)
+
+
+def _given_bounds(variables: list[Variable], bounds) -> dict[str, tuple[float, ...]]:
+    """{label: (lower, upper)} as given: per label, or one pair for every force factor."""
     labels = [v.label for v in variables]
     given: dict = {}
     if isinstance(bounds, dict):
@@ -475,21 +503,21 @@ def _bounds(vehicle: Vehicle, variables: list[Variable], bounds) -> tuple[list[f
             given[g] = tuple(map(float, b))
     elif bounds is not None:
         given = {v.label: tuple(map(float, bounds)) for v in variables if v.kind == "force"}
-    stretch = {v.group: given.get(v.label, DEFAULT_BOUNDS["stretch"])[0] for v in variables if v.kind == "stretch"}
-    lo, hi = zip(*[given.get(v.label) or default_bounds(vehicle, v, stretch.get(v.group, 1.0)) for v in variables])
-    for v, a, b in zip(variables, lo, hi):
-        positive = v.kind != "onset"
-        if not (np.isfinite(a) and np.isfinite(b) and b > a and (a > 0 or not positive)):
-            raise InputError(f"bounds of {v.label} must satisfy {'0 < ' if positive else ''}lower < upper, "
-                             f"got {a:g} .. {b:g}", key="bounds")
-        if v.kind == "onset" and not -0.5 * ONSET_UNIT <= a < b <= ONSET_UNIT:
-            raise InputError(f"bounds of {v.label}: {a:g} .. {b:g} m (or rad); allowed: within "
-                             f"{-0.5 * ONSET_UNIT:g} .. {ONSET_UNIT:g}", key="bounds")
-        low, high, allowed = RANGES["scale"]  # what a run takes of a force, stretch or unloading factor
-        if v.kind != "onset" and not low <= a < b <= high:
-            raise InputError(f"bounds of {v.label}: {a:g} .. {b:g}; allowed: within {allowed}", key="bounds")
-    check_bounds(vehicle, variables, list(lo), list(hi))
-    return list(lo), list(hi)
+    return given
+
+
+def _check_bound(v: Variable, a: float, b: float) -> None:
+    """``a .. b`` of variable ``v``: ordered, positive for a factor, within what a run takes."""
+    positive = v.kind != "onset"
+    if not (np.isfinite(a) and np.isfinite(b) and b > a and (a > 0 or not positive)):
+        raise InputError(f"bounds of {v.label} must satisfy {'0 < ' if positive else ''}lower < upper, "
+                         f"got {a:g} .. {b:g}", key="bounds")
+    if v.kind == "onset" and not -0.5 * ONSET_UNIT <= a < b <= ONSET_UNIT:
+        raise InputError(f"bounds of {v.label}: {a:g} .. {b:g} m (or rad); allowed: within "
+                         f"{-0.5 * ONSET_UNIT:g} .. {ONSET_UNIT:g}", key="bounds")
+    low, high, allowed = RANGES["scale"]  # what a run takes of a force, stretch or unloading factor
+    if v.kind != "onset" and not low <= a < b <= high:
+        raise InputError(f"bounds of {v.label}: {a:g} .. {b:g}; allowed: within {allowed}", key="bounds")
 
 
 def _velocity_constraints(velocity, accelerometers: list[str]) -> list[Constraint]:

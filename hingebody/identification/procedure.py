@@ -230,8 +230,43 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     >>> res.x, res.names, res.x_dict["frame"], res.fun0, res.fun  # doctest: +SKIP
     """
     expect(problem, Problem, "problem")
-    check_arguments(x0=x0, designs=designs, starts=starts, seed=seed, workers=workers, out=out, resume=resume,
-                    progress=progress, report=report)
+    options, search, coarse = _settings(problem, method, search, options, executor, select, x0=x0, designs=designs,
+                                        starts=starts, seed=seed, workers=workers, out=out, resume=resume,
+                                        progress=progress, report=report)
+    t_start = time.perf_counter()
+    points = starts_for(problem, x0, designs, starts, seed)
+    description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {}) | (
+        {"select": vars(select) | {"kinds": list(select.kinds)}} if select else {})
+    with work_folder(out, marker=HISTORY, resume=resume) if out is not None else nullcontext() as folder:
+        chosen = None
+        if select is not None:
+            chosen = _select(problem, folder, resume, options, select, workers, scheduler, executor, progress)
+            full, problem = problem, chosen["problem"]
+            points = [("selection", chosen["x"])]
+        run = _Run(problem, method, points, options, search, coarse)
+        run.solve(folder, description, resume, progress, (workers, scheduler, executor), report, chosen is not None)
+        res = _result(problem, run, method, options, t_start)
+        if run.phase is not None:
+            res["global"] = run.phase
+        res["provenance"] = provenance(inputs(problem))
+        if chosen is not None:
+            res["selection"] = {"candidates": list(full.groups), "kept": list(problem.groups),
+                                "rounds": chosen["rounds"], "simulations": chosen["simulations"]}
+        if run.details and all("result" in d for d in run.details):
+            res["ratings"] = {"initial": ratings(problem, run.details[0]["result"]),
+                              "identified": ratings(problem, run.details[1]["result"])}
+            res["attainable"] = attainable(problem, run.details[1]["result"], res["ratings"]["identified"])
+        if folder is not None:
+            from .report import write_report
+            write_report(res, problem, folder, run.details, figures=report)  # then the folder takes its place
+        return res
+
+
+def _settings(problem: Problem, method: str, search: SearchOptions | None, options, executor, select, **given
+              ) -> tuple[Options, SearchOptions, Problem | None]:
+    """:func:`identify`'s arguments checked, in the order a user meets them: the options, the search and,
+    for a global run, its coarse problem (refused before anything runs)."""
+    check_arguments(**given)
     expect(options, (Options, Mapping), "options", none=True)
     if isinstance(options, Mapping):  # {TolFun: …} or scipy's {ftol: …, maxiter: …}
         options = default_options(problem).with_names(validate(dict(options), OPTIONS, section="options"))
@@ -247,74 +282,66 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
         search.check()
         enough_for_a_gradient(search.budget(problem.n), problem.n, "search.MaxFunEvals")
         if search.coarse > 1:
-            coarse = coarsened(problem, search.coarse)  # refused before anything runs
-        if starts or designs:
+            coarse = coarsened(problem, search.coarse)
+        if given["starts"] or given["designs"]:
             raise InputError("starts and designs are further starts of the local method; the global one explores "
                              "the bounds itself ([search] points, polish): give one or the other", key="starts")
-    t_start = time.perf_counter()
     if select is not None:
         select.check()
-        if x0 is not None or designs or starts:
+        if given["x0"] is not None or given["designs"] or given["starts"]:
             raise InputError("a selection of the variables starts from the raw model; allowed: no x0, designs or "
                              "starts with it (--global explores the kept variables' bounds from where it ends)",
                              key="variables")
-    points = starts_for(problem, x0, designs, starts, seed)
-    description = problem.describe() | ({"search": _search_summary(search)} if method == "global" else {}) | (
-        {"select": vars(select) | {"kinds": list(select.kinds)}} if select else {})
-    with work_folder(out, marker=HISTORY, resume=resume) if out is not None else nullcontext() as folder:
-        phase, chosen = None, None
-        if select is not None:
-            chosen = _select(problem, folder, resume, options, select, workers, scheduler, executor, progress)
-            full, problem = problem, chosen["problem"]
-            points = [("selection", chosen["x"])]
-        planned = options.budget(problem.n) * len(points) + 1 if method == "local" else None
+    return options, search, coarse
+
+
+class _Run:
+    """One identification's simulations: the raw model, the starts or the global method, the basins, the
+    identifiability at the best point and, for the report, the initial and best runs."""
+
+    def __init__(self, problem: Problem, method: str, points: list[tuple[str, np.ndarray]], options: Options,
+                 search: SearchOptions, coarse: Problem | None) -> None:
+        self.problem, self.method, self.points, self.options, self.search, self.coarse = \
+            problem, method, points, options, search, coarse
+        self.phase: dict | None = None
+        self.details: list[dict] | None = None
+
+    def solve(self, folder: Path | None, description: dict, resume: bool, progress: bool, where: tuple,
+              report: bool, selected: bool) -> None:
+        """Run it in ``folder`` (the history as it happens) on ``where`` (workers, scheduler, executor)."""
+        problem, options, points = self.problem, self.options, self.points
+        planned = options.budget(problem.n) * len(points) + 1 if self.method == "local" else None
         with checkpointed(problem, folder, description, resume, progress, planned) as (history, on_iteration, bar):
-            with executor_for(workers, scheduler, executor) as ex:
-                ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
-                raw = raw_model(ev, problem.n)
-                constraints = resolve(problem.constraints, raw.measures)
-                fun = ProblemFunction(problem, constraints, ev)
+            with executor_for(*where) as ex:
+                ev = self.ev = Evaluator(problem, ex, history, max_fev=10 ** 9, on_simulation=bar.simulation)
+                self.raw = raw_model(ev, problem.n)
+                self.constraints = resolve(problem.constraints, self.raw.measures)
+                fun = ProblemFunction(problem, self.constraints, ev)
 
                 def recorded(label: str, row: dict) -> None:
                     on_iteration(label, row | {"simulations": len(ev.used)})
-                level, first = explained(problem), points[0][1]
-                if method == "global":
-                    with phase_model(coarse, folder, resume, ev) as phase_fun:
-                        phase, results, candidates = _global(problem, fun, ev, first, search, options, recorded,
-                                                             level, phase_fun)
+                self.level, first = explained(problem), points[0][1]
+                if self.method == "global":
+                    with phase_model(self.coarse, folder, resume, ev) as phase_fun:
+                        self.phase, self.results, self.candidates = _global(
+                            problem, fun, ev, first, self.search, options, recorded, self.level, phase_fun)
                 else:
-                    results, candidates = _local(problem, fun, ev, points, constraints, options, recorded), len(points)
-                found = basins(results, problem.lower, problem.upper, search.distance, options.tol_con)
-                best = found[0]
+                    self.results = _local(problem, fun, ev, points, self.constraints, options, recorded)
+                    self.candidates = len(points)
+                self.found = basins(self.results, problem.lower, problem.upper, self.search.distance,
+                                    options.tol_con)
+                self.best = best = self.found[0]
                 # the global phase started from the user's x0, a selection from the raw model
-                initial = np.ones(problem.n) if chosen else best.x0 if method == "local" else first
-                nfev = len(ev.used)
+                self.initial = np.ones(problem.n) if selected else best.x0 if self.method == "local" else first
+                self.nfev = len(ev.used)
                 ev.max_fev = 10 ** 9  # the Jacobian at the optimum is not the optimiser's budget
-                ident = identifiability(problem, ev, best.x)
-                details = ev.detail([initial, best.x], "result") if report and folder else None
+                self.ident = identifiability(problem, ev, best.x)
+                self.details = ev.detail([self.initial, best.x], "result") if report and folder else None
                 replayed = sum(e.replayed for e in ev.cache.values() if Evaluator.key(e.x) in ev.used)
-                simulated = ev.simulations
-        counts = {"optimiser": nfev, "total (with the identifiability Jacobian)": len(ev.used),
-                  "simulated": simulated, "replayed": replayed}
-        if phase and "coarse simulations" in phase:
-            counts["phase at the coarse step"] = phase["coarse simulations"]
-        res = _result(problem, ev, method, best, found, results, initial, raw, constraints, options, level, ident,
-                      verdict=_verdict(method, best, found[1:], level, len(results), candidates), nfev=nfev,
-                      simulations=counts, t_start=t_start)
-        if phase is not None:
-            res["global"] = phase
-        res["provenance"] = provenance(inputs(problem))
-        if chosen is not None:
-            res["selection"] = {"candidates": list(full.groups), "kept": list(problem.groups),
-                                "rounds": chosen["rounds"], "simulations": chosen["simulations"]}
-        if details and all("result" in d for d in details):
-            res["ratings"] = {"initial": ratings(problem, details[0]["result"]),
-                              "identified": ratings(problem, details[1]["result"])}
-            res["attainable"] = attainable(problem, details[1]["result"], res["ratings"]["identified"])
-        if folder is not None:
-            from .report import write_report
-            write_report(res, problem, folder, details, figures=report)  # then the folder takes its place
-        return res
+                self.simulations = {"optimiser": self.nfev, "total (with the identifiability Jacobian)": len(ev.used),
+                                    "simulated": ev.simulations, "replayed": replayed}
+        if self.phase and "coarse simulations" in self.phase:
+            self.simulations["phase at the coarse step"] = self.phase["coarse simulations"]
 
 
 def inputs(problem: Problem) -> dict[str, object]:
@@ -362,26 +389,26 @@ def _local(problem: Problem, fun: ProblemFunction, ev: Evaluator, points: list[t
     return results
 
 
-def _result(problem: Problem, ev: Evaluator, method: str, best: StartResult, found: list[StartResult],
-            results: list[StartResult], initial: np.ndarray, raw, constraints: list, options: Options,
-            level: float | None, ident: dict, *, verdict: tuple[bool, str], nfev: int, simulations: dict,
-            t_start: float) -> NamedResult:
+def _result(problem: Problem, run: _Run, method: str, options: Options, t_start: float) -> NamedResult:
+    """The identification's result of its finished ``run``."""
+    ev, best, initial, raw, ident = run.ev, run.best, run.initial, run.raw, run.ident
+    verdict = _verdict(method, best, run.found[1:], run.level, len(run.results), run.candidates)
     x_ev, x0_ev = history_lookup(ev, best.x), history_lookup(ev, initial)
     se = ident["acceleration"]["standard error"] if "acceleration" in ident else None
     return NamedResult.fitted(
         problem.parameters.fitted(best.x, initial, se), fun=best.fun, fun0=objective(problem, x0_ev.measures),
-        success=verdict[0], message=verdict[1], nit=best.nit, nfev=nfev, maxcv=best.maxcv,
-        start=best.label, method=method, fun_explained=level,
-        basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in found],
+        success=verdict[0], message=verdict[1], nit=best.nit, nfev=run.nfev, maxcv=best.maxcv,
+        start=best.label, method=method, fun_explained=run.level,
+        basins=[{"start": r.label, "x": problem.scales(r.x), "fun": r.fun, "maxcv": r.maxcv} for r in run.found],
         errors={"initial": error_table(problem, x0_ev.measures), "optimal": error_table(problem, x_ev.measures)},
         raw={"fun": objective(problem, raw.measures), "errors": error_table(problem, raw.measures)},
         constraints=[{"name": c.name, "lower": c.lower, "upper": c.upper,
-                      "value": x_ev.measures[c.name]} for c in constraints],
-        starts=[_start_summary(problem, r, ev) for r in results],
+                      "value": x_ev.measures[c.name]} for c in run.constraints],
+        starts=[_start_summary(problem, r, ev) for r in run.results],
         iterations=[{**row, "x": problem.scales(row["x"])} for row in best.iterations],
         identifiability=ident, fd_step=problem.fd_step, noise=problem.noise, fd_source=problem.fd_source,
         subproblem=options.method, options=vars(options) | {"max_fev": options.budget(problem.n)},
-        simulations=simulations, wall_time=time.perf_counter() - t_start, problem=problem.describe())
+        simulations=run.simulations, wall_time=time.perf_counter() - t_start, problem=problem.describe())
 
 
 def _search_summary(search: SearchOptions) -> dict:

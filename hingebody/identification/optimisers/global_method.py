@@ -190,15 +190,8 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
         phase = explore(recording, lower, upper, bounds, search, start,
                         on_iteration and (lambda row: on_iteration(search.name, row)), r)
         phase["candidates"] = candidates
-        done = sorted(seen.values(), key=lambda p: (*rank(p.f, max_violation(bounds, p.values), options.tol_con),
-                                                    key(p.x)))
         tried = [x for x, _ in candidates] + [row["x"] for res in results for row in res.iterations]  # every path
-        chosen: list = []
-        for p in done:
-            if all(np.max(np.abs(p.x - t) / span) >= search.distance for t in tried + [c.x for c in chosen]):
-                chosen.append(p)
-                if len(chosen) == search.polish:
-                    break
+        chosen = _apart(list(seen.values()), tried, span, bounds, search, options.tol_con)
         candidates += [(p.x, p.f) for p in chosen]
         for p in chosen:
             if polish(p.x, f"basin {len(results)}"):
@@ -210,6 +203,20 @@ def minimize(fun, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, fd_step:
         if polish(best.x0, f"{best.label}, continued", early=None):
             return refined()
     return phase, results
+
+
+def _apart(seen: list, tried: list[np.ndarray], span: np.ndarray, bounds: list, search: SearchOptions,
+           tol_con: float) -> list:
+    """The best ``search.polish`` of the points ``seen`` (by rank) that lie ``search.distance`` of the
+    bound range apart from every path ``tried`` and from each other."""
+    done = sorted(seen, key=lambda p: (*rank(p.f, max_violation(bounds, p.values), tol_con), key(p.x)))
+    chosen: list = []
+    for p in done:
+        if all(np.max(np.abs(p.x - t) / span) >= search.distance for t in tried + [c.x for c in chosen]):
+            chosen.append(p)
+            if len(chosen) == search.polish:
+                break
+    return chosen
 
 
 def better(a: tuple[float, float], b: tuple[float, float], tol_con: float) -> bool:
