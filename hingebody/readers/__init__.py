@@ -57,36 +57,56 @@ def read_reference(path: str | Path, *, strict: bool = False) -> dict[str, Trace
     """
     p = Path(path)
     if p.is_file():
-        suffix = p.suffix.lower()
-        if suffix == ".csv":
-            return read_csv(p)
-        if suffix == ".ev5":
-            return read_ev5(p, strict=strict)
-        if suffix in (".mme", ".chn"):
-            return read_isomme(p, strict=strict)
-        if suffix[1:].isdigit():  # one channel file of a test
-            return _one_channel(p, strict)
-        if zipfile.is_zipfile(p):
-            try:
-                with zipfile.ZipFile(p) as z:
-                    names = [n.lower() for n in z.namelist()]
-            except (zipfile.BadZipFile, OSError, RuntimeError, EOFError, NotImplementedError) as e:
-                raise InputError(f"not a readable zip file: {e}", file=str(p)) from None
-            if any(n.endswith(".mme") for n in names):
-                return read_isomme(p, strict=strict)
-            if any(n.endswith(".ev5") for n in names):
-                return read_ev5(p, strict=strict)
+        traces = _read_file(p, strict)
     elif p.is_dir():
-        if test_folder(p, ".ev5") != p or any(f.suffix.lower() == ".ev5" for f in p.iterdir()):
-            return read_ev5(p, strict=strict)
-        if test_folder(p, ".mme") != p or any(f.suffix.lower() == ".mme" for f in p.iterdir()):
-            return read_isomme(p, strict=strict)
-        if (p / "traces.csv").is_file():
-            return read_run(p)
+        traces = _read_folder(p, strict)
     else:
         raise InputError("no such file or folder", file=str(p))
-    raise InputError("not a reference: expected a .csv file, an EV5 folder, .EV5 file or zip, an ISO-MME "
-                     "folder, .mme file or zip, or a folder written by 'hingebody simulate --out'", file=str(p))
+    if traces is None:
+        raise InputError("not a reference: expected a .csv file, an EV5 folder, .EV5 file or zip, an ISO-MME "
+                         "folder, .mme file or zip, or a folder written by 'hingebody simulate --out'", file=str(p))
+    return traces
+
+
+def _read_file(p: Path, strict: bool) -> dict[str, Trace] | None:
+    """The traces of a reference file, by its suffix or, for a zip, by what it holds; None if none fits."""
+    suffix = p.suffix.lower()
+    if suffix == ".csv":
+        return read_csv(p)
+    if suffix == ".ev5":
+        return read_ev5(p, strict=strict)
+    if suffix in (".mme", ".chn"):
+        return read_isomme(p, strict=strict)
+    if suffix[1:].isdigit():  # one channel file of a test
+        return _one_channel(p, strict)
+    if zipfile.is_zipfile(p):
+        return _read_zip(p, strict)
+    return None
+
+
+def _read_zip(p: Path, strict: bool) -> dict[str, Trace] | None:
+    """The traces of a zipped ISO-MME or EV5 test; None if the zip holds neither."""
+    try:
+        with zipfile.ZipFile(p) as z:
+            names = [n.lower() for n in z.namelist()]
+    except (zipfile.BadZipFile, OSError, RuntimeError, EOFError, NotImplementedError) as e:
+        raise InputError(f"not a readable zip file: {e}", file=str(p)) from None
+    if any(n.endswith(".mme") for n in names):
+        return read_isomme(p, strict=strict)
+    if any(n.endswith(".ev5") for n in names):
+        return read_ev5(p, strict=strict)
+    return None
+
+
+def _read_folder(p: Path, strict: bool) -> dict[str, Trace] | None:
+    """The traces of an EV5 or ISO-MME test folder or of a run folder; None if it is none of them."""
+    if test_folder(p, ".ev5") != p or any(f.suffix.lower() == ".ev5" for f in p.iterdir()):
+        return read_ev5(p, strict=strict)
+    if test_folder(p, ".mme") != p or any(f.suffix.lower() == ".mme" for f in p.iterdir()):
+        return read_isomme(p, strict=strict)
+    if (p / "traces.csv").is_file():
+        return read_run(p)
+    return None
 
 
 def _one_channel(p: Path, strict: bool) -> dict[str, Trace]:

@@ -46,15 +46,31 @@ def read_csv(path: str | Path) -> dict[str, Trace]:
     file = str(path)
     if not path.is_file():
         raise InputError("no such file", file=file)
-    provenance: dict[str, str] = {}
+    lines = io.StringIO(_text(path, file), newline="").readlines()
+    provenance, body = _provenance(lines)
+    first = len(lines) - len(body) + 1  # file row of the header
+    header, data = _table(body, file, first)
+    lower = [split_name(h)[0].lower() for h in header]
+    source = {"format": "csv", **provenance}
+    if lower[:4] == ["name", "time", "value", "unit"] and len(header) == 4:
+        return _read_long(file, header, data, first, source)
+    return _read_wide(file, header, data, first, source)
+
+
+def _text(path: Path, file: str) -> str:
+    """The file's text, decoded as UTF-8 (with or without a byte-order mark)."""
     try:
-        text = path.read_bytes().decode("utf-8-sig")
+        return path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as e:
         raise InputError(f"not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start}); save the file "
                          "as UTF-8", file=file) from None
     except OSError as e:
         raise InputError(f"cannot read: {e.strerror}", file=file) from None
-    lines = io.StringIO(text, newline="").readlines()
+
+
+def _provenance(lines: list[str]) -> tuple[dict[str, str], list[str]]:
+    """The ``# key: value`` pairs before the header, and the lines from the header on."""
+    provenance: dict[str, str] = {}
     body: list[str] = []
     for line in lines:
         if line.startswith("#") and not body:
@@ -63,7 +79,11 @@ def read_csv(path: str | Path) -> dict[str, Trace]:
                 provenance[key.strip()] = value.strip()
         elif line.strip() or body:
             body.append(line)
-    first = len(lines) - len(body) + 1  # file row of the header
+    return provenance, body
+
+
+def _table(body: list[str], file: str, first: int) -> tuple[list[str], list[list[str]]]:
+    """The header (stripped) and the data rows, blank rows at the end dropped; every row as wide as the header."""
     rows = list(csv.reader(body))
     if not rows:
         raise InputError("empty file: expected a header row", file=file)
@@ -78,10 +98,11 @@ def read_csv(path: str | Path) -> dict[str, Trace]:
             what = "truncated row" if len(r) < len(header) else "too many cells"
             raise InputError(f"{what}: {len(r)} cells but the header has {len(header)} columns",
                              file=file, row=first + 1 + i)
-    lower = [split_name(h)[0].lower() for h in header]
-    source = {"format": "csv", **provenance}
-    if lower[:4] == ["name", "time", "value", "unit"] and len(header) == 4:
-        return _read_long(file, header, data, first, source)
+    return header, data
+
+
+def _read_wide(file: str, header: list[str], data: list[list[str]], first: int, source: dict) -> dict[str, Trace]:
+    """Traces of the wide format: a time column, then one column per channel."""
     tname, tunit = split_name(header[0])
     if tname.lower() != "time":
         raise InputError(f"first column must be 'time [s]' (wide format) or the header 'name,time,value,unit' "
@@ -99,7 +120,7 @@ def read_csv(path: str | Path) -> dict[str, Trace]:
         if name in out:
             raise InputError("duplicate column", file=file, row=first, key=h)
         out[name] = make_trace(name, unit, t, cols[:, j], file=file, source={**source, "column": h},
-                          first_row=first + 1)
+                               first_row=first + 1)
     if not out:
         raise InputError("no channel columns after the time column", file=file, row=first)
     return out

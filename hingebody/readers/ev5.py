@@ -67,6 +67,7 @@ def ev5_channels(folder_or_ev5_file: str | Path) -> dict[str, dict]:
 
 
 def _records(files: Files, name: str) -> dict[str, dict]:
+    """INSTRUMENTATION records of the header ``name``, keyed by 3-digit channel number, with their test and vehicle."""
     header = files.where(name)
     section, records = None, {}
     test: dict = {}
@@ -81,28 +82,12 @@ def _records(files: Files, name: str) -> dict[str, dict]:
             continue
         cells = line.split("|")
         if section == "TEST" and not test:
-            test = {"title": cells[1] if len(cells) > 1 else "",
-                    "date": cells[3] if len(cells) > 3 else "",
-                    "impact speed [km/h]": cells[14] if len(cells) > 14 else ""}
+            test = _test_record(cells)
         if section == "VEHICLE" and cells[0].strip().isdigit():
-            speed = _float(cells[_VEHICLE_SPEED]) if len(cells) > _VEHICLE_SPEED else None
-            vehicles[int(cells[0])] = {
-                "speed [km/h]": speed if speed is not None and 0 <= speed <= _SPEED_MAX else None,
-                "test mass [kg]": _float(cells[_VEHICLE_MASS]) if len(cells) > _VEHICLE_MASS else None}
-        if section != "INSTRUMENTATION":
-            continue
-        if len(cells) < len(EV5_FIELDS):
-            raise InputError(f"INSTRUMENTATION record has {len(cells)} fields, expected {len(EV5_FIELDS)} "
-                             "(truncated file?)", file=header, row=row)
-        rec: dict[str, Any] = dict(zip(EV5_FIELDS, (c.strip() for c in cells[: len(EV5_FIELDS) - 1])))
-        rec["description"] = "|".join(cells[len(EV5_FIELDS) - 1:]).strip()
-        rec["row"] = row
-        try:
-            rec["channel number"] = int(rec["channel number"])
-        except ValueError:
-            raise InputError(f"channel number {rec['channel number']!r} is not a number",
-                             file=header, row=row, key="channel number") from None
-        records[f"{rec['channel number']:03d}"] = rec
+            vehicles[int(cells[0])] = _vehicle_record(cells)
+        if section == "INSTRUMENTATION":
+            rec = _instrumentation_record(cells, header, row)
+            records[f"{rec['channel number']:03d}"] = rec
     if not records:
         raise InputError("no INSTRUMENTATION records", file=header)
     for rec in records.values():
@@ -112,6 +97,36 @@ def _records(files: Files, name: str) -> dict[str, dict]:
         rec["vehicle"] = vehicles.get(vehicle, {}) if vehicle else {}
         rec["vehicles in test"] = len(vehicles)
     return records
+
+
+def _test_record(cells: list[str]) -> dict:
+    """Title, date and closing speed of the TEST record."""
+    return {"title": cells[1] if len(cells) > 1 else "",
+            "date": cells[3] if len(cells) > 3 else "",
+            "impact speed [km/h]": cells[14] if len(cells) > 14 else ""}
+
+
+def _vehicle_record(cells: list[str]) -> dict:
+    """Speed (None unless plausible) and test mass of a VEHICLE record."""
+    speed = _float(cells[_VEHICLE_SPEED]) if len(cells) > _VEHICLE_SPEED else None
+    return {"speed [km/h]": speed if speed is not None and 0 <= speed <= _SPEED_MAX else None,
+            "test mass [kg]": _float(cells[_VEHICLE_MASS]) if len(cells) > _VEHICLE_MASS else None}
+
+
+def _instrumentation_record(cells: list[str], header: str, row: int) -> dict[str, Any]:
+    """The fields of an INSTRUMENTATION record (:data:`EV5_FIELDS`), its row and its channel number as an int."""
+    if len(cells) < len(EV5_FIELDS):
+        raise InputError(f"INSTRUMENTATION record has {len(cells)} fields, expected {len(EV5_FIELDS)} "
+                         "(truncated file?)", file=header, row=row)
+    rec: dict[str, Any] = dict(zip(EV5_FIELDS, (c.strip() for c in cells[: len(EV5_FIELDS) - 1])))
+    rec["description"] = "|".join(cells[len(EV5_FIELDS) - 1:]).strip()
+    rec["row"] = row
+    try:
+        rec["channel number"] = int(rec["channel number"])
+    except ValueError:
+        raise InputError(f"channel number {rec['channel number']!r} is not a number",
+                         file=header, row=row, key="channel number") from None
+    return rec
 
 
 def read_ev5(folder_or_ev5_file: str | Path, channels: list[str] | None = None, *,
