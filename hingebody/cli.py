@@ -322,12 +322,28 @@ def _variables(items: list[str]) -> dict:
 
 
 def _identify(args) -> int:
+    """``hingebody identify``: the spec (or vehicle) with the flags over it, identified and reported."""
     from .files import check_out
     from .identification import identify
     from .identification.procedure import HISTORY
-    from .identification.spec_rules import IDENTIFY, validate
     from .identification.cases import MARKER as CASES, Cases
-    from .identification.spec_reader import is_spec, load_spec, problem_from_spec
+    from .identification.spec_reader import problem_from_spec
+    spec = _identify_spec(args, _identify_flags(args))
+    marker = CASES if spec.get("case") else HISTORY
+    check_out(spec["out"], marker=marker, key="out" if args.out is None else "--out")  # now, not after the run
+    problem, run, options = problem_from_spec(spec)
+    if isinstance(problem, Cases):
+        return _identify_cases(problem, run, options, args.resume)
+    print(f"finite-difference step {problem.fd_step:.3g} (relative; from {problem.fd_source}), "
+          f"{len(problem.groups)} variables: {', '.join(problem.groups)}")
+    res = identify(problem, options=options, resume=args.resume, progress=True, **run)
+    _print_identified(problem, res, run)
+    return 0 if res.success else 1
+
+
+def _identify_flags(args) -> dict:
+    """The spec keys the identify flags give, checked as the spec's keys are."""
+    from .identification.spec_rules import IDENTIFY, validate
     groups, split = _groups(args.groups) if args.groups is not None else (None, None)
     if args.method is not None:
         raise InputError("is now --subproblem (the SQP's subproblem solver: slsqp or trust-constr; local or global "
@@ -340,7 +356,12 @@ def _identify(args) -> int:
              "variables": _variables(args.variables) if args.variables else None, "filter": args.filter,
              "bounds": _bounds(args.bounds) if args.bounds else None,
              "options": {"MaxFunEvals": args.max_sims} if args.max_sims is not None else None}
-    flags = validate({k: v for k, v in flags.items() if v is not None}, IDENTIFY, flags=IDENTIFY_FLAGS)
+    return validate({k: v for k, v in flags.items() if v is not None}, IDENTIFY, flags=IDENTIFY_FLAGS)
+
+
+def _identify_spec(args, flags: dict) -> dict:
+    """The identification spec: the spec file's (or one naming the vehicle) with the ``flags`` over it."""
+    from .identification.spec_reader import is_spec, load_spec
     if is_spec(args.spec_or_vehicle):
         spec = load_spec(args.spec_or_vehicle)
     else:
@@ -353,14 +374,11 @@ def _identify(args) -> int:
     if args.global_search:
         spec["search"] = {**(spec.get("search") or {}), "global": True}
     spec.setdefault("out", Path("identify"))
-    marker = CASES if spec.get("case") else HISTORY
-    check_out(spec["out"], marker=marker, key="out" if args.out is None else "--out")  # now, not after the run
-    problem, run, options = problem_from_spec(spec)
-    if isinstance(problem, Cases):
-        return _identify_cases(problem, run, options, args.resume)
-    print(f"finite-difference step {problem.fd_step:.3g} (relative; from {problem.fd_source}), "
-          f"{len(problem.groups)} variables: {', '.join(problem.groups)}")
-    res = identify(problem, options=options, resume=args.resume, progress=True, **run)
+    return spec
+
+
+def _print_identified(problem, res, run: dict) -> None:
+    """The identification's outcome in a few lines: F, the factors, the chosen variables, other basins."""
     print(f"{problem.vehicle.name} / {problem.scenario.name}: {res.message}; F {res.fun0:.4g} -> {res.fun:.4g}, "
           f"max violation {res.maxcv:.2g}, {res.nit} iterations, {res.nfev} simulations, {res.wall_time:.1f} s")
     print("x = " + ", ".join(f"{g} {v:.4f}" for g, v in res.x_dict.items()))
@@ -372,7 +390,6 @@ def _identify(args) -> int:
         factors = ", ".join(f"{g} {v:.4f}" for g, v in b["x"].items())
         print(f"  other basin ({b['start']}): F {b['fun']:.4g}, x = {factors}")
     print(f"wrote {run['out']}: result.json, history.csv, iterations.csv, tables.md, best/, vehicle/, plots")
-    return 0 if res.success else 1
 
 
 def _identify_cases(cases, run: dict, options, resume: bool) -> int:

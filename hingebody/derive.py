@@ -15,11 +15,15 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from .errors import InputError
 from .vehicle_reader import load_vehicle
 from .vehicle import RANGES, Vehicle
 from .vehicle_writer import write_vehicle_folder
+
+if TYPE_CHECKING:
+    from tomlkit import TOMLDocument
 
 
 TEST_SPEED_MAX = 30.0  # [m/s]: a test header's speed above it (108 km/h) is a unit mistake
@@ -116,40 +120,16 @@ def derive(vehicle: str | Path, out: str | Path, *, mass: float | None = None, m
     import tomlkit
     v = load_vehicle(vehicle)
     tv = car_in_test(test) if test is not None else None
-    if mass is None and tv is not None:
-        if tv.mass is None:
-            raise InputError("the test's header gives no test vehicle mass; give --mass", file=tv.source)
-        mass = tv.mass
+    mass = _test_mass(mass, tv)
     car = at_mass(v, mass, mass_on) if mass is not None else v
     masses = [b.name for b, o in zip(car.bodies, v.bodies) if b.mass != o.mass]  # the ballasted bodies
-    if tv is not None and speed is None:
-        if tv.speed is None:
-            raise InputError("the test's header gives no impact speed; give --speed", file=tv.source)
-        if not 0 < tv.speed <= TEST_SPEED_MAX:  # ISO-MME: m/s by ISO/TS 13499, km/h by mistake
-            raise InputError(f"the test vehicle's speed reads as {tv.speed:g} m/s ({tv.speed * 3.6:.0f} km/h), "
-                             "no crash test's (km/h where m/s belong?); allowed: up to "
-                             f"{TEST_SPEED_MAX:g} m/s, or give --speed", file=tv.source, key="--test")
-        speed = tv.speed
+    speed = _test_speed(speed, tv)
     src = Path(v.source)
     doc = tomlkit.parse(src.read_text(encoding="utf-8"))
-    for entry in doc.get("body", []):
-        if entry.get("name") in masses:
-            b = car.body(entry["name"])
-            entry["mass"] = float(b.mass)
-            entry["cog"] = [float(c) for c in b.cog]
-            entry["inertia"] = [[float(x) for x in row] for row in b.inertia]
-            entry.pop("density", None)
+    _write_masses(doc, car, masses)
     scenarios = doc["scenario"]
     first = next(iter(scenarios))
-    if tv is not None and speed is not None:
-        new = tomlkit.table()
-        for k, value in scenarios[first].items():
-            if k != "barrier":
-                new[k] = value
-        new["speed"] = f"{speed * 3.6:.6g} km/h"
-        scenarios[tv.name] = new
-    elif speed is not None:
-        scenarios[first]["speed"] = f"{speed * 3.6:.6g} km/h"
+    _write_speed(scenarios, first, tv, speed)
     meta = doc.setdefault("vehicle", tomlkit.table()).setdefault("meta", tomlkit.table())
     meta["derived_from"] = str(src.resolve())
     if masses and mass is not None:
@@ -159,3 +139,51 @@ def derive(vehicle: str | Path, out: str | Path, *, mass: float | None = None, m
         + ([f"scenario {tv.name} at {speed * 3.6:.2f} km/h from {tv.source}"] if tv is not None and speed else [])
         + ([f"scenario {first} at {speed * 3.6:.2f} km/h"] if tv is None and speed is not None else [])) or "a copy"
     return write_vehicle_folder(src, doc, out)
+
+
+def _test_mass(mass: float | None, tv: TestedCar | None) -> float | None:
+    """``mass``, else the test vehicle's mass (None without a test)."""
+    if mass is None and tv is not None:
+        if tv.mass is None:
+            raise InputError("the test's header gives no test vehicle mass; give --mass", file=tv.source)
+        mass = tv.mass
+    return mass
+
+
+def _test_speed(speed: float | None, tv: TestedCar | None) -> float | None:
+    """``speed``, else the test vehicle's impact speed [m/s], one a crash test can have (None without a test)."""
+    if tv is not None and speed is None:
+        if tv.speed is None:
+            raise InputError("the test's header gives no impact speed; give --speed", file=tv.source)
+        if not 0 < tv.speed <= TEST_SPEED_MAX:  # ISO-MME: m/s by ISO/TS 13499, km/h by mistake
+            raise InputError(f"the test vehicle's speed reads as {tv.speed:g} m/s ({tv.speed * 3.6:.0f} km/h), "
+                             "no crash test's (km/h where m/s belong?); allowed: up to "
+                             f"{TEST_SPEED_MAX:g} m/s, or give --speed", file=tv.source, key="--test")
+        speed = tv.speed
+    return speed
+
+
+def _write_masses(doc: TOMLDocument, car: Vehicle, masses: list[str]) -> None:
+    """The ``[[body]]`` entries of the bodies ``masses`` given ``car``'s mass, CoG and inertia (no density)."""
+    for entry in doc.get("body", []):
+        if entry.get("name") in masses:
+            b = car.body(entry["name"])
+            entry["mass"] = float(b.mass)
+            entry["cog"] = [float(c) for c in b.cog]
+            entry["inertia"] = [[float(x) for x in row] for row in b.inertia]
+            entry.pop("density", None)
+
+
+def _write_speed(scenarios: Any, first: str, tv: TestedCar | None, speed: float | None) -> None:
+    """With a test, a scenario named after it (the ``first`` one's, without its barrier) at ``speed``;
+    without, ``speed`` set on the ``first`` scenario."""
+    import tomlkit
+    if tv is not None and speed is not None:
+        new = tomlkit.table()
+        for k, value in scenarios[first].items():
+            if k != "barrier":
+                new[k] = value
+        new["speed"] = f"{speed * 3.6:.6g} km/h"
+        scenarios[tv.name] = new
+    elif speed is not None:
+        scenarios[first]["speed"] = f"{speed * 3.6:.6g} km/h"

@@ -276,34 +276,52 @@ def model_picture(vehicle: Vehicle, path: Path) -> Path:
     grid = fig.add_gridspec(3, 1, height_ratios=heights, left=0.7 / size[0], right=1 - 0.2 / size[0],
                             bottom=1.05 / size[1], top=1 - 0.45 / size[1], hspace=0.45 * 3 / sum(heights) * 2)
     axes = [fig.add_subplot(grid[0]), fig.add_subplot(grid[1])]
-    for ax, (title, axis, label) in zip(axes, VIEWS):
-        cols = [0, axis]
-        for z, i in enumerate(_depth_order(parts, axis)):
-            ax.add_patch(Polygon(_hull(parts[i][:, cols]), closed=True, fc=BODY_FACE, ec=BODY_EDGE, lw=0.7,
-                                 zorder=2 + z / len(parts)))
-        for kind, pts in hinges.items():
-            marker, color = KIND_STYLE[kind]
-            ax.scatter(pts[:, 0], pts[:, axis], marker=marker, c=color, s=30, edgecolors="k", linewidths=0.5,
-                       zorder=4, label=f"{kind} joint")
-        if vehicle.contacts:
-            pts = np.array([c.point for c in vehicle.contacts])
-            ax.scatter(pts[:, 0], pts[:, axis], c="tab:cyan", s=12, edgecolors="k", linewidths=0.5, zorder=5,
-                       label="wall contact")
-        if wall_x is not None:
-            _wall(ax, wall_x, hi[0])
-        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[axis], hi[axis]), aspect="equal", ylabel=label, xlabel="x [m]")
-        ax.set_title(title, fontsize=9, pad=3)
-        ax.tick_params(labelsize=7)
-        ax.grid(alpha=0.25, lw=0.5)
-        if vehicle.accelerometers:
-            pts = np.array([a.point for a in vehicle.accelerometers])
-            ax.scatter(pts[:, 0], pts[:, axis], marker="^", c="gold", s=26, edgecolors="k", linewidths=0.6,
-                       zorder=6, label="accelerometer")
+    for ax, view in zip(axes, VIEWS):
+        _plane_view(ax, view, vehicle, parts, hinges, wall_x, lo, hi)
     for ax, (_, axis, _) in zip(axes, VIEWS):  # labelled once the views are in place
         if vehicle.accelerometers:
             pts = np.array([a.point for a in vehicle.accelerometers])
             _labels(ax, pts[:, [0, axis]], [a.name for a in vehicle.accelerometers])
-    ax3 = fig.add_subplot(grid[2], projection="3d")
+    _view_3d(fig.add_subplot(grid[2], projection="3d"), vehicle, hinges, lo, hi)
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 4), fontsize=7.5)
+    fig.suptitle(f"{vehicle.name}: {len(vehicle.bodies)} bodies, {len(vehicle.joints)} joints, "
+                 f"{len(vehicle.contacts)} wall contacts, {vehicle.mass:.0f} kg", fontsize=10, y=1 - 0.1 / size[1],
+                 va="top")
+    return plot_page.save(fig, path)
+
+
+def _plane_view(ax, view: tuple[str, int, str], vehicle: Vehicle, parts: list[np.ndarray],
+                hinges: dict[str, np.ndarray], wall_x: float | None, lo: np.ndarray, hi: np.ndarray) -> None:
+    """The side or top ``view`` (title, the axis drawn against x, its label): bodies, hinges, contacts,
+    the wall and the accelerometers."""
+    title, axis, label = view
+    cols = [0, axis]
+    for z, i in enumerate(_depth_order(parts, axis)):
+        ax.add_patch(Polygon(_hull(parts[i][:, cols]), closed=True, fc=BODY_FACE, ec=BODY_EDGE, lw=0.7,
+                             zorder=2 + z / len(parts)))
+    for kind, pts in hinges.items():
+        marker, color = KIND_STYLE[kind]
+        ax.scatter(pts[:, 0], pts[:, axis], marker=marker, c=color, s=30, edgecolors="k", linewidths=0.5,
+                   zorder=4, label=f"{kind} joint")
+    if vehicle.contacts:
+        pts = np.array([c.point for c in vehicle.contacts])
+        ax.scatter(pts[:, 0], pts[:, axis], c="tab:cyan", s=12, edgecolors="k", linewidths=0.5, zorder=5,
+                   label="wall contact")
+    if wall_x is not None:
+        _wall(ax, wall_x, hi[0])
+    ax.set(xlim=(lo[0], hi[0]), ylim=(lo[axis], hi[axis]), aspect="equal", ylabel=label, xlabel="x [m]")
+    ax.set_title(title, fontsize=9, pad=3)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.25, lw=0.5)
+    if vehicle.accelerometers:
+        pts = np.array([a.point for a in vehicle.accelerometers])
+        ax.scatter(pts[:, 0], pts[:, axis], marker="^", c="gold", s=26, edgecolors="k", linewidths=0.6,
+                   zorder=6, label="accelerometer")
+
+
+def _view_3d(ax3, vehicle: Vehicle, hinges: dict[str, np.ndarray], lo: np.ndarray, hi: np.ndarray) -> None:
+    """The 3-D view: the bodies' meshes and the hinges."""
     for b in vehicle.bodies:
         if b.mesh is not None:
             ax3.plot_trisurf(*b.mesh.vertices.T, triangles=b.mesh.faces, color=BODY_FACE, edgecolor="none",
@@ -311,17 +329,11 @@ def model_picture(vehicle: Vehicle, path: Path) -> Path:
     for kind, pts in hinges.items():
         marker, color = KIND_STYLE[kind]
         ax3.scatter(*pts.T, marker=marker, c=color, s=22, edgecolors="k", linewidths=0.4, depthshade=False)
-    ax3.set_box_aspect(span, zoom=1.7)
+    ax3.set_box_aspect(hi - lo, zoom=1.7)
     ax3.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]))
     ax3.view_init(elev=22, azim=-125)
     ax3.tick_params(labelsize=5, pad=0)
     ax3.set_title("3-D view (x, y, z in m)", fontsize=9)
-    handles, names = axes[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 4), fontsize=7.5)
-    fig.suptitle(f"{vehicle.name}: {len(vehicle.bodies)} bodies, {len(vehicle.joints)} joints, "
-                 f"{len(vehicle.contacts)} wall contacts, {vehicle.mass:.0f} kg", fontsize=10, y=1 - 0.1 / size[1],
-                 va="top")
-    return plot_page.save(fig, path)
 
 
 def load_paths(result: CrashResult, path: Path) -> Path:

@@ -14,7 +14,7 @@ from matplotlib import rc_context
 from matplotlib.ticker import FixedLocator, MaxNLocator
 
 from . import plot_page
-from .laws import Variation, varied
+from .laws import HingeLaw, Variation, varied
 from .result import CRUSH, CrashResult
 from .units import unit_factor
 from .vehicle import Vehicle
@@ -207,24 +207,12 @@ def _hinge_panel(ax, result: CrashResult, vehicle: Vehicle, laws: dict, panel: t
         h = result.hinges[name]
         dkey = next(k for k in h if k.startswith("deformation"))
         fkey = next(k for k in h if k.startswith("force"))
-        base, _, dof = name.partition(":")
-        group = _group_of(vehicle, base)
-        law = varied(laws[base][1 if dof == "rz" else 0], Variation(**result.variations.get(group, {})))
-        scale = result.scales.get(group, 1.0)
+        law, group, scale = _hinge_law(result, vehicle, laws, name)
         rotational = dkey.endswith("[rad]")
         unit = law.curve.unit or ("deg" if rotational else "mm")
         per = unit_factor(unit, "angle" if rotational else "length")  # SI per shown unit
         x = h[dkey]
-        lo, hi = min(x.min(), 0.0), max(x.max(), 1e-9)
-        xs = np.linspace(lo, hi + 0.1 * (hi - lo), 200)
-        env = scale * law.curve(np.maximum(xs - law.clearance - law.onset, 0.0))
-        neg = scale * law.negative_curve(np.maximum(np.abs(xs) - law.clearance, 0.0)) \
-            if law.negative_curve is not None else None
-        if not any(np.array_equal(xs, a) and np.array_equal(env, b) for a, b, _ in drawn):
-            curve = np.where(xs >= 0, env, -neg if neg is not None else np.nan)
-            ax.plot(xs / per, curve / 1e3, color="k", lw=0.9, ls="--",
-                    label=f"loading curve ×{scale:.3g}" if not drawn else None)
-            drawn.append((xs, env, neg))
+        _loading_curve(ax, law, scale, x, per, drawn)
         ax.plot(x / per, h[fkey] / 1e3, lw=1.3 if i == 0 else 1.0, color=LEFT if i == 0 else RIGHT, label=name)
     ax.set_xlabel(f"{'rotation' if rotational else 'deformation'} [{unit}]", labelpad=1)
     ax.set_ylabel("moment [kN·m]" if rotational else "force [kN]", labelpad=1)
@@ -234,6 +222,28 @@ def _hinge_panel(ax, result: CrashResult, vehicle: Vehicle, laws: dict, panel: t
         lo, hi = axis.get_view_interval()
         ticks = MaxNLocator(bins).tick_values(lo, hi)
         axis.set_major_locator(FixedLocator(ticks[(ticks >= lo) & (ticks <= hi)]))  # none drawn unseen
+
+
+def _hinge_law(result: CrashResult, vehicle: Vehicle, laws: dict, name: str) -> tuple[HingeLaw, str, float]:
+    """The law of the hinge DOF ``name`` as the run varied it, its group and the group's force scale."""
+    base, _, dof = name.partition(":")
+    group = _group_of(vehicle, base)
+    law = varied(laws[base][1 if dof == "rz" else 0], Variation(**result.variations.get(group, {})))
+    return law, group, result.scales.get(group, 1.0)
+
+
+def _loading_curve(ax, law: HingeLaw, scale: float, x: np.ndarray, per: float, drawn: list[tuple]) -> None:
+    """The scaled loading curve of ``law`` over the deformations ``x`` (``per`` SI per shown unit), unless ``drawn``."""
+    lo, hi = min(x.min(), 0.0), max(x.max(), 1e-9)
+    xs = np.linspace(lo, hi + 0.1 * (hi - lo), 200)
+    env = scale * law.curve(np.maximum(xs - law.clearance - law.onset, 0.0))
+    neg = scale * law.negative_curve(np.maximum(np.abs(xs) - law.clearance, 0.0)) \
+        if law.negative_curve is not None else None
+    if not any(np.array_equal(xs, a) and np.array_equal(env, b) for a, b, _ in drawn):
+        curve = np.where(xs >= 0, env, -neg if neg is not None else np.nan)
+        ax.plot(xs / per, curve / 1e3, color="k", lw=0.9, ls="--",
+                label=f"loading curve ×{scale:.3g}" if not drawn else None)
+        drawn.append((xs, env, neg))
 
 
 def _group_of(vehicle: Vehicle, name: str) -> str:

@@ -21,6 +21,7 @@ import inspect
 import math
 import os
 from pathlib import Path
+from typing import NoReturn
 
 from . import metrics, plot_overlays
 from .readers import read_reference, traces_from_result, write_csv
@@ -142,20 +143,7 @@ def assert_matches(result, reference, channels: dict[str, str] | list[str] | Non
     """
     model = result if isinstance(result, dict) else traces_from_result(result)
     if isinstance(reference, (str, Path)):
-        path = Path(reference)
-        if isinstance(channels, list) or channels is None:
-            names = channels if channels is not None else list(model)
-            mapping_for_regen = {n: metrics.pick_channel(model, n, "model").name for n in names}
-        else:
-            mapping_for_regen = dict(channels)
-        if (regen or (regen is None and regen_requested())) and path.suffix.lower() == ".csv":
-            _regenerate(model, mapping_for_regen, path, result)
-        if not path.exists():
-            hint = f"; create it on purpose with {REGEN_ENV}=1 (or regen=True)" if path.suffix.lower() == ".csv" else ""
-            raise AssertionError(f"reference {path} does not exist{hint}")
-        reference = read_reference(path)
-        if channels is None:
-            channels = list(reference)
+        reference = _reference_at(Path(reference), model, channels, regen, result)
     if channels is None:
         channels = list(reference)
     mapping = {c: metrics.pick_channel(reference, c, "reference").name for c in channels} \
@@ -164,34 +152,72 @@ def assert_matches(result, reference, channels: dict[str, str] | list[str] | Non
     rows: list[tuple] = []
     failing = []
     for name, c in comparison.items():
-        before = len(rows)
-        r = c["ISO 18571"]["overall R"]
-        if rating_min is not None and r < rating_min:
-            rows.append(_row(name, "ISO 18571 R", r, 1.0, f">= {rating_min:g}"))
-        pk = c["peak"]
-        if peak_tol is not None and "pulse" not in c and abs(pk["difference"]) > peak_tol * abs(pk["reference"]):
-            rows.append(_row(name, f"peak [{c['unit']}]", pk["model"], pk["reference"], f"±{100 * peak_tol:g} %"))
-        p = c.get("pulse", {})
-        for key, tol, relative in (("peak [g]", peak_tol, True), ("delta-v [m/s]", delta_v_tol, True),
-                                   ("dynamic crush [m]", crush_tol, True),
-                                   ("time to zero velocity [s]", time_tol, False)):
-            if tol is None or key not in p:
-                continue
-            fm, fr = p[key]["model"], p[key]["reference"]
-            allowed = tol * abs(fr) if relative else tol
-            if math.isnan(fm) != math.isnan(fr) or (not math.isnan(fr) and abs(fm - fr) > allowed):
-                rows.append(_row(name, key, fm, fr, f"±{100 * tol:g} %" if relative else f"±{tol:g}"))
-        if error_max is not None and c["seed 000 error (Eq. 24)"] > error_max:
-            rows.append(_row(name, f"seed 000 error [{c['unit']}]", c["seed 000 error (Eq. 24)"], 0.0,
-                             f"<= {error_max:g}"))
-        if len(rows) > before:
+        mine = _failing_rows(name, c, rating_min, peak_tol, delta_v_tol, crush_tol, time_tol, error_max)
+        rows += mine
+        if mine:
             failing.append(name)
     if failing:
-        out = Path(plot_dir) if plot_dir is not None else _caller_dir()
-        plots = [plot_overlays.plot_overlay(metrics.pick_channel(model, n, "model"),
-                                      metrics.pick_channel(reference, mapping[n], "reference"),
-                                      out / f"mismatch_{metrics.slug(n)}.png", cfc=cfc,
-                                      scores=comparison[n]["ISO 18571"]) for n in failing]
-        raise AssertionError(f"{len(failing)} of {len(comparison)} channel(s) do not match the reference:\n"
-                             + _format(rows) + "\noverlay plots: " + ", ".join(str(p) for p in plots))
+        _fail(model, reference, mapping, comparison, failing, rows, plot_dir, cfc)
     return comparison
+
+
+def _reference_at(path: Path, model: dict[str, Trace], channels: dict[str, str] | list[str] | None,
+                  regen: bool | None, result) -> dict[str, Trace]:
+    """The reference read from ``path``; a golden CSV regenerated from the model first when asked."""
+    if isinstance(channels, list) or channels is None:
+        names = channels if channels is not None else list(model)
+        mapping_for_regen = {n: metrics.pick_channel(model, n, "model").name for n in names}
+    else:
+        mapping_for_regen = dict(channels)
+    if (regen or (regen is None and regen_requested())) and path.suffix.lower() == ".csv":
+        _regenerate(model, mapping_for_regen, path, result)
+    if not path.exists():
+        hint = f"; create it on purpose with {REGEN_ENV}=1 (or regen=True)" if path.suffix.lower() == ".csv" else ""
+        raise AssertionError(f"reference {path} does not exist{hint}")
+    return read_reference(path)
+
+
+def _failing_rows(name: str, c: dict, rating_min: float | None, peak_tol: float | None,
+                  delta_v_tol: float | None, crush_tol: float | None, time_tol: float | None,
+                  error_max: float | None) -> list[tuple]:
+    """The table rows of the figures of one channel's comparison ``c`` that miss their tolerance."""
+    rows = []
+    r = c["ISO 18571"]["overall R"]
+    if rating_min is not None and r < rating_min:
+        rows.append(_row(name, "ISO 18571 R", r, 1.0, f">= {rating_min:g}"))
+    pk = c["peak"]
+    if peak_tol is not None and "pulse" not in c and abs(pk["difference"]) > peak_tol * abs(pk["reference"]):
+        rows.append(_row(name, f"peak [{c['unit']}]", pk["model"], pk["reference"], f"±{100 * peak_tol:g} %"))
+    rows += _failing_pulse_rows(name, c.get("pulse", {}), peak_tol, delta_v_tol, crush_tol, time_tol)
+    if error_max is not None and c["seed 000 error (Eq. 24)"] > error_max:
+        rows.append(_row(name, f"seed 000 error [{c['unit']}]", c["seed 000 error (Eq. 24)"], 0.0,
+                         f"<= {error_max:g}"))
+    return rows
+
+
+def _failing_pulse_rows(name: str, p: dict, peak_tol: float | None, delta_v_tol: float | None,
+                        crush_tol: float | None, time_tol: float | None) -> list[tuple]:
+    """The table rows of the pulse figures ``p`` (peak, Δv, crush, time to zero velocity) that miss their tolerance."""
+    rows = []
+    for key, tol, relative in (("peak [g]", peak_tol, True), ("delta-v [m/s]", delta_v_tol, True),
+                               ("dynamic crush [m]", crush_tol, True),
+                               ("time to zero velocity [s]", time_tol, False)):
+        if tol is None or key not in p:
+            continue
+        fm, fr = p[key]["model"], p[key]["reference"]
+        allowed = tol * abs(fr) if relative else tol
+        if math.isnan(fm) != math.isnan(fr) or (not math.isnan(fr) and abs(fm - fr) > allowed):
+            rows.append(_row(name, key, fm, fr, f"±{100 * tol:g} %" if relative else f"±{tol:g}"))
+    return rows
+
+
+def _fail(model: dict[str, Trace], reference: dict[str, Trace], mapping: dict[str, str], comparison: dict[str, dict],
+          failing: list[str], rows: list[tuple], plot_dir: str | Path | None, cfc: int | None) -> NoReturn:
+    """Draw the overlay of each failing channel and raise the AssertionError with the table of ``rows``."""
+    out = Path(plot_dir) if plot_dir is not None else _caller_dir()
+    plots = [plot_overlays.plot_overlay(metrics.pick_channel(model, n, "model"),
+                                        metrics.pick_channel(reference, mapping[n], "reference"),
+                                        out / f"mismatch_{metrics.slug(n)}.png", cfc=cfc,
+                                        scores=comparison[n]["ISO 18571"]) for n in failing]
+    raise AssertionError(f"{len(failing)} of {len(comparison)} channel(s) do not match the reference:\n"
+                         + _format(rows) + "\noverlay plots: " + ", ".join(str(p) for p in plots))

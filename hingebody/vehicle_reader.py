@@ -296,6 +296,7 @@ def _checked_curve(where: _Where, name: str, xs: list[float], fs: list[float], k
 
 
 def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str]]:
+    """The ``[curve.NAME]`` tables, each read from its file or its points, with its kind."""
     curves = {}
     for name, spec in data.items():
         w = _Where(where.file)
@@ -311,23 +312,28 @@ def _curves(where: _Where, data: dict, base: Path) -> dict[str, tuple[Curve, str
             if not path.is_file():
                 raise w.error(f"{key}.file", f"no such file: {path}")
             curves[name] = _read_curve_file(path, name)
-            continue
-        pts, units = spec.get("points"), spec.get("units", ["m", "N"])
-        if not isinstance(pts, list) or not all(isinstance(p, list) and len(p) == 2 for p in pts):
-            raise w.error(f"{key}.points", "expected a list of [deformation, force] pairs")
-        if not (isinstance(units, list) and len(units) == 2 and all(isinstance(u, str) for u in units)):
-            raise w.error(f"{key}.units", "expected two unit names, e.g. ['mm', 'kN'] or ['deg', 'N*m']")
-        xdim = "angle" if units[0] in ("rad", "deg") else "length"
-        ydim = "moment" if xdim == "angle" else "force"
-        try:
-            fx, fy = unit_factor(units[0], xdim), unit_factor(units[1], ydim)
-        except ValueError as e:
-            raise w.error(f"{key}.units", str(e)) from None
-        xs = [_num(w, f"{key}.points", p[0], xdim) * fx for p in pts]
-        fs = [_num(w, f"{key}.points", p[1], ydim) * fy for p in pts]
-        kind = "rotational" if xdim == "angle" else "translational"
-        curves[name] = (_checked_curve(w, name, xs, fs, key, unit=units[0]), kind)
+        else:
+            curves[name] = _points_curve(w, key, name, spec)
     return curves
+
+
+def _points_curve(w: _Where, key: str, name: str, spec: dict) -> tuple[Curve, str]:
+    """A curve given by its ``points`` in its ``units`` (default m and N), with its kind."""
+    pts, units = spec.get("points"), spec.get("units", ["m", "N"])
+    if not isinstance(pts, list) or not all(isinstance(p, list) and len(p) == 2 for p in pts):
+        raise w.error(f"{key}.points", "expected a list of [deformation, force] pairs")
+    if not (isinstance(units, list) and len(units) == 2 and all(isinstance(u, str) for u in units)):
+        raise w.error(f"{key}.units", "expected two unit names, e.g. ['mm', 'kN'] or ['deg', 'N*m']")
+    xdim = "angle" if units[0] in ("rad", "deg") else "length"
+    ydim = "moment" if xdim == "angle" else "force"
+    try:
+        fx, fy = unit_factor(units[0], xdim), unit_factor(units[1], ydim)
+    except ValueError as e:
+        raise w.error(f"{key}.units", str(e)) from None
+    xs = [_num(w, f"{key}.points", p[0], xdim) * fx for p in pts]
+    fs = [_num(w, f"{key}.points", p[1], ydim) * fy for p in pts]
+    kind = "rotational" if xdim == "angle" else "translational"
+    return _checked_curve(w, name, xs, fs, key, unit=units[0]), kind
 
 
 # ---------------------------------------------------------------- hinge laws
@@ -341,6 +347,25 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
             law = memo[spelt] = _law(where, row, units, curves, rotational, curve_key=curve_key,
                                    default_negative=default_negative)
         return law
+    name, curve = _law_curve(where, row, curves, rotational, curve_key)
+    vals = _law_values(where, row, units, rotational)
+    _check_law_ranges(where, vals, rotational)
+    k = _unloading_stiffness(where, vals, curve, name)
+    negative = _negative_side(where, row, curves, rotational, default_negative, k)
+    _check_law_pairs(where, vals, negative)
+    dens = (vals["densification"], vals["densification_stiffness"]) if "densification" in vals else None
+    return HingeLaw(curve=curve, unloading_stiffness=k, negative=negative, densification=dens,
+                    break_force=vals.get("break_force") or None,
+                    break_deformation=vals.get("break_deformation") or None,
+                    clearance=vals.get("clearance", 0.0), onset=vals.get("onset", 0.0),
+                    damping=vals.get("damping", 0.0),
+                    damping_ratio=vals.get("damping_ratio", 0.0),
+                    structural_damping=vals.get("structural_damping", 0.0),
+                    rebound_stiffness=vals.get("rebound_stiffness"))
+
+
+def _law_curve(where: _Where, row: dict, curves: dict, rotational: bool, curve_key: str) -> tuple[str, Curve]:
+    """The name and curve of the row's ``curve_key``: a known curve of the DOF's kind."""
     nature = "rotational" if rotational else "translational"
     name = row.get(curve_key)
     if not name:
@@ -352,6 +377,11 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     if curve_nature != nature:
         want = "moment–rotation" if rotational else "force–deformation"
         raise where.error(curve_key, f"curve '{name}' is {curve_nature} but this DOF needs a {want} curve")
+    return name, curve
+
+
+def _law_values(where: _Where, row: dict, units: dict, rotational: bool) -> dict[str, float]:
+    """The law's numbers the row gives, in the DOF's dimensions; an onset within the clearance's dead space."""
     vals = {}
     for key, dims in _LAW_DIMS.items():
         if key in row:
@@ -362,6 +392,11 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
         if vals.get("clearance", 0.0) + onset < 0:
             raise where.error("onset", f"{onset:g} takes more dead space than the clearance "
                                        f"{vals.get('clearance', 0.0):g} leaves; allowed: onset >= -clearance")
+    return vals
+
+
+def _check_law_ranges(where: _Where, vals: dict[str, float], rotational: bool) -> None:
+    """Stiffnesses, travels, break force and damping ratio within :data:`~hingebody.vehicle.RANGES`."""
     for key in ("unloading_stiffness", "densification_stiffness", "rebound_stiffness"):
         if vals.get(key, 0.0) > RANGES["stiffness"][1]:
             raise where.error(key, f"{vals[key]:g} is out of range; allowed: {RANGES['stiffness'][2]}")
@@ -374,6 +409,10 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     lo, hi, allowed = RANGES["damping_ratio"]
     if not lo <= vals.get("damping_ratio", 0.0) <= hi:
         raise where.error("damping_ratio", f"{vals['damping_ratio']:g} is out of range; allowed: {allowed}")
+
+
+def _unloading_stiffness(where: _Where, vals: dict[str, float], curve: Curve, name: str) -> float:
+    """The unloading stiffness: given, positive and at least the steepest slope of the curve ``name``."""
     k = vals.get("unloading_stiffness")
     if k is None or k <= 0:
         raise where.error("unloading_stiffness", "required and positive for every hinge law")
@@ -381,6 +420,14 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
     if k < steepest * (1 - 1e-9):
         raise where.error("unloading_stiffness", f"{k:g} is below the steepest slope of curve '{name}' "
                                                  f"({steepest:g}); it must be at least that")
+    return k
+
+
+def _negative_side(where: _Where, row: dict, curves: dict, rotational: bool, default_negative: str,
+                   k: float) -> str | Curve:
+    """The row's ``curve_neg``: a mode of :data:`~hingebody.laws.NEGATIVE_MODES` or a known curve of the DOF's kind
+    no steeper than ``k``."""
+    nature = "rotational" if rotational else "translational"
     negative: str | Curve = row.get("curve_neg", default_negative)
     if negative not in NEGATIVE_MODES:
         if negative not in curves:
@@ -391,6 +438,12 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
         if k < neg_curve.steepest * (1 - 1e-9):
             raise where.error("unloading_stiffness", f"below the steepest slope of curve '{negative}'")
         negative = neg_curve
+    return negative
+
+
+def _check_law_pairs(where: _Where, vals: dict[str, float], negative: str | Curve) -> None:
+    """Keys that go together: a rebound with a free or elastic negative side, densification with its stiffness,
+    damping or its ratio but not both."""
     if "rebound_stiffness" in vals and (not vals["rebound_stiffness"] > 0 or negative not in ("free", "elastic")):
         raise where.error("rebound_stiffness", f"{vals['rebound_stiffness']:g} with a negative side "
                                                f"{getattr(negative, 'name', negative)!r}; allowed: a stiffness > 0, "
@@ -399,15 +452,6 @@ def _law(where: _Where, row: dict, units: dict, curves: dict, rotational: bool, 
         raise where.error("densification", "give both densification and densification_stiffness")
     if "damping" in vals and "damping_ratio" in vals:
         raise where.error("damping", "give damping or damping_ratio, not both")
-    dens = (vals["densification"], vals["densification_stiffness"]) if "densification" in vals else None
-    return HingeLaw(curve=curve, unloading_stiffness=k, negative=negative, densification=dens,
-                    break_force=vals.get("break_force") or None,
-                    break_deformation=vals.get("break_deformation") or None,
-                    clearance=vals.get("clearance", 0.0), onset=vals.get("onset", 0.0),
-                    damping=vals.get("damping", 0.0),
-                    damping_ratio=vals.get("damping_ratio", 0.0),
-                    structural_damping=vals.get("structural_damping", 0.0),
-                    rebound_stiffness=vals.get("rebound_stiffness"))
 
 
 def _direction(v) -> tuple[float, float, float] | None:
@@ -492,10 +536,24 @@ def _joint(where: _Where, row: dict, units: dict, curves: dict, bodies: set[str]
 
 # ---------------------------------------------------------------- bodies & scenarios
 def _body(where: _Where, data: dict, base: Path) -> Body:
+    """A ``[[body]]`` table: its shapes, mass, centre of gravity, inertia and guide."""
     _known(where, data, BODY_KEYS, "[[body]]")
     name = _name(where, "name", data.get("name"))
     w = _Where(where.file, where.row)
     key = f"body '{name}'"
+    solids = _solids(w, key, data, base)
+    mass, cog, inertia = _mass_properties(w, key, data, solids)
+    lo, hi, allowed = RANGES["mass"]
+    if not lo <= mass <= hi:
+        raise w.error(f"{key}.mass", f"{mass:g} kg is out of range; allowed: {allowed}")
+    guide = data.get("guide", "free")
+    if guide not in GUIDES:
+        raise w.error(f"{key}.guide", f"{guide!r} not allowed; allowed: {', '.join(GUIDES)}")
+    return Body(name=name, mass=float(mass), cog=cog, inertia=inertia, guide=guide, shapes=solids)
+
+
+def _solids(w: _Where, key: str, data: dict, base: Path) -> shapes.Shapes | None:
+    """The body's ``shapes`` (or its one ``shape``), each checked; None without any."""
     specs = data.get("shapes", [data["shape"]] if "shape" in data else [])
     if not isinstance(specs, list):
         raise w.error(f"{key}.shapes", "expected a list of shape tables, e.g. [{type = 'box', size = [...]}]")
@@ -504,6 +562,12 @@ def _body(where: _Where, data: dict, base: Path) -> Body:
     for i, spec in enumerate(solids.specs if solids else ()):
         if solids is not None and spec["type"] not in shapes.CLOSED_FORM:
             _check_solid(w, f"{key}.shape[{i}]", solids, i)
+    return solids
+
+
+def _mass_properties(w: _Where, key: str, data: dict,
+                     solids: shapes.Shapes | None) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass, centre of gravity and inertia of a body: as given, the rest from its shapes."""
     mass = _num(w, f"{key}.mass", data["mass"], "mass", positive=True) if "mass" in data else None
     density = _num(w, f"{key}.density", data["density"], "density", positive=True) if "density" in data else None
     if mass is None:
@@ -515,19 +579,13 @@ def _body(where: _Where, data: dict, base: Path) -> Body:
             raise w.error(f"{key}.cog", "required when no shape gives it")
         cog = _vec(w, f"{key}.cog", data["cog"])
         inertia = _inertia(w, f"{key}.inertia", data.get("inertia"), mass)
-    else:
-        mass, cog, inertia = solids.mass_properties(mass=mass, density=density)
-        if "cog" in data:
-            cog = _vec(w, f"{key}.cog", data["cog"])
-        if "inertia" in data:
-            inertia = _inertia(w, f"{key}.inertia", data["inertia"], mass)
-    lo, hi, allowed = RANGES["mass"]
-    if not lo <= mass <= hi:
-        raise w.error(f"{key}.mass", f"{mass:g} kg is out of range; allowed: {allowed}")
-    guide = data.get("guide", "free")
-    if guide not in GUIDES:
-        raise w.error(f"{key}.guide", f"{guide!r} not allowed; allowed: {', '.join(GUIDES)}")
-    return Body(name=name, mass=float(mass), cog=cog, inertia=inertia, guide=guide, shapes=solids)
+        return mass, cog, inertia
+    mass, cog, inertia = solids.mass_properties(mass=mass, density=density)
+    if "cog" in data:
+        cog = _vec(w, f"{key}.cog", data["cog"])
+    if "inertia" in data:
+        inertia = _inertia(w, f"{key}.inertia", data["inertia"], mass)
+    return mass, cog, inertia
 
 
 def _inertia(where: _Where, key: str, value: object, mass: float | None) -> np.ndarray:
