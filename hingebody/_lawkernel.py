@@ -149,32 +149,62 @@ def _total(S, R, i, x, v, xp, broken, scale, damping, cs):
 
 
 @njit(cache=True)
-def _piece(S, R, i, x, xp, broken, side, over):
-    """Slope of the spring force's piece at ``x`` on side ``side``; is it the elastic line?"""
-    fb, width = S[FB, i], S[WIDTH, i]
-    free, elastic = S[FREE, i] != 0.0, S[ELASTIC, i] != 0.0
-    forward = x > 0.0 or (x == 0.0 and side > 0.0)  # the side of the dead space that counts
+def _outside(S: np.ndarray, i: int, x: float, side: float, free: bool) -> bool:
+    """Is ``x`` outside the dead space on the side that counts (that of ``x``, at 0 that of ``side``)?"""
+    forward = x > 0.0 or (x == 0.0 and side > 0.0)
     d = S[CP, i] if forward else S[C, i]
     u = x if forward else -x
-    outside = u > d or (u == d and d > 0.0 and (side > 0.0 if forward else side < 0.0)) or d == 0.0 or free
-    xe, lower, upper, xt = _geometry(S, R, i, x)
-    trial, capped, line = _trial(S, R, i, xt, xp, over, side)  # line: the elastic line's slope on this side
+    return u > d or (u == d and d > 0.0 and (side > 0.0 if forward else side < 0.0)) or d == 0.0 or free
+
+
+@njit(cache=True)
+def _envelope_slopes(S: np.ndarray, R: np.ndarray, i: int, xe: float, side: float, free: bool,
+                     elastic: bool) -> tuple[float, float]:
+    """Slopes of the capped upper and lower envelopes at ``xe`` on side ``side`` (0 for no lower one)."""
+    fb, width = S[FB, i], S[WIDTH, i]
     du = _cap(xe, side, _env(xe, S[F0P, i], R[0, i], R[1, i]), _env_slope(xe, side, R[0, i], R[1, i]),
               S[RP, i], fb, width)[1]
     dl = 0.0
     if not (free or elastic):
         dl = _cap(-xe, -side, _env(-xe, S[F0N, i], R[2, i], R[3, i]), _env_slope(-xe, -side, R[2, i], R[3, i]),
                   S[RN, i], fb, width)[1]
+    return du, dl
+
+
+@njit(cache=True)
+def _on_envelope(trial: float, capped: bool, line: float, upper: float, lower: float, du: float, dl: float,
+                 side: float, elastic: bool) -> tuple[bool, bool]:
+    """Does the piece on side ``side`` follow the upper envelope, the lower one? ``line``: the elastic
+    line's slope, ``du``, ``dl``: the envelopes'."""
     tie = TIE_TOL * (abs(trial) + 1.0)  # a state committed onto the envelope sits on it to round-off
     on_upper = capped and (trial > upper + tie or (abs(trial - upper) <= tie and side * (line - du) > 0.0))
     on_lower = (not on_upper and not elastic
                 and (trial < lower - tie or (abs(trial - lower) <= tie and side * (line - dl) < 0.0)))
-    slope = du if on_upper else (dl if on_lower else line)
+    return on_upper, on_lower
+
+
+@njit(cache=True)
+def _densified(S: np.ndarray, i: int, xe: float, side: float, slope: float) -> float:
+    """``slope`` plus the densification's stiffness where it acts at ``xe`` on side ``side`` (and where
+    it is mirrored on the negative side)."""
     xd = S[XD, i]
     if (xe >= xd) if side > 0.0 else (xe > xd):
         slope += S[KD, i]
     if S[MDENS, i] and ((-xe > xd) if side > 0.0 else (-xe >= xd)):
         slope += S[KD, i]
+    return slope
+
+
+@njit(cache=True)
+def _piece(S, R, i, x, xp, broken, side, over):
+    """Slope of the spring force's piece at ``x`` on side ``side``; is it the elastic line?"""
+    free, elastic = S[FREE, i] != 0.0, S[ELASTIC, i] != 0.0
+    outside = _outside(S, i, x, side, free)
+    xe, lower, upper, xt = _geometry(S, R, i, x)
+    trial, capped, line = _trial(S, R, i, xt, xp, over, side)  # line: the elastic line's slope on this side
+    du, dl = _envelope_slopes(S, R, i, xe, side, free, elastic)
+    on_upper, on_lower = _on_envelope(trial, capped, line, upper, lower, du, dl, side, elastic)
+    slope = _densified(S, i, xe, side, du if on_upper else (dl if on_lower else line))
     active = not broken and outside
     return (slope if active else 0.0), (active and not on_upper and not on_lower)
 

@@ -5,14 +5,14 @@ link points; the DOFs of both engines (:class:`Dof`)."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .barriers import Placed
 from .errors import InputError
 from .laws import HingeLaw
-from .vehicle import Vehicle
+from .vehicle import Body, Joint, Vehicle
 
 CROSS_MASS_FRACTION = 1e-3  # mass of a universal joint's cross, of the lighter body it joins
 REVOLUTE_X, REVOLUTE_Y, REVOLUTE_Z, PRISMATIC_X = 0, 1, 2, 3  # joint type codes of hingebody._tree
@@ -32,6 +32,34 @@ class Dof:
     rotational: bool
     contact: bool
     reduced_mass: float  # for the damping ratio [kg or kg·m²]
+
+
+@dataclass
+class _Walk:
+    """The vehicle's joints as the tree is walked from the roots: bodies by name (index, mass), each
+    body's non-spring joints as parent and the bodies that are a joint's child; then each placed body's
+    link, each joint's DOF links and each universal joint's cross (its link and mass)."""
+
+    index: dict[str, int]
+    mass: dict[str, float]
+    children: dict[str, list[Joint]]
+    is_child: set[str]
+    placed: dict[str, int] = field(default_factory=dict)
+    coords: dict[str, list[int]] = field(default_factory=dict)  # joint name -> its DOFs' links
+    cross_of: dict[str, int] = field(default_factory=dict)  # universal joint -> its cross's link
+    cross_mass: dict[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, v: Vehicle) -> _Walk:
+        """The walk of ``v`` before any body is placed."""
+        children: dict[str, list[Joint]] = {b.name: [] for b in v.bodies}
+        is_child = set()
+        for j in v.joints:
+            if j.kind != "spring":
+                children[j.parent].append(j)
+                is_child.add(j.child)
+        return cls({b.name: k for k, b in enumerate(v.bodies)}, {b.name: b.mass for b in v.bodies}, children,
+                   is_child)
 
 
 class TreePlan:
@@ -66,91 +94,17 @@ class TreePlan:
         self.body_link = [-1] * nb  # then one per cross
         self.body_rot: list[np.ndarray] = [np.eye(3)] * nb
         self.body_pos: list[np.ndarray] = [np.zeros(3)] * nb
-        index = {b.name: k for k, b in enumerate(v.bodies)}
-        mass = {b.name: b.mass for b in v.bodies}
-        placed: dict[str, int] = {}
-        children: dict[str, list] = {b.name: [] for b in v.bodies}
-        is_child = set()
-        for j in v.joints:
-            if j.kind != "spring":
-                children[j.parent].append(j)
-                is_child.add(j.child)
-        coords: dict[str, list[int]] = {}  # joint name -> its DOFs' links
-        cross_of: dict[str, int] = {}  # universal joint -> its cross's link
-        cross_mass: dict[str, float] = {}
-
-        def place(b, link: int) -> None:
-            k = index[b.name]
-            placed[b.name] = link
-            self.body_link[k] = link
-            self.body_rot[k] = self.Rref[link].T.copy()
-            self.body_pos[k] = self.Rref[link].T @ (b.cog - self.oref[link])
-            self.on_link[link].append((b.mass, b.cog, np.asarray(b.inertia, dtype=float), b.name))
-
-        def chain(j, link: int) -> int:
-            """The joint's links from ``link``; returns the last (the child's)."""
-            A, at = j.frame, j.location
-            if j.kind in ("revolute", "torsion"):
-                link = self._add(REVOLUTE_X, link, A, at)
-                coords[j.name] = [link]
-            elif j.kind == "prismatic":
-                link = self._add(PRISMATIC_X, link, A, at)
-                coords[j.name] = [link]
-            elif j.kind == "universal":
-                cross = self._add(REVOLUTE_Y, link, A, at)
-                m = CROSS_MASS_FRACTION * min(mass[j.parent], mass[j.child])
-                self.on_link[cross].append((m, at, np.eye(3) * 0.4 * m * 0.02**2, None))
-                cross_of[j.name], cross_mass[j.name] = cross, m
-                link = self._add(REVOLUTE_Z, cross, A, at)
-                coords[j.name] = [cross, link]
-            elif j.kind == "rigid":
-                coords[j.name] = []
-            else:
-                raise TreeUnsupported(f"the tree engine has no joint of kind {j.kind!r}; use engine='redundant' "
-                                      f"(HINGEBODY_ENGINE=redundant)")
-            return link
-
+        walk = _Walk.of(v)
         for b in v.bodies:
-            if b.name in is_child:
+            if b.name in walk.is_child:
                 if b.guide != "free":
                     raise TreeUnsupported(f"the tree engine cannot guide body '{b.name}' along {b.guide}: it is a "
                                           f"joint's child; use engine='redundant' (HINGEBODY_ENGINE=redundant)")
                 continue
             vel = velocities.get(b.name, (speed, 0.0, 0.0))
-            if b.guide == "x":
-                link = self._add(PRISMATIC_X, -1, np.eye(3), b.cog)
-                self.qt0[link] = vel[0]
-            else:
-                link = self._add(PRISMATIC_X, -1, np.eye(3), b.cog)
-                self.qt0[link] = vel[0]
-                for t in (4, 5, REVOLUTE_X, REVOLUTE_Y, REVOLUTE_Z):
-                    link = self._add(t, link, np.eye(3), b.cog)
-                    if t in (4, 5):
-                        self.qt0[link] = vel[t - 3]
-            place(b, link)
-            queue = [b.name]
-            while queue:
-                name = queue.pop(0)
-                for j in children[name]:
-                    end = chain(j, placed[j.parent])
-                    child = v.body(j.child)
-                    if j.child in placed:  # closes a loop
-                        lc = placed[j.child]
-                        if not self.on_link[end]:
-                            # the two links are locked together: the child's mass split between
-                            # them is the same body (a link without mass makes the solve singular)
-                            k = [i for i, it in enumerate(self.on_link[lc]) if it[3] == j.child][0]
-                            m, cog, J, _ = self.on_link[lc][k]
-                            self.on_link[lc][k] = (0.5 * m, cog, 0.5 * J, j.child)
-                            self.on_link[end].append((0.5 * m, cog, 0.5 * J, j.child))
-                        self.closures.append(((end, self.Rref[end].T @ (j.location - self.oref[end]),
-                                               self.Rref[end].T @ j.frame),
-                                              (lc, self.Rref[lc].T @ (j.location - self.oref[lc]),
-                                               self.Rref[lc].T @ j.frame)))
-                    else:
-                        place(child, end)
-                        queue.append(j.child)
-        missing = [b.name for b in v.bodies if b.name not in placed]
+            self._place(walk, b, self._root(b, vel))
+            self._hang(v, walk, b.name)
+        missing = [b.name for b in v.bodies if b.name not in walk.placed]
         if missing:
             raise TreeUnsupported(f"the tree engine found no root (a body that is no joint's child) for "
                                   f"{', '.join(missing)}; use engine='redundant' (HINGEBODY_ENGINE=redundant)")
@@ -163,38 +117,121 @@ class TreePlan:
         self.hist: list[tuple] = []  # the redundant engine's spring description, on body indices
         self.cross_mass: list[float] = []
         for j in v.joints:
-            cross = -1
-            if j.kind == "universal":
-                cross = nb + len(self.cross_mass)
-                self.cross_mass.append(cross_mass[j.name])
-                link = cross_of[j.name]
-                self.body_link.append(link)
-                self.body_rot.append(self.Rref[link].T.copy())
-                self.body_pos.append(self.Rref[link].T @ (j.location - self.oref[link]))
-            P, C = v.body(j.parent), v.body(j.child)
-            p0, p1 = j.location - P.cog, j.location - C.cog
-            mred = mass[j.parent] * mass[j.child] / (mass[j.parent] + mass[j.child])
-            axes = [j.frame[:, 1], j.frame[:, 2]] if j.kind == "universal" else [j.frame[:, 0]]
-            pairs = [(index[j.parent], cross), (cross, index[j.child])] if cross >= 0 else \
-                [(index[j.parent], index[j.child])]
-            for i, (law, axis, dof, name, (b0, b1)) in enumerate(zip(j.laws, axes, j.dofs, j.hinge_names, pairs)):
-                rot = dof.startswith("r")
-                red = rotational_mass(v, j.parent, j.child, axis, j.location) if rot else mred
-                self.dofs.append(Dof(name, j.group, law, rot, False, red))
-                if rot:
-                    self.hist.append((1, b0, b1, [0.0] * 3, [0.0] * 3, axis, 1.0))
-                else:
-                    self.hist.append((0, b0, b1, p0.tolist(), p1.tolist(), axis, -1.0))
-                if j.kind == "spring":
-                    l0, l1 = placed[j.parent], placed[j.child]
-                    self._spring(l0, j.location, l1, j.location, self.Rref[l0].T @ axis, -1.0)
-                else:
-                    self.coord.append(coords[j.name][i])
-                    self.csign.append(1.0 if rot else -1.0)
-                    self.spring_of.append(-1)
+            self._add_joint_dofs(v, walk, j, nb)
         self.body_mass = [b.mass for b in v.bodies] + self.cross_mass
         self.body_inertia = [np.asarray(b.inertia, dtype=float) for b in v.bodies] + \
             [np.eye(3) * 0.4 * m * 0.02**2 for m in self.cross_mass]
+
+    def _root(self, b: Body, vel: np.ndarray | tuple[float, float, float]) -> int:
+        """A root body's links from the ground at initial velocity ``vel``: a slide along x, then (unless
+        it is guided along x) slides along y and z and rotations about x, y, z; returns the last."""
+        link = self._add(PRISMATIC_X, -1, np.eye(3), b.cog)
+        self.qt0[link] = vel[0]
+        if b.guide != "x":
+            for t in (4, 5, REVOLUTE_X, REVOLUTE_Y, REVOLUTE_Z):
+                link = self._add(t, link, np.eye(3), b.cog)
+                if t in (4, 5):
+                    self.qt0[link] = vel[t - 3]
+        return link
+
+    def _place(self, walk: _Walk, b: Body, link: int) -> None:
+        """Body ``b`` on ``link``: its pose in the link frame and its mass on the link."""
+        k = walk.index[b.name]
+        walk.placed[b.name] = link
+        self.body_link[k] = link
+        self.body_rot[k] = self.Rref[link].T.copy()
+        self.body_pos[k] = self.Rref[link].T @ (b.cog - self.oref[link])
+        self.on_link[link].append((b.mass, b.cog, np.asarray(b.inertia, dtype=float), b.name))
+
+    def _hang(self, v: Vehicle, walk: _Walk, root: str) -> None:
+        """The joints below body ``root``, parent to child (breadth first): each child on the end of
+        its joint's links, or a loop closed where the child is already in the tree."""
+        queue = [root]
+        while queue:
+            name = queue.pop(0)
+            for j in walk.children[name]:
+                end = self._chain(walk, j, walk.placed[j.parent])
+                child = v.body(j.child)
+                if j.child in walk.placed:  # closes a loop
+                    self._close(walk, j, end)
+                else:
+                    self._place(walk, child, end)
+                    queue.append(j.child)
+
+    def _chain(self, walk: _Walk, j: Joint, link: int) -> int:
+        """The joint's links from ``link``; returns the last (the child's)."""
+        A, at = j.frame, j.location
+        if j.kind in ("revolute", "torsion"):
+            link = self._add(REVOLUTE_X, link, A, at)
+            walk.coords[j.name] = [link]
+        elif j.kind == "prismatic":
+            link = self._add(PRISMATIC_X, link, A, at)
+            walk.coords[j.name] = [link]
+        elif j.kind == "universal":
+            cross = self._add(REVOLUTE_Y, link, A, at)
+            m = CROSS_MASS_FRACTION * min(walk.mass[j.parent], walk.mass[j.child])
+            self.on_link[cross].append((m, at, np.eye(3) * 0.4 * m * 0.02**2, None))
+            walk.cross_of[j.name], walk.cross_mass[j.name] = cross, m
+            link = self._add(REVOLUTE_Z, cross, A, at)
+            walk.coords[j.name] = [cross, link]
+        elif j.kind == "rigid":
+            walk.coords[j.name] = []
+        else:
+            raise TreeUnsupported(f"the tree engine has no joint of kind {j.kind!r}; use engine='redundant' "
+                                  f"(HINGEBODY_ENGINE=redundant)")
+        return link
+
+    def _close(self, walk: _Walk, j: Joint, end: int) -> None:
+        """The loop that joint ``j`` closes: link ``end`` locked to its child's link by a constraint."""
+        lc = walk.placed[j.child]
+        if not self.on_link[end]:
+            # the two links are locked together: the child's mass split between
+            # them is the same body (a link without mass makes the solve singular)
+            k = [i for i, it in enumerate(self.on_link[lc]) if it[3] == j.child][0]
+            m, cog, J, _ = self.on_link[lc][k]
+            self.on_link[lc][k] = (0.5 * m, cog, 0.5 * J, j.child)
+            self.on_link[end].append((0.5 * m, cog, 0.5 * J, j.child))
+        self.closures.append(((end, self.Rref[end].T @ (j.location - self.oref[end]),
+                               self.Rref[end].T @ j.frame),
+                              (lc, self.Rref[lc].T @ (j.location - self.oref[lc]),
+                               self.Rref[lc].T @ j.frame)))
+
+    def _add_cross(self, walk: _Walk, j: Joint, nb: int) -> int:
+        """Universal joint ``j``'s cross as a body of the redundant engine (after the ``nb`` bodies);
+        returns its body index."""
+        cross = nb + len(self.cross_mass)
+        self.cross_mass.append(walk.cross_mass[j.name])
+        link = walk.cross_of[j.name]
+        self.body_link.append(link)
+        self.body_rot.append(self.Rref[link].T.copy())
+        self.body_pos.append(self.Rref[link].T @ (j.location - self.oref[link]))
+        return cross
+
+    def _add_joint_dofs(self, v: Vehicle, walk: _Walk, j: Joint, nb: int) -> None:
+        """Joint ``j``'s hinge DOFs: each a tree coordinate, or a kernel spring for a spring joint."""
+        cross = self._add_cross(walk, j, nb) if j.kind == "universal" else -1
+        P, C = v.body(j.parent), v.body(j.child)
+        p0, p1 = j.location - P.cog, j.location - C.cog
+        mass = walk.mass
+        mred = mass[j.parent] * mass[j.child] / (mass[j.parent] + mass[j.child])
+        axes = [j.frame[:, 1], j.frame[:, 2]] if j.kind == "universal" else [j.frame[:, 0]]
+        pairs = [(walk.index[j.parent], cross), (cross, walk.index[j.child])] if cross >= 0 else \
+            [(walk.index[j.parent], walk.index[j.child])]
+        for i, (law, axis, dof, name, (b0, b1)) in enumerate(zip(j.laws, axes, j.dofs, j.hinge_names, pairs)):
+            rot = dof.startswith("r")
+            red = rotational_mass(v, j.parent, j.child, axis, j.location) if rot else mred
+            self.dofs.append(Dof(name, j.group, law, rot, False, red))
+            if rot:
+                self.hist.append((1, b0, b1, [0.0] * 3, [0.0] * 3, axis, 1.0))
+            else:
+                self.hist.append((0, b0, b1, p0.tolist(), p1.tolist(), axis, -1.0))
+            if j.kind == "spring":
+                l0, l1 = walk.placed[j.parent], walk.placed[j.child]
+                self._spring(l0, j.location, l1, j.location, self.Rref[l0].T @ axis, -1.0)
+            else:
+                self.coord.append(walk.coords[j.name][i])
+                self.csign.append(1.0 if rot else -1.0)
+                self.spring_of.append(-1)
 
     def _add(self, jtype: int, parent: int, Rg: np.ndarray, og: np.ndarray) -> int:
         """A link whose joint frame is ``Rg`` at ``og`` (global, at reference)."""
@@ -282,25 +319,41 @@ class TreePlan:
             if j >= 0:
                 out.append((j, -1, 0.0) if self.csign[d] < 0 else (-1, j, 0.0))
                 continue
-            l0, r0, l1, r1, axis, sign = self.springs[self.spring_of[d]]
-            a0 = axis if l0 < 0 else self.Rref[l0] @ axis
-            g: dict[int, float] = {}
-            for link, side in ((l1, 1.0), (l0, -1.0)):
-                k = link
-                while k >= 0:
-                    if self.jtype[k] < PRISMATIC_X:  # behind a rotation: not a coordinate difference
-                        return None
-                    g[k] = g.get(k, 0.0) + side * sign * float(a0 @ self.Rref[k][:, self.jtype[k] % 3])
-                    k = self.parent[k]
-            g = {k: x for k, x in g.items() if abs(x) > 1e-12}
-            plus = [k for k, x in g.items() if abs(x - 1.0) < 1e-12]
-            minus = [k for k, x in g.items() if abs(x + 1.0) < 1e-12]
-            if len(plus) + len(minus) != len(g) or len(plus) > 1 or len(minus) > 1 or not g:
+            pair = self._spring_coordinates(self.springs[self.spring_of[d]])
+            if pair is None:
                 return None
-            p0 = r0 if l0 < 0 else self.oref[l0] + self.Rref[l0] @ r0
-            p1 = self.oref[l1] + self.Rref[l1] @ r1
-            out.append((minus[0] if minus else -1, plus[0] if plus else -1, float(sign * (a0 @ (p1 - p0)))))
+            out.append(pair)
         return out
+
+    def _spring_coordinates(self, spring: tuple) -> tuple[int, int, float] | None:
+        """A kernel spring as (first, second, constant) of :meth:`coordinate_springs`, or None where its
+        deformation is not the difference of two slide coordinates."""
+        l0, r0, l1, r1, axis, sign = spring
+        a0 = axis if l0 < 0 else self.Rref[l0] @ axis
+        g = self._slide_weights(l0, l1, a0, sign)
+        if g is None:
+            return None
+        g = {k: x for k, x in g.items() if abs(x) > 1e-12}
+        plus = [k for k, x in g.items() if abs(x - 1.0) < 1e-12]
+        minus = [k for k, x in g.items() if abs(x + 1.0) < 1e-12]
+        if len(plus) + len(minus) != len(g) or len(plus) > 1 or len(minus) > 1 or not g:
+            return None
+        p0 = r0 if l0 < 0 else self.oref[l0] + self.Rref[l0] @ r0
+        p1 = self.oref[l1] + self.Rref[l1] @ r1
+        return (minus[0] if minus else -1, plus[0] if plus else -1, float(sign * (a0 @ (p1 - p0))))
+
+    def _slide_weights(self, l0: int, l1: int, a0: np.ndarray, sign: float) -> dict[int, float] | None:
+        """Per link behind a spring's ends (``l1`` +, ``l0`` −), the weight of its coordinate in the
+        spring's deformation along ``a0``; None where a rotation is behind either end."""
+        g: dict[int, float] = {}
+        for link, side in ((l1, 1.0), (l0, -1.0)):
+            k = link
+            while k >= 0:
+                if self.jtype[k] < PRISMATIC_X:  # behind a rotation: not a coordinate difference
+                    return None
+                g[k] = g.get(k, 0.0) + side * sign * float(a0 @ self.Rref[k][:, self.jtype[k] % 3])
+                k = self.parent[k]
+        return g
 
     def inertia(self) -> tuple[list, list, list]:
         """Per link: mass, CoG and inertia about the CoG in the link frame (bodies and crosses on it)."""

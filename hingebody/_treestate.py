@@ -38,44 +38,29 @@ class TreeKinematics:
                              np.array(inertias, dtype=float).reshape(-1, 3, 3))
         self.gravity = np.array(gravity, dtype=float)
         self._state: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        nd = len(plan.coord)
-        sp = plan.springs
-        self.packed = _tree.pack({
-            "jtype": plan.jtype, "parent": plan.parent,
-            "link": np.array([[s[0], s[2]] for s in sp], dtype=np.int64).reshape(-1, 2),
-            "coord": plan.coord, "spring_of": plan.spring_of, "idx": np.zeros(2 * n, dtype=np.int64),
-            "closure_link": np.array([[c[0][0], c[1][0]] for c in plan.closures], dtype=np.int64).reshape(-1, 2),
-            "RJ": np.array(plan.RJ).reshape(-1, 3, 3), "pJ": np.array(plan.pJ).reshape(-1, 3),
-            "mass": masses, "com": np.array(coms).reshape(-1, 3), "inertia": np.array(inertias).reshape(-1, 3, 3),
-            "gravity": gravity, "local": np.array([[s[1], s[3]] for s in sp], dtype=float).reshape(-1, 2, 3),
-            "axis": np.array([s[4] for s in sp], dtype=float).reshape(-1, 3),
-            "sign": np.array([s[5] for s in sp], dtype=float), "csign": plan.csign,
-            "closure_pos": np.array([[c[0][1], c[1][1]] for c in plan.closures], dtype=float).reshape(-1, 2, 3),
-            "closure_rot": np.array([[c[0][2], c[1][2]] for c in plan.closures], dtype=float).reshape(-1, 2, 3, 3),
-            **{k: np.zeros((n, 3)) for k in ("o", "w", "v", "al", "a", "u", "s1", "F", "N")},
-            "R": np.zeros((n, 3, 3)), "th": np.zeros((n, 3, 3)), "zero": np.zeros(n), "mc": np.zeros(n),
-            "pc": np.zeros(3), "Jg": np.zeros((3, 3)), "g": np.zeros(n), "M": np.zeros((n, n)), "J": np.zeros((n, n)),
-            "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((len(plan.closures), 6)),
-            "CJ": np.zeros((len(plan.closures), 6, n)), "M0": np.zeros((n, n)), "qc": np.full(n, np.nan),
-            "qr": np.full(n, np.nan), "qtr": np.full(n, np.nan),
-            "mu": np.array([plan.friction.get(d, 0.0) for d in range(nd)], dtype=float)})
+        self.packed = _tree.pack({**_model_fields(plan, (masses, coms, inertias), gravity), **_work_fields(plan)})
         # zeros, then composite masses, first moments, inertias, subtree forces, moments, a CoG, an
         # inertia tensor, a gradient (kept zero between uses) and its entries
         self.scratch = (np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3)),
                         np.zeros((n, 3)), np.zeros(3), np.zeros((3, 3)), np.zeros(n), np.zeros(2 * n, dtype=np.int64))
         self.tree = (np.array(plan.jtype, dtype=np.int64), np.array(plan.parent, dtype=np.int64),
                      np.array(plan.RJ, dtype=float).reshape(-1, 3, 3), np.array(plan.pJ, dtype=float).reshape(-1, 3))
-        sp = plan.springs
-        self.springs = (np.array([[s[0], s[2]] for s in sp], dtype=np.int64).reshape(-1, 2),
-                        np.array([[s[1], s[3]] for s in sp], dtype=float).reshape(-1, 2, 3),
-                        np.array([s[4] for s in sp], dtype=float).reshape(-1, 3),
-                        np.array([s[5] for s in sp], dtype=float))
+        self.springs = _spring_arrays(plan.springs)
         self.dof_map = (np.array(plan.coord, dtype=np.int64), np.array(plan.csign, dtype=float),
                         np.array(plan.spring_of, dtype=np.int64))
         self.work = (np.zeros((n, 3, 3)), *(np.zeros((n, 3)) for _ in range(6)))
         self.out = np.zeros(n)
         self.body = (np.array(plan.body_link, dtype=np.int64), np.array(plan.body_rot, dtype=float).reshape(-1, 3, 3),
                      np.array(plan.body_pos, dtype=float).reshape(-1, 3))
+        self._set_history(plan, points)
+        size = (n_steps + 1, n)
+        self.q, self.qt, self.qtt, self.t = np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(n_steps + 1)
+        self.barrier = barrier
+        if barrier is not None:
+            self._set_contacts(plan, n_steps, barrier)
+
+    def _set_history(self, plan: TreePlan, points: dict[str, list]) -> None:
+        """The redundant engine's description of the springs, points and bodies, for :meth:`traces`."""
         h = plan.hist
         self.kind = np.array([s[0] for s in h], dtype=np.int64)
         self.nodes = np.array([[7 * s[1] if s[1] >= 0 else -1, 7 * s[2] if s[2] >= 0 else -1] for s in h],
@@ -88,25 +73,26 @@ class TreeKinematics:
         self.mass = np.array(plan.body_mass, dtype=float)
         self.inertia = np.array(plan.body_inertia, dtype=float).reshape(-1, 3, 3)
         self.ref = np.zeros(7 * len(plan.body_link))
-        size = (n_steps + 1, n)
-        self.q, self.qt, self.qtt, self.t = np.zeros(size), np.zeros(size), np.zeros(size), np.zeros(n_steps + 1)
-        self.barrier = barrier
-        if barrier is not None:
-            self.contact_dofs = np.array([d for d, dof in enumerate(plan.dofs) if dof.contact], dtype=np.int64)
-            self.contact_springs = np.array([plan.spring_of[d] for d in self.contact_dofs], dtype=np.int64)
-            self.contact_link = np.array([sp[s][2] for s in self.contact_springs], dtype=np.int64)
-            self.contact_local = np.array([sp[s][3] for s in self.contact_springs], dtype=float).reshape(-1, 3)
-            nc = len(self.contact_dofs)
-            self.contact_radius = np.array(plan.contact_radius, dtype=float)
-            self.contact_engaged = np.ones(nc, dtype=bool) if barrier.engaged is None else barrier.engaged.copy()
-            self.all_rated = np.ones(len(plan.dofs), dtype=bool)
-            self.contact_x, self.contact_xt = np.zeros((n_steps + 1, nc)), np.zeros((n_steps + 1, nc))
-            self.spring_local = _tree.field(*self.packed, "local")
-            self.spring_axis = _tree.field(*self.packed, "axis")
-            self.kept_q = _tree.field(*self.packed, "qr")
-            self.initial_planes = (self.spring_local.copy(), self.spring_axis.copy())
-            self.mu = np.array([plan.friction.get(int(d), 0.0) for d in self.contact_dofs])
-            self.slide, self.slide_factor = np.zeros((n_steps + 1, nc)), np.zeros((n_steps + 1, nc))
+
+    def _set_contacts(self, plan: TreePlan, n_steps: int, barrier: Placed) -> None:
+        """The contacts against a barrier that is not today's wall: their springs, the views onto their
+        planes in the packed model, and what :meth:`record` keeps of them every step."""
+        sp = plan.springs
+        self.contact_dofs = np.array([d for d, dof in enumerate(plan.dofs) if dof.contact], dtype=np.int64)
+        self.contact_springs = np.array([plan.spring_of[d] for d in self.contact_dofs], dtype=np.int64)
+        self.contact_link = np.array([sp[s][2] for s in self.contact_springs], dtype=np.int64)
+        self.contact_local = np.array([sp[s][3] for s in self.contact_springs], dtype=float).reshape(-1, 3)
+        nc = len(self.contact_dofs)
+        self.contact_radius = np.array(plan.contact_radius, dtype=float)
+        self.contact_engaged = np.ones(nc, dtype=bool) if barrier.engaged is None else barrier.engaged.copy()
+        self.all_rated = np.ones(len(plan.dofs), dtype=bool)
+        self.contact_x, self.contact_xt = np.zeros((n_steps + 1, nc)), np.zeros((n_steps + 1, nc))
+        self.spring_local = _tree.field(*self.packed, "local")
+        self.spring_axis = _tree.field(*self.packed, "axis")
+        self.kept_q = _tree.field(*self.packed, "qr")
+        self.initial_planes = (self.spring_local.copy(), self.spring_axis.copy())
+        self.mu = np.array([plan.friction.get(int(d), 0.0) for d in self.contact_dofs])
+        self.slide, self.slide_factor = np.zeros((n_steps + 1, nc)), np.zeros((n_steps + 1, nc))
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The system's current coordinates, rates and accelerations, as the user functions are
@@ -187,3 +173,42 @@ class TreeKinematics:
         return {"disp": disp, "vel": vel, "force": b * disp + a + c * vel, **extra,
                 "ke": ke, "rot": rot, "body_vel": body_vel, "pos": pos, "cpos": cpos,
                 **dict(zip(("p_acc", "v_acc", "v_loc", "a_glob", "a_loc"), acc))}
+
+
+def _spring_arrays(sp: list[tuple]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel springs' links (k, 2), local points (k, 2, 3), axes (k, 3) and signs (k,)."""
+    return (np.array([[s[0], s[2]] for s in sp], dtype=np.int64).reshape(-1, 2),
+            np.array([[s[1], s[3]] for s in sp], dtype=float).reshape(-1, 2, 3),
+            np.array([s[4] for s in sp], dtype=float).reshape(-1, 3),
+            np.array([s[5] for s in sp], dtype=float))
+
+
+def _model_fields(plan: TreePlan, links: tuple[list, list, list], gravity: list[float]) -> dict:
+    """The packed model's fields that describe the tree: links, springs, DOFs, loop closures, the
+    links' masses, CoGs and inertias (``links``, as :meth:`TreePlan.inertia`), gravity and friction."""
+    masses, coms, inertias = links
+    link, local, axis, sign = _spring_arrays(plan.springs)
+    nd = len(plan.coord)
+    return {
+        "jtype": plan.jtype, "parent": plan.parent, "link": link, "coord": plan.coord, "spring_of": plan.spring_of,
+        "closure_link": np.array([[c[0][0], c[1][0]] for c in plan.closures], dtype=np.int64).reshape(-1, 2),
+        "RJ": np.array(plan.RJ).reshape(-1, 3, 3), "pJ": np.array(plan.pJ).reshape(-1, 3),
+        "mass": masses, "com": np.array(coms).reshape(-1, 3), "inertia": np.array(inertias).reshape(-1, 3, 3),
+        "gravity": gravity, "local": local, "axis": axis, "sign": sign, "csign": plan.csign,
+        "closure_pos": np.array([[c[0][1], c[1][1]] for c in plan.closures], dtype=float).reshape(-1, 2, 3),
+        "closure_rot": np.array([[c[0][2], c[1][2]] for c in plan.closures], dtype=float).reshape(-1, 2, 3, 3),
+        "mu": np.array([plan.friction.get(d, 0.0) for d in range(nd)], dtype=float)}
+
+
+def _work_fields(plan: TreePlan) -> dict:
+    """The packed model's working space: the compiled kernels' per-link frames, motions and forces, the
+    mass matrix and its Jacobian, the DOFs' reads and the kept reads (NaN: none kept)."""
+    n, nd, nk = len(plan.jtype), len(plan.coord), len(plan.closures)
+    return {
+        "idx": np.zeros(2 * n, dtype=np.int64),
+        **{k: np.zeros((n, 3)) for k in ("o", "w", "v", "al", "a", "u", "s1", "F", "N")},
+        "R": np.zeros((n, 3, 3)), "th": np.zeros((n, 3, 3)), "zero": np.zeros(n), "mc": np.zeros(n),
+        "pc": np.zeros(3), "Jg": np.zeros((3, 3)), "g": np.zeros(n), "M": np.zeros((n, n)), "J": np.zeros((n, n)),
+        "out": np.zeros(n), "x": np.zeros(nd), "xt": np.zeros(nd), "C": np.zeros((nk, 6)),
+        "CJ": np.zeros((nk, 6, n)), "M0": np.zeros((n, n)), "qc": np.full(n, np.nan),
+        "qr": np.full(n, np.nan), "qtr": np.full(n, np.nan)}

@@ -312,40 +312,11 @@ def place(barrier: Barrier, v: Vehicle, gap: float = 0.0) -> Placed:
     width, yc = _width(v)
     zc = float(np.min(p[:, 2] - r))
     if b.type == "rigid_wall":
-        n = np.array([math.cos(b.angle), math.sin(b.angle), 0.0])
-        front = float(np.max(p @ n + r)) + gap
-        centre = np.array([0.0, yc, zc]) + (front - n @ np.array([0.0, yc, zc])) * n
-        placed = Placed(b, front, n, np.array([-n[1], n[0], 0.0]), centre)
+        placed = _wall(b, p, r, yc, zc, gap)
     elif b.type in ("offset_rigid", "odb"):
-        sgn = 1.0 if b.side == "left" else -1.0
-        edge = b.y if b.y is not None else yc + sgn * (width / 2 - b.overlap * width)
-        inside = sgn * (p[:, 1] + sgn * r - edge) > 0
-        if b.type == "odb":
-            w = HONEYCOMB[0][1]
-            inside &= sgn * (p[:, 1] - sgn * r - edge) < w
-        if not inside.any():
-            raise ScenarioError("barrier.overlap" if b.y is None else "barrier.y",
-                                f"the face (inner edge at y = {1e3 * edge:.0f} mm, {b.side} side) meets no contact of "
-                                f"'{v.name}' (contacts at y = {1e3 * p[:, 1].min():.0f} to {1e3 * p[:, 1].max():.0f} "
-                                "mm); allowed: an overlap or y that covers a contact")
-        n = np.array([math.cos(b.angle), math.sin(b.angle), 0.0])
-        front = float(np.max((p @ n + r)[inside])) + gap
-        if b.type == "odb":
-            front = float(np.max((p[:, 0] + r)[inside])) + gap
-        centre = np.array([0.0, yc, zc]) + (front - n @ np.array([0.0, yc, zc])) * n
-        placed = Placed(b, front, n, np.array([-n[1], n[0], 0.0]), centre, edge=edge)
+        placed = _offset_face(b, v, p, r, width, yc, zc, gap)
     elif b.type == "pole":
-        y = b.y if b.y is not None else yc
-        R = 0.5 * b.diameter
-        near = np.abs(p[:, 1] - y) < R + r
-        if not near.any():
-            raise ScenarioError("barrier.y", f"a {1e3 * b.diameter:g} mm pole at y = {1e3 * y:.0f} mm meets no contact "
-                                             f"of '{v.name}' (contacts at y = {_ys(p)} mm); allowed: a y within a "
-                                             "pole radius of a contact")
-        reach = np.where(near, p[:, 0] + np.sqrt(np.maximum((R + r) ** 2 - (p[:, 1] - y) ** 2, 0.0)), -np.inf)
-        xp = float(np.max(reach)) + gap + R
-        n = np.array([1.0, 0.0, 0.0])
-        placed = Placed(b, xp - R, n, np.array([0.0, 1.0, 0.0]), np.array([xp - R, y, zc]), pole=np.array([xp, y]))
+        placed = _pole(b, v, p, r, yc, zc, gap)
     elif b.type == "moving_barrier":
         placed = _trolley(b, v, p, r, width, yc, gap)
     else:
@@ -354,12 +325,65 @@ def place(barrier: Barrier, v: Vehicle, gap: float = 0.0) -> Placed:
         placed.laws = [c.law for c in v.contacts]
         placed.crush = [()] * len(v.contacts)
     if b.type == "odb" and placed.edge is not None:
-        sgn = 1.0 if b.side == "left" else -1.0
-        lo, hi = sorted((placed.edge, placed.edge + sgn * HONEYCOMB[0][1]))
-        placed.crush = [honeycomb(c, lo, hi) for c in v.contacts]
-        placed.laws = [_with_crush(c, cr) for c, cr in zip(v.contacts, placed.crush)]
-        placed.engaged = np.array([bool(cr) for cr in placed.crush])
+        _load_honeycomb(placed, v, placed.edge)
     return placed
+
+
+def _wall(b: Barrier, p: np.ndarray, r: np.ndarray, yc: float, zc: float, gap: float) -> Placed:
+    """A full-width rigid wall turned by ``b.angle``, ``gap`` ahead of the contacts (points ``p``,
+    radii ``r``) that reach furthest along its normal."""
+    n = np.array([math.cos(b.angle), math.sin(b.angle), 0.0])
+    front = float(np.max(p @ n + r)) + gap
+    centre = np.array([0.0, yc, zc]) + (front - n @ np.array([0.0, yc, zc])) * n
+    return Placed(b, front, n, np.array([-n[1], n[0], 0.0]), centre)
+
+
+def _offset_face(b: Barrier, v: Vehicle, p: np.ndarray, r: np.ndarray, width: float, yc: float, zc: float,
+                 gap: float) -> Placed:
+    """An offset rigid face (or the EEVC honeycomb's) covering ``b.overlap`` of the car's width on
+    ``b.side`` (or from its inner edge at ``b.y``), ``gap`` ahead of the contacts it covers."""
+    sgn = 1.0 if b.side == "left" else -1.0
+    edge = b.y if b.y is not None else yc + sgn * (width / 2 - b.overlap * width)
+    inside = sgn * (p[:, 1] + sgn * r - edge) > 0
+    if b.type == "odb":
+        w = HONEYCOMB[0][1]
+        inside &= sgn * (p[:, 1] - sgn * r - edge) < w
+    if not inside.any():
+        raise ScenarioError("barrier.overlap" if b.y is None else "barrier.y",
+                            f"the face (inner edge at y = {1e3 * edge:.0f} mm, {b.side} side) meets no contact of "
+                            f"'{v.name}' (contacts at y = {1e3 * p[:, 1].min():.0f} to {1e3 * p[:, 1].max():.0f} "
+                            "mm); allowed: an overlap or y that covers a contact")
+    n = np.array([math.cos(b.angle), math.sin(b.angle), 0.0])
+    front = float(np.max((p @ n + r)[inside])) + gap
+    if b.type == "odb":
+        front = float(np.max((p[:, 0] + r)[inside])) + gap
+    centre = np.array([0.0, yc, zc]) + (front - n @ np.array([0.0, yc, zc])) * n
+    return Placed(b, front, n, np.array([-n[1], n[0], 0.0]), centre, edge=edge)
+
+
+def _pole(b: Barrier, v: Vehicle, p: np.ndarray, r: np.ndarray, yc: float, zc: float, gap: float) -> Placed:
+    """A rigid pole at ``b.y`` (the car's centre by default), ``gap`` ahead of the first contact it meets."""
+    y = b.y if b.y is not None else yc
+    R = 0.5 * b.diameter
+    near = np.abs(p[:, 1] - y) < R + r
+    if not near.any():
+        raise ScenarioError("barrier.y", f"a {1e3 * b.diameter:g} mm pole at y = {1e3 * y:.0f} mm meets no contact "
+                                         f"of '{v.name}' (contacts at y = {_ys(p)} mm); allowed: a y within a "
+                                         "pole radius of a contact")
+    reach = np.where(near, p[:, 0] + np.sqrt(np.maximum((R + r) ** 2 - (p[:, 1] - y) ** 2, 0.0)), -np.inf)
+    xp = float(np.max(reach)) + gap + R
+    n = np.array([1.0, 0.0, 0.0])
+    return Placed(b, xp - R, n, np.array([0.0, 1.0, 0.0]), np.array([xp - R, y, zc]), pole=np.array([xp, y]))
+
+
+def _load_honeycomb(placed: Placed, v: Vehicle, edge: float) -> None:
+    """The EEVC honeycomb on the offset face whose inner edge is at y = ``edge``: each contact's crush
+    blocks, the law it meets them with and whether it meets them at all."""
+    sgn = 1.0 if placed.barrier.side == "left" else -1.0
+    lo, hi = sorted((edge, edge + sgn * HONEYCOMB[0][1]))
+    placed.crush = [honeycomb(c, lo, hi) for c in v.contacts]
+    placed.laws = [_with_crush(c, cr) for c, cr in zip(v.contacts, placed.crush)]
+    placed.engaged = np.array([bool(cr) for cr in placed.crush])
 
 
 def _with_crush(c: Contact, crush: tuple[tuple[float, float], ...]) -> HingeLaw:
@@ -423,10 +447,31 @@ def _other_car(b: Barrier, v: Vehicle, p, r, yc, gap) -> Placed:
     front_b = float(np.max(po[:, 0] + ro))
     _, yco = _width(o)
     t = np.array([front_a + gap + front_b, (b.y or 0.0) + yc, 0.0]) - R @ np.array([0.0, yco, 0.0])
+    prefix = f"{o.name}_2." if o.name == v.name else f"{o.name}."
+    bodies, joints, accels, contacts = _moved(o, prefix, R, t)
+    pairs = _pairs(p, r, contacts, ro)
+    if not pairs:
+        raise ScenarioError("barrier.y", f"no contact of '{o.name}' faces one of '{v.name}' (within "
+                                         f"{1e3 * PAIR_DISTANCE:g} mm across the impact direction); allowed: a y and "
+                                         "angle at which the fronts overlap")
+    pairs.sort()
+    speed = b.speed
+    velocities = {bd.name: R @ np.array([speed, 0.0, 0.0]) for bd in bodies}
+    laws = _paired_laws(v, o, contacts, pairs)
+    engaged = np.zeros(len(v.contacts), dtype=bool)
+    engaged[[i for i, _ in pairs]] = True
+    return Placed(b, front_a + gap, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
+                  np.array([front_a + gap, yc, 0.0]), engaged=engaged, laws=laws, crush=[()] * len(v.contacts),
+                  bodies=bodies, velocities=velocities, joints=joints, accelerometers=accels, pairs=pairs,
+                  heading=heading, other_contacts=contacts)
 
+
+def _moved(o: Vehicle, prefix: str, R: np.ndarray,
+           t: np.ndarray) -> tuple[tuple[Body, ...], tuple[Joint, ...], tuple[Accelerometer, ...], tuple[Contact, ...]]:
+    """The other car's bodies, joints, accelerometers and contacts turned by ``R`` and moved by ``t``,
+    their names (and groups, bodies) with ``prefix``."""
     def move(x: np.ndarray) -> np.ndarray:
         return t + R @ x
-    prefix = f"{o.name}_2." if o.name == v.name else f"{o.name}."
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, t
     bodies = tuple(replace(bd, name=prefix + bd.name, cog=move(bd.cog), inertia=R @ bd.inertia @ R.T,
@@ -436,6 +481,12 @@ def _other_car(b: Barrier, v: Vehicle, p, r, yc, gap) -> Placed:
     accels = tuple(Accelerometer(prefix + a.name, prefix + a.body, move(a.point)) for a in o.accelerometers)
     contacts = tuple(replace(c, name=prefix + c.name, body=prefix + c.body, point=move(c.point),
                              group=prefix + c.group) for c in o.contacts)
+    return bodies, joints, accels, contacts
+
+
+def _pairs(p: np.ndarray, r: np.ndarray, contacts: tuple[Contact, ...], ro: np.ndarray) -> list[tuple[int, int]]:
+    """This car's contacts (points ``p``, radii ``r``) paired with the other car's that face them
+    (within :data:`PAIR_DISTANCE` across the impact direction), nearest first, each used once."""
     q = np.array([c.point for c in contacts])
     d = np.hypot(p[:, None, 1] - q[None, :, 1], p[:, None, 2] - q[None, :, 2])
     pairs, used_a, used_b = [], set(), set()
@@ -444,23 +495,17 @@ def _other_car(b: Barrier, v: Vehicle, p, r, yc, gap) -> Placed:
             pairs.append((int(i), int(j)))
             used_a.add(i)
             used_b.add(j)
-    if not pairs:
-        raise ScenarioError("barrier.y", f"no contact of '{o.name}' faces one of '{v.name}' (within "
-                                         f"{1e3 * PAIR_DISTANCE:g} mm across the impact direction); allowed: a y and "
-                                         "angle at which the fronts overlap")
-    pairs.sort()
-    speed = b.speed
-    velocities = {bd.name: R @ np.array([speed, 0.0, 0.0]) for bd in bodies}
-    laws = [c.law for c in v.contacts]  # a contact with no partner meets nothing
+    return pairs
+
+
+def _paired_laws(v: Vehicle, o: Vehicle, contacts: tuple[Contact, ...], pairs: list[tuple[int, int]]) -> list[HingeLaw]:
+    """Per contact of ``v`` the law it meets the other car with: in series with its partner's (named
+    in ``contacts``), its own where it has none (it meets nothing)."""
+    laws = [c.law for c in v.contacts]
     for i, j in pairs:
         try:
             laws[i] = in_series(v.contacts[i].law, o.contacts[j].law)
         except ValueError as e:
             raise ScenarioError("barrier.vehicle", f"contacts '{v.contacts[i].name}' and '{contacts[j].name}' "
                                                    f"cannot meet: {e}") from None
-    engaged = np.zeros(len(v.contacts), dtype=bool)
-    engaged[[i for i, _ in pairs]] = True
-    return Placed(b, front_a + gap, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
-                  np.array([front_a + gap, yc, 0.0]), engaged=engaged, laws=laws, crush=[()] * len(v.contacts),
-                  bodies=bodies, velocities=velocities, joints=joints, accelerometers=accels, pairs=pairs,
-                  heading=heading, other_contacts=contacts)
+    return laws

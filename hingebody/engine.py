@@ -409,29 +409,14 @@ class CrashModel:
     def _variations(self, scales) -> tuple[np.ndarray, LawBank, dict[str, Variation]]:
         """The force factor per spring, the run's law bank (the model's own unless a
         :class:`~hingebody.laws.Variation` changes a group's laws) and the groups whose laws change."""
-        if scales is None:
-            scales = {}
-        if not isinstance(scales, Mapping):
-            raise TypeError(f"scale factors must be a mapping {{group: factor}} such as {{'frame': 0.8}} (an "
-                            f"identification's factors by name: res.x_dict), got {type(scales).__name__} {scales!r}")
-        for g, f in scales.items():
-            if not isinstance(f, Variation) and (isinstance(f, bool) or not isinstance(f, Real)):
-                raise TypeError(f"scale factor of group {g!r} must be a number such as 0.8 or a Variation, "
-                                f"got {type(f).__name__} {f!r}")
-        var = {g: f if isinstance(f, Variation) else Variation(force=float(f)) for g, f in scales.items()}
+        var = _as_variations(scales)
         composites = self._composites()
         known = {d.group for d in self.dofs} | {o.group for _, _, o in composites.values() if o is not None}
         unknown = sorted(set(var) - known)
         if unknown:
             raise InputError(f"unknown group(s) {', '.join(unknown)}; groups: {', '.join(sorted(known))}",
                              key="scales")
-        lo, hi, allowed = RANGES["scale"]
-        for g, v in var.items():
-            for what, f in (("scale factor", v.force), ("stretch", v.stretch), ("unloading factor", v.unloading)):
-                if not (np.isfinite(f) and f > 0):
-                    raise InputError(f"{what} of group '{g}' must be a positive number, got {f!r}", key="scales")
-                if not lo <= f <= hi:
-                    raise InputError(f"{what} of group '{g}' is {f:g}; allowed: {allowed}", key="scales")
+        _check_factors(var)
         scale = np.array([var[d.group].force if d.group in var else 1.0 for d in self.dofs])
         changed = {g: v for g, v in var.items() if v.changes_laws}
         # a contact in series with a honeycomb or the other car's contact: its own law varied and scaled,
@@ -440,6 +425,12 @@ class CrashModel:
                      if self.dofs[i].group in var or (o is not None and o.group in var)]
         if not changed and not recompose:
             return scale, self.bank, changed
+        return scale, self._varied_bank(var, composites, recompose, scale), changed
+
+    def _varied_bank(self, var: dict[str, Variation], composites: dict[int, tuple[HingeLaw, tuple, Contact | None]],
+                     recompose: list[int], scale: np.ndarray) -> LawBank:
+        """The run's law bank: each DOF's law varied, a composite in ``recompose`` composed anew of its
+        parts' applied laws (its force factor, in ``scale``, then 1)."""
         laws = []
         for i, d in enumerate(self.dofs):
             try:
@@ -452,7 +443,7 @@ class CrashModel:
                     laws.append(varied(d.law, var[d.group]) if d.group in var else d.law)
             except ValueError as e:
                 raise ValueError(f"group '{d.group}', hinge '{d.name}': {e}") from None
-        return scale, LawBank(laws), changed
+        return LawBank(laws)
 
     def _composites(self) -> dict[int, tuple[HingeLaw, tuple, Contact | None]]:
         """Per contact DOF whose law is a composite: its own law, the honeycomb's blocks (force, stroke)
@@ -677,6 +668,31 @@ def _release(sc, mbs) -> None:
     mbs.SetPostNewtonUserFunction(0)
     mbs.Reset()
     sc.Reset()
+
+
+def _as_variations(scales) -> dict[str, Variation]:
+    """``{group: factor or Variation}`` (None: none) as a Variation per group; TypeError for what is not."""
+    if scales is None:
+        scales = {}
+    if not isinstance(scales, Mapping):
+        raise TypeError(f"scale factors must be a mapping {{group: factor}} such as {{'frame': 0.8}} (an "
+                        f"identification's factors by name: res.x_dict), got {type(scales).__name__} {scales!r}")
+    for g, f in scales.items():
+        if not isinstance(f, Variation) and (isinstance(f, bool) or not isinstance(f, Real)):
+            raise TypeError(f"scale factor of group {g!r} must be a number such as 0.8 or a Variation, "
+                            f"got {type(f).__name__} {f!r}")
+    return {g: f if isinstance(f, Variation) else Variation(force=float(f)) for g, f in scales.items()}
+
+
+def _check_factors(var: dict[str, Variation]) -> None:
+    """InputError unless every group's force factor, stretch and unloading factor is positive and in range."""
+    lo, hi, allowed = RANGES["scale"]
+    for g, v in var.items():
+        for what, f in (("scale factor", v.force), ("stretch", v.stretch), ("unloading factor", v.unloading)):
+            if not (np.isfinite(f) and f > 0):
+                raise InputError(f"{what} of group '{g}' must be a positive number, got {f!r}", key="scales")
+            if not lo <= f <= hi:
+                raise InputError(f"{what} of group '{g}' is {f:g}; allowed: {allowed}", key="scales")
 
 
 def simulate(vehicle: Vehicle, scenario: str | Scenario | None = None, *,

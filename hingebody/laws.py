@@ -160,6 +160,42 @@ def _first_reach(curve: Curve | None, fb: float, k: float) -> float:
     return max(float(u), fb / k)
 
 
+def _curve_ramps(laws: list[HingeLaw]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per law the force at zero of its positive and of its negative curve (0 for none), and the
+    curves' ramps (positive x_i, dk_i; negative x_i, dk_i), zero ramps padding the narrower side."""
+    zero = (0.0, np.zeros(1), np.zeros(1))
+    pos = _padded([w.curve.ramps() for w in laws])
+    neg = _padded([w.negative_curve.ramps() if w.negative_curve else zero for w in laws])
+    width = max(pos[1].shape[1], neg[1].shape[1])
+    ramps = [np.pad(a, ((0, 0), (0, width - a.shape[1]))) for a in (*pos[1:], *neg[1:])]
+    return pos[0], neg[0], np.ascontiguousarray(ramps)
+
+
+def _break_reach(laws: list[HingeLaw], k: np.ndarray) -> tuple[np.ndarray, list[float], list[float]]:
+    """Per law the break force (inf for none) and the deformations at which virgin loading first
+    reaches it on the positive and on the negative side.
+
+    A break force fades out over the elastic deformation it takes (f_b / k) once virgin loading
+    reaches it, so the hinge lets go continuously and the time it does is not tied to the solver's
+    steps."""
+    f_break = np.array([w.break_force if w.break_force else np.inf for w in laws])
+    reach_p = [_first_reach(w.curve, fb, kw) for w, fb, kw in zip(laws, f_break, k)]
+    reach_n = [_first_reach(w.negative_curve, fb, kw) for w, fb, kw in zip(laws, f_break, k)]
+    return f_break, reach_p, reach_n
+
+
+def _option_rows(laws: list[HingeLaw]) -> tuple[list, ...]:
+    """The kernel's rows of the laws' options: an elastic negative side, densification mirrored on the
+    negative side, its deformation and stiffness, the break deformation, the rebound stiffness and
+    the ramp's corner (:func:`_ramp_corner`)."""
+    return ([w.negative == "elastic" for w in laws],
+            [w.negative_curve is not None for w in laws],
+            [w.densification[0] if w.densification else np.inf for w in laws],
+            [w.densification[1] if w.densification else 0.0 for w in laws],
+            [w.break_deformation if w.break_deformation else np.inf for w in laws],
+            [w.rebound_stiffness or 0.0 for w in laws], [_ramp_corner(w) for w in laws])
+
+
 @dataclass(eq=False)
 class LawBank:
     """Many hinge laws evaluated together: the element loops are compiled (numba, in
@@ -169,32 +205,17 @@ class LawBank:
 
     def __post_init__(self) -> None:
         laws = self.laws
-        zero = (0.0, np.zeros(1), np.zeros(1))
         self.k = np.array([w.unloading_stiffness for w in laws], dtype=float)
         self.free = np.array([w.negative == "free" for w in laws], dtype=bool)
         self.clearance = np.array([w.clearance for w in laws], dtype=float)
         ahead = np.array([w.clearance + w.onset for w in laws], dtype=float)  # dead space on the positive side
         self.dead = (self.clearance > 0) | (ahead > 0)
-        pos = _padded([w.curve.ramps() for w in laws])
-        neg = _padded([w.negative_curve.ramps() if w.negative_curve else zero for w in laws])
-        f_break = np.array([w.break_force if w.break_force else np.inf for w in laws])
-        # a break force fades out over the elastic deformation it takes (f_b / k) once virgin
-        # loading reaches it, so the hinge lets go continuously and the time it does is not
-        # tied to the solver's steps
-        reach_p = [_first_reach(w.curve, fb, k) for w, fb, k in zip(laws, f_break, self.k)]
-        reach_n = [_first_reach(w.negative_curve, fb, k) for w, fb, k in zip(laws, f_break, self.k)]
+        f0p, f0n, ramps = _curve_ramps(laws)
+        f_break, reach_p, reach_n = _break_reach(laws, self.k)
+        elastic, mdens, xd, kd, xb, kr, wy = _option_rows(laws)
         # the compiled loops' parameters: scalar rows (in _lawkernel's order) and curve ramps
-        width = max(pos[1].shape[1], neg[1].shape[1])  # zero ramps pad the narrower side
-        ramps = [np.pad(a, ((0, 0), (0, width - a.shape[1]))) for a in (*pos[1:], *neg[1:])]
-        self.params = (np.array([
-            self.k, pos[0], neg[0], self.free, [w.negative == "elastic" for w in laws],
-            [w.negative_curve is not None for w in laws],  # densification mirrored on the negative side
-            [w.densification[0] if w.densification else np.inf for w in laws],
-            [w.densification[1] if w.densification else 0.0 for w in laws],
-            f_break, [w.break_deformation if w.break_deformation else np.inf for w in laws],
-            self.clearance, f_break / self.k, reach_p, reach_n, ahead,
-            [w.rebound_stiffness or 0.0 for w in laws], [_ramp_corner(w) for w in laws]], dtype=float),
-            np.ascontiguousarray(ramps))
+        self.params = (np.array([self.k, f0p, f0n, self.free, elastic, mdens, xd, kd, f_break, xb, self.clearance,
+                                 f_break / self.k, reach_p, reach_n, ahead, kr, wy], dtype=float), ramps)
         self._dofs = np.arange(len(laws))
 
     def __len__(self) -> int:
@@ -444,37 +465,65 @@ def in_series(a: HingeLaw, b: HingeLaw | None = None, crush: tuple[tuple[float, 
     if b is not None and _same_law(a, b) and not crush:
         return varied(a, Variation(stretch=2.0))
     for law in (a, b):
-        if law is None:
-            continue
-        if law.negative != "free" or law.break_force or law.break_deformation or law.rebound_stiffness:
-            raise ValueError("a law in series must be a contact law: free negative side, no break, no rebound")
-        if np.any(np.diff(_virgin(law)[1]) < -1e-9 * max(1.0, float(np.max(law.curve.f)))):
-            raise ValueError(f"curve {law.curve.name!r} falls; a law in series needs a loading curve that never falls")
+        if law is not None:
+            _check_in_series(law)
     parts = [_virgin(a)] + ([_virgin(b)] if b is not None else [])
-    levels = np.unique(np.concatenate([p[1] for p in parts] + [np.array([fc for fc, _ in crush])]))
-    pts_x, pts_f = [], []
-    for level in levels:
-        for upper in (False, True):
-            at = sum(_deformation_at(*p, level, upper) for p in parts)
-            at += sum(stroke for fc, stroke in crush if (level >= fc if upper else level > fc))
-            if not np.isfinite(at):
-                break
-            pts_x.append(at)
-            pts_f.append(level)
-        else:
-            continue
-        break
-    x, idx = np.unique(np.array(pts_x), return_index=True)
-    f = np.maximum.accumulate(np.array(pts_f)[idx])
+    x, f = _series_response(parts, crush)
     tails = [p[2] for p in parts]
     tail = 1.0 / sum(1.0 / t for t in tails) if all(t > 0 for t in tails) and np.isfinite(x[-1]) else 0.0
     k = 1.0 / sum(1.0 / law.unloading_stiffness for law in (a, b) if law is not None)
     curve = Curve(f"{a.curve.name}+{b.curve.name if b is not None else 'crush'}", x, f, a.curve.unit)
     k = max(k, curve.steepest)
-    damping = a.damping if b is None else (a.damping * b.damping / (a.damping + b.damping) if a.damping and
-                                           b.damping else 0.0)
     return replace(a, curve=curve, unloading_stiffness=k, densification=(float(x[-1]), tail) if tail else None,
-                   clearance=0.0, onset=0.0, damping=damping)
+                   clearance=0.0, onset=0.0, damping=_series_damping(a, b))
+
+
+def _check_in_series(law: HingeLaw) -> None:
+    """ValueError unless ``law`` is a contact law whose virgin loading response never falls."""
+    if law.negative != "free" or law.break_force or law.break_deformation or law.rebound_stiffness:
+        raise ValueError("a law in series must be a contact law: free negative side, no break, no rebound")
+    if np.any(np.diff(_virgin(law)[1]) < -1e-9 * max(1.0, float(np.max(law.curve.f)))):
+        raise ValueError(f"curve {law.curve.name!r} falls; a law in series needs a loading curve that never falls")
+
+
+def _series_response(parts: list[tuple[np.ndarray, np.ndarray, float]],
+                     crush: tuple[tuple[float, float], ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The virgin loading response (x, F) of the ``parts`` (:func:`_virgin`) and the crush elements in
+    series: at each force level the deformations added, on either side of a step, up to the first
+    level no part reaches."""
+    levels = np.unique(np.concatenate([p[1] for p in parts] + [np.array([fc for fc, _ in crush])]))
+    pts_x: list[float] = []
+    pts_f: list[float] = []
+    for level in levels:
+        for upper in (False, True):
+            at = _series_deformation(parts, crush, level, upper)
+            if not np.isfinite(at):
+                return _rising(pts_x, pts_f)
+            pts_x.append(at)
+            pts_f.append(level)
+    return _rising(pts_x, pts_f)
+
+
+def _series_deformation(parts: list[tuple[np.ndarray, np.ndarray, float]], crush: tuple[tuple[float, float], ...],
+                        level: float, upper: bool) -> float:
+    """The deformation of the series at force ``level``: the parts' (the largest at it when ``upper``)
+    and the strokes of the crush elements that have crushed."""
+    at = sum(_deformation_at(*p, level, upper) for p in parts)
+    at += sum(stroke for fc, stroke in crush if (level >= fc if upper else level > fc))
+    return at
+
+
+def _rising(pts_x: list[float], pts_f: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """The points (x, F) sorted by x, one per x, with F never falling."""
+    x, idx = np.unique(np.array(pts_x), return_index=True)
+    return x, np.maximum.accumulate(np.array(pts_f)[idx])
+
+
+def _series_damping(a: HingeLaw, b: HingeLaw | None) -> float:
+    """The viscous damping of ``a`` and ``b`` in series (``a``'s alone; none unless both damp)."""
+    if b is None:
+        return a.damping
+    return a.damping * b.damping / (a.damping + b.damping) if a.damping and b.damping else 0.0
 
 
 def _same_law(a: HingeLaw, b: HingeLaw) -> bool:

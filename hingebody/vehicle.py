@@ -180,44 +180,66 @@ class Scenario:
     barrier: Obstacle | None = None  # None: the full-width rigid wall
 
     def __post_init__(self) -> None:
-        struck = self.barrier is not None and self.barrier.moves and self.barrier.speed > 0  # may stand still
-        _in_range("speed", self.speed, low_inclusive=struck)
-        for f in ("duration", "step"):
-            _in_range(f, getattr(self, f))
-        _in_range("gap", self.gap, low_inclusive=True)
-        if not isinstance(self.gravity, (bool, np.bool_)):
-            raise ScenarioError("gravity", f"expected true or false, got {self.gravity!r}")
-        if self.step >= self.duration:
-            raise ScenarioError("step", f"{self.step:g} s is not below the duration {self.duration:g} s")
-        steps = self.duration / self.step
-        if steps > MAX_STEPS:
-            raise ScenarioError("duration", f"{self.duration:g} s at a {self.step:g} s step needs {steps:.3g} solver "
-                                            f"steps; allowed: at most {MAX_STEPS:.0e}")
-        rate = _number("sample_rate", self.sample_rate)
-        ratio = 1.0 / (rate * self.step) if rate > 0 else 0.0
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            raise ScenarioError("sample_rate", f"{rate:g} Hz is not the solver rate 1/step = {1 / self.step:g} Hz "
-                                               "divided by a whole number")
-        closing = self.speed + (self.barrier.speed if self.barrier is not None and self.barrier.moves else 0.0)
-        if self.gap / closing >= self.duration:
-            raise ScenarioError("gap", f"at {closing:g} m/s the vehicle covers the {self.gap:g} m gap only after "
-                                       f"{self.gap / closing * 1e3:.4g} ms, beyond the {self.duration * 1e3:.4g} ms "
-                                       "duration")
-        cells = tuple(self.cells)
-        if len(cells) != 2 or not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n > 0
-                                      for n in cells):
-            raise ScenarioError("cells", f"expected [rows, columns] of positive whole numbers, got {self.cells!r}")
-        samples = round(self.duration * rate) + 1
-        if samples * cells[0] * cells[1] > MAX_CELL_SAMPLES:
-            raise ScenarioError("cells", f"{cells[0]} x {cells[1]} load cells at {samples} output samples need "
-                                         f"{samples * cells[0] * cells[1] * 8 / 1e9:.3g} GB; allowed: at most "
-                                         f"{MAX_CELL_SAMPLES:.0e} cell samples")
-        for f in ("cell_size", "cell_origin"):
-            v = tuple(getattr(self, f))
-            if len(v) != 2:
-                raise ScenarioError(f, f"expected two numbers, got {v!r}")
-            for x in v:
-                _in_range(f, x, low_inclusive=f == "cell_origin")
+        _check_motion(self)
+        rate = _check_steps(self)
+        _check_gap(self)
+        _check_cells(self, rate)
+
+
+def _check_motion(s: Scenario) -> None:
+    """Speed (zero allowed when a moving barrier strikes the car), duration, step, gap and gravity."""
+    struck = s.barrier is not None and s.barrier.moves and s.barrier.speed > 0  # may stand still
+    _in_range("speed", s.speed, low_inclusive=struck)
+    for f in ("duration", "step"):
+        _in_range(f, getattr(s, f))
+    _in_range("gap", s.gap, low_inclusive=True)
+    if not isinstance(s.gravity, (bool, np.bool_)):
+        raise ScenarioError("gravity", f"expected true or false, got {s.gravity!r}")
+
+
+def _check_steps(s: Scenario) -> float:
+    """The solver steps (below the duration, not too many) and the output rate (the solver's divided by
+    a whole number); returns the rate."""
+    if s.step >= s.duration:
+        raise ScenarioError("step", f"{s.step:g} s is not below the duration {s.duration:g} s")
+    steps = s.duration / s.step
+    if steps > MAX_STEPS:
+        raise ScenarioError("duration", f"{s.duration:g} s at a {s.step:g} s step needs {steps:.3g} solver "
+                                        f"steps; allowed: at most {MAX_STEPS:.0e}")
+    rate = _number("sample_rate", s.sample_rate)
+    ratio = 1.0 / (rate * s.step) if rate > 0 else 0.0
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        raise ScenarioError("sample_rate", f"{rate:g} Hz is not the solver rate 1/step = {1 / s.step:g} Hz "
+                                           "divided by a whole number")
+    return rate
+
+
+def _check_gap(s: Scenario) -> None:
+    """The car (and a moving barrier) must cover the gap within the duration."""
+    closing = s.speed + (s.barrier.speed if s.barrier is not None and s.barrier.moves else 0.0)
+    if s.gap / closing >= s.duration:
+        raise ScenarioError("gap", f"at {closing:g} m/s the vehicle covers the {s.gap:g} m gap only after "
+                                   f"{s.gap / closing * 1e3:.4g} ms, beyond the {s.duration * 1e3:.4g} ms "
+                                   "duration")
+
+
+def _check_cells(s: Scenario, rate: float) -> None:
+    """The load-cell grid: rows and columns (not too many samples at ``rate``), cell size and origin."""
+    cells = tuple(s.cells)
+    if len(cells) != 2 or not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n > 0
+                                  for n in cells):
+        raise ScenarioError("cells", f"expected [rows, columns] of positive whole numbers, got {s.cells!r}")
+    samples = round(s.duration * rate) + 1
+    if samples * cells[0] * cells[1] > MAX_CELL_SAMPLES:
+        raise ScenarioError("cells", f"{cells[0]} x {cells[1]} load cells at {samples} output samples need "
+                                     f"{samples * cells[0] * cells[1] * 8 / 1e9:.3g} GB; allowed: at most "
+                                     f"{MAX_CELL_SAMPLES:.0e} cell samples")
+    for f in ("cell_size", "cell_origin"):
+        v = tuple(getattr(s, f))
+        if len(v) != 2:
+            raise ScenarioError(f, f"expected two numbers, got {v!r}")
+        for x in v:
+            _in_range(f, x, low_inclusive=f == "cell_origin")
 
 
 @dataclass(frozen=True, eq=False)
