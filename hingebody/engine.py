@@ -429,8 +429,8 @@ class CrashModel:
 
     def _varied_bank(self, var: dict[str, Variation], composites: dict[int, tuple[HingeLaw, tuple, Contact | None]],
                      recompose: list[int], scale: np.ndarray) -> LawBank:
-        """The run's law bank: each DOF's law varied, a composite in ``recompose`` composed anew of its
-        parts' applied laws (its force factor, in ``scale``, then 1)."""
+        """The run's law bank: each DOF's law varied; a contact in ``recompose`` composed anew of its
+        parts' laws with their variations and force factors applied (its own factor in ``scale`` set to 1)."""
         laws = []
         for i, d in enumerate(self.dofs):
             try:
