@@ -55,6 +55,33 @@ def _r2_rows(y: np.ndarray, f: np.ndarray) -> np.ndarray:
         return np.where(ss_tot > 0, 1.0 - np.sum((y - f) ** 2, axis=1) / ss_tot, np.nan)
 
 
+def _target_arrays(rows: list[dict], target: str, which: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The references and each calibration's predictions of ``target`` over the variants of set ``which``."""
+    sel = [r for r in rows if r["target"] == target and r["set"] == which]
+    variants = list(dict.fromkeys(r["variant"] for r in sel))
+    by = {(r["variant"], r["calibration"]): r for r in sel}
+    ref = np.array([by[v, LABELS[0]]["reference"] for v in variants], dtype=float)
+    pred = {lab: np.array([by[v, lab]["predicted"] for v in variants], dtype=float) for lab in LABELS}
+    return ref, pred
+
+
+def _scores(y: np.ndarray, f: np.ndarray, boot: np.ndarray | None) -> dict:
+    """R², r² (correlation), n, R²'s bootstrap interval and the RMS error of predictions ``f`` of ``y``."""
+    corr = float(np.corrcoef(y, f)[0, 1] ** 2) if y.size > 2 and np.std(f) > 0 else float("nan")
+    return {"R2": r_squared(y, f) if y.size > 1 else float("nan"), "r2 (correlation)": corr,
+            "n": int(y.size), "R2 95 % interval": _interval(boot),
+            "RMS error": float(np.sqrt(np.mean((y - f) ** 2))) if y.size else None}
+
+
+def _multi_minus_single(scores: dict, boot: dict[str, np.ndarray]) -> dict:
+    """The paired difference of R² (multi − single), its interval and the share of draws where multi rates higher."""
+    diff = boot["multi"] - boot["single"] if boot else None
+    return {"R2 difference": scores["multi"]["R2"] - scores["single"]["R2"],
+            "95 % interval": _interval(diff),
+            "share of draws multi > single": float(np.mean(diff[np.isfinite(diff)] > 0)) if diff is not None
+            and np.isfinite(diff).any() else float("nan")}
+
+
 def r2_table(rows: list[dict], which: str = "validation", resamples: int = BOOTSTRAP) -> dict:
     """R² (and the squared correlation r², the 'relative prediction') per target and calibration,
     with a 95 % bootstrap interval over the variants (resampled with replacement, the same draws
@@ -62,28 +89,13 @@ def r2_table(rows: list[dict], which: str = "validation", resamples: int = BOOTS
     R², its interval and the share of draws in which the multi-model calibration rates higher."""
     out: dict[str, dict] = {}
     for target in dict.fromkeys(r["target"] for r in rows):
-        sel = [r for r in rows if r["target"] == target and r["set"] == which]
-        variants = list(dict.fromkeys(r["variant"] for r in sel))
-        by = {(r["variant"], r["calibration"]): r for r in sel}
-        ref = np.array([by[v, LABELS[0]]["reference"] for v in variants], dtype=float)
-        pred = {lab: np.array([by[v, lab]["predicted"] for v in variants], dtype=float) for lab in LABELS}
+        ref, pred = _target_arrays(rows, target, which)
         ok = np.isfinite(ref) & np.all([np.isfinite(p) for p in pred.values()], axis=0)
         draws = np.random.default_rng(0).integers(0, max(int(ok.sum()), 1), (resamples, int(ok.sum())))
         y = ref[ok]
         boot = {lab: _r2_rows(y[draws], pred[lab][ok][draws]) for lab in LABELS} if y.size > 1 else {}
-        out[target] = {}
-        for lab in LABELS:
-            f = pred[lab][ok]
-            corr = float(np.corrcoef(y, f)[0, 1] ** 2) if y.size > 2 and np.std(f) > 0 else float("nan")
-            out[target][lab] = {"R2": r_squared(y, f) if y.size > 1 else float("nan"), "r2 (correlation)": corr,
-                                "n": int(y.size), "R2 95 % interval": _interval(boot.get(lab)),
-                                "RMS error": float(np.sqrt(np.mean((y - f) ** 2))) if y.size else None}
-        diff = boot["multi"] - boot["single"] if boot else None
-        out[target]["multi - single"] = {
-            "R2 difference": out[target]["multi"]["R2"] - out[target]["single"]["R2"],
-            "95 % interval": _interval(diff),
-            "share of draws multi > single": float(np.mean(diff[np.isfinite(diff)] > 0)) if diff is not None
-            and np.isfinite(diff).any() else float("nan")}
+        out[target] = {lab: _scores(y, pred[lab][ok], boot.get(lab)) for lab in LABELS}
+        out[target]["multi - single"] = _multi_minus_single(out[target], boot)
     return out
 
 

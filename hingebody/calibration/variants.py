@@ -105,6 +105,18 @@ class Calibration:
     reference_intrusion: dict[str, str] = field(default_factory=dict)  # point -> the reference vehicle's hinge
 
     def __post_init__(self) -> None:
+        spec = self._objective_spec()
+        self.objective = spec
+        self._check_start()
+        self._check_variants()
+        self._check_reference_intrusion(spec)
+        names = [v.name for v in self.variants]
+        if self.single not in names:
+            raise InputError(f"single-model variant {self.single!r} is not a variant ({', '.join(names)})",
+                             key="single")
+
+    def _objective_spec(self) -> dict:
+        """The objective as a table: a seed 000 kind, its peak the B-pillar's unless named."""
         spec = {"kind": self.objective} if isinstance(self.objective, str) else dict(self.objective or {})
         if spec.get("kind", "l1-acceleration") not in ("normalised", "hybrid"):
             raise InputError("a calibration reports predicted target values: objective kind \"normalised\" or "
@@ -116,8 +128,10 @@ class Calibration:
                                  f"matches; allowed: one of the substitute's: {', '.join(have) or 'none'}",
                                  key="objective.peak")
             spec["peak"] = "B_pillar_bot"
-        self.objective = spec
-        self._check_start()
+        return spec
+
+    def _check_variants(self) -> None:
+        """Unique names, a known set and a reference (a file, or a vehicle to simulate) for each; a calibration set."""
         names = [v.name for v in self.variants]
         if len(set(names)) != len(names):
             raise InputError("variant names must be unique", key="variants")
@@ -129,13 +143,14 @@ class Calibration:
                                  "to simulate", key="reference_vehicle")
         if not [v for v in self.variants if v.set == "calibration"]:
             raise InputError("no variant in the calibration set", key="variants")
-        extra = sorted(set(self.reference_intrusion) - set(spec.get("intrusion") or {}))
+
+    def _check_reference_intrusion(self, spec: dict) -> None:
+        """Every point of ``reference_intrusion`` one of the objective's (``spec``) intrusion points."""
+        intrusion = spec.get("intrusion") or {}
+        extra = sorted(set(self.reference_intrusion) - set(intrusion))
         if extra:
             raise InputError(f"reference_intrusion names {', '.join(extra)}, which objective.intrusion does not "
-                             f"({', '.join(spec.get('intrusion') or {}) or 'none'})", key="reference_intrusion")
-        if self.single not in names:
-            raise InputError(f"single-model variant {self.single!r} is not a variant ({', '.join(names)})",
-                             key="single")
+                             f"({', '.join(intrusion) or 'none'})", key="reference_intrusion")
 
     def _check_start(self) -> None:
         """The uncalibrated substitute (every factor 1), where the search is measured from, inside the bounds."""

@@ -175,6 +175,65 @@ class NormalisedCriterion:
                 "intrusion floor [m]": self.intrusion_floor}
 
 
+def _omega(spec: dict) -> dict[str, float]:
+    """ω per quantity (Eq. 26): 1 unless given, at least one > 0."""
+    omega = {q: 1.0 for q in QUANTITIES} | dict(spec.get("omega") or {})
+    if not any(omega.values()):
+        raise InputError(f"weights of {', '.join(QUANTITIES)} are all zero; allowed: at least one > 0",
+                         key="objective.omega")
+    return omega
+
+
+def _peak(kind: str, spec: dict, targets: dict[str, Target]) -> str | None:
+    """The accelerometer of Eq. 30's peak: as given, or for ``hybrid`` the B-pillar's (else the first)."""
+    peak = spec.get("peak")
+    if kind == "hybrid" and peak is None:
+        peak = "B_pillar_bot" if "B_pillar_bot" in targets else next(iter(targets))
+    if peak is not None and peak not in targets:
+        raise InputError(f"peak accelerometer {peak!r} is not in the problem ({', '.join(targets)})",
+                         key="objective.peak")
+    return peak
+
+
+def _intrusion_gamma(spec: dict) -> tuple[dict[str, str], dict[str, float]]:
+    """The intrusion points {name: hinge} and γ (Eq. 29), γ only for the peak and those points."""
+    intrusion, gamma = dict(spec.get("intrusion") or {}), dict(spec.get("gamma") or {})
+    bad = sorted(set(gamma) - {"peak", *intrusion})
+    if bad:
+        raise InputError(f"gamma for {', '.join(bad)}, which is neither 'peak' nor an intrusion point",
+                         key="objective.gamma")
+    return intrusion, gamma
+
+
+def _given_reference(spec: dict, peak: str | None, intrusion: dict[str, str]) -> dict[str, float]:
+    """The reference target values given in the spec, each of something the objective measures."""
+    reference = dict(spec.get("reference") or {})
+    known = {f"{INTRUSION}: {n}" for n in intrusion}
+    known |= {f"{PEAK}: {peak}", f"{ZERO_VELOCITY}: {peak}"} if peak else set()
+    unknown = sorted(set(reference) - known)
+    if unknown:
+        raise InputError(f"reference value(s) {', '.join(map(repr, unknown))} of nothing the objective measures; "
+                         f"allowed: {', '.join(map(repr, sorted(known))) or 'none'}", key="objective.reference")
+    return reference
+
+
+def _complete_reference(reference: dict[str, float], target: Target, t_model: np.ndarray, peak: str,
+                        intrusion: dict[str, str], floor: float) -> None:
+    """Fill in the peak and the time to zero velocity from the reference's window where not given; refuse a
+    missing intrusion and a zero that Eq. 30/31 would divide by."""
+    reference.setdefault(f"{PEAK}: {peak}", peak_g(target.acc))
+    reference.setdefault(f"{ZERO_VELOCITY}: {peak}", zero_velocity_time(np.asarray(t_model)[target.index], target.vel))
+    missing = [n for n in intrusion if f"{INTRUSION}: {n}" not in reference]
+    if missing:
+        raise InputError(f"no reference intrusion for {', '.join(missing)}: give objective.reference."
+                         f"\"{INTRUSION}: NAME\" or simulate the reference", key="objective.reference")
+    for k, v in reference.items():
+        if k.startswith(PEAK if floor else (PEAK, INTRUSION)) and not abs(v) > 0:
+            raise InputError(f"reference {k} is {v:g}; Eq. 30/31 divide by it"
+                             + ("" if k.startswith(PEAK) else "; give objective.intrusion_floor"),
+                             key="objective.reference")
+
+
 def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model: np.ndarray,
                    weights: dict[str, float]) -> L1Acceleration | NormalisedCriterion:
     """The criterion of an objective spec: seed 001's Eq. 3.1 by default, or one of seed 000's.
@@ -193,41 +252,12 @@ def make_criterion(spec: dict | str | None, targets: dict[str, Target], t_model:
     if kind == "l1-acceleration":
         return L1Acceleration(targets, dict(weights))
     beta = spec.get("beta", 0.5)
-    omega = {q: 1.0 for q in QUANTITIES} | dict(spec.get("omega") or {})
-    if not any(omega.values()):
-        raise InputError(f"weights of {', '.join(QUANTITIES)} are all zero; allowed: at least one > 0",
-                         key="objective.omega")
-    peak = spec.get("peak")
-    if kind == "hybrid" and peak is None:
-        peak = "B_pillar_bot" if "B_pillar_bot" in targets else next(iter(targets))
-    if peak is not None and peak not in targets:
-        raise InputError(f"peak accelerometer {peak!r} is not in the problem ({', '.join(targets)})",
-                         key="objective.peak")
-    intrusion, gamma = dict(spec.get("intrusion") or {}), dict(spec.get("gamma") or {})
-    bad = sorted(set(gamma) - {"peak", *intrusion})
-    if bad:
-        raise InputError(f"gamma for {', '.join(bad)}, which is neither 'peak' nor an intrusion point",
-                         key="objective.gamma")
-    reference = dict(spec.get("reference") or {})
-    known = {f"{INTRUSION}: {n}" for n in intrusion}
-    known |= {f"{PEAK}: {peak}", f"{ZERO_VELOCITY}: {peak}"} if peak else set()
-    unknown = sorted(set(reference) - known)
-    if unknown:
-        raise InputError(f"reference value(s) {', '.join(map(repr, unknown))} of nothing the objective measures; "
-                         f"allowed: {', '.join(map(repr, sorted(known))) or 'none'}", key="objective.reference")
+    omega = _omega(spec)
+    peak = _peak(kind, spec, targets)
+    intrusion, gamma = _intrusion_gamma(spec)
+    reference = _given_reference(spec, peak, intrusion)
     floor = float(spec.get("intrusion_floor", 0.0))
     if peak is not None:
-        t = targets[peak]
-        reference.setdefault(f"{PEAK}: {peak}", peak_g(t.acc))
-        reference.setdefault(f"{ZERO_VELOCITY}: {peak}", zero_velocity_time(np.asarray(t_model)[t.index], t.vel))
-        missing = [n for n in intrusion if f"{INTRUSION}: {n}" not in reference]
-        if missing:
-            raise InputError(f"no reference intrusion for {', '.join(missing)}: give objective.reference."
-                             f"\"{INTRUSION}: NAME\" or simulate the reference", key="objective.reference")
-        for k, v in reference.items():
-            if k.startswith(PEAK if floor else (PEAK, INTRUSION)) and not abs(v) > 0:
-                raise InputError(f"reference {k} is {v:g}; Eq. 30/31 divide by it"
-                                 + ("" if k.startswith(PEAK) else "; give objective.intrusion_floor"),
-                                 key="objective.reference")
+        _complete_reference(reference, targets[peak], t_model, peak, intrusion, floor)
     return NormalisedCriterion(kind, targets, np.asarray(t_model, dtype=float), dict(weights), omega, beta, peak,
                                intrusion, gamma, reference, normalisers(targets), floor)

@@ -31,37 +31,39 @@ def _history_rows(history: Path | None) -> list[dict]:
         return [r for r in csv.DictReader(fh)]
 
 
-def plot_history(res, path: Path, problem: Problem | None = None, history: Path | None = None) -> Path:
-    """F of every simulation against its number, the stages of the run (a global phase, the
-    polishes) shaded, with the best so far; below it seed 001 Fig. 9: F and the largest constraint
-    violation per iteration of the best start."""
-    rows = _history_rows(history)
-    fig = plot_page.figure(plot_page.WIDTH, 7.5 if rows else 4.5, layout="constrained")
-    axes = fig.subplots(2 if rows else 1, 1, squeeze=False)[:, 0]
-    if rows:
-        ax = axes[0]
-        n = np.arange(1, len(rows) + 1)
-        f = np.array([float(r["f"]) if r["status"].startswith("ok") and r["f"] else np.nan for r in rows])
-        ax.semilogy(n, f, ".", ms=3, color="0.45", label="F of a simulation")
-        ax.semilogy(n, np.fmin.accumulate(np.where(np.isfinite(f), f, np.inf)), "-", color="C3", lw=1.2,
-                    label="best F so far")
-        stages = res.get("global", {}).get("stages", [])
-        named = set()
-        for k, s in enumerate(stages):
-            end = stages[k + 1]["from simulation"] if k + 1 < len(stages) else len(rows)
-            kind = "SQP polish" if s["stage"].startswith("polish") else f"global phase ({s['stage']})"
-            ax.axvspan(s["from simulation"] + 0.5, end + 0.5, color="C2" if kind == "SQP polish" else "C0",
-                       alpha=0.12, lw=0, label=None if kind in named else kind)
-            named.add(kind)
-            ax.axvline(s["from simulation"] + 0.5, color="0.5", lw=0.5)
-            if end - s["from simulation"] >= 0.04 * len(rows):
-                ax.text(s["from simulation"] + 1, 0.98, s["stage"], transform=ax.get_xaxis_transform(), fontsize=6.5,
-                        va="top", rotation=90, color="0.25", clip_on=True)
-        ax.set_xlabel("simulation (in the order run)")
-        ax.set_ylabel(f_label(problem), fontsize=8)
-        ax.set_title(f"{res.get('method', '')} identification: {len(rows)} simulations", fontsize=10)
-        ax.grid(alpha=0.3, which="both")
-    ax = axes[-1]
+def _shade_stages(ax, stages: list[dict], n_rows: int) -> None:
+    """The stages of the run (a global phase, the polishes) shaded over the simulations each ran, one legend
+    entry per kind, the long ones named."""
+    named = set()
+    for k, s in enumerate(stages):
+        end = stages[k + 1]["from simulation"] if k + 1 < len(stages) else n_rows
+        kind = "SQP polish" if s["stage"].startswith("polish") else f"global phase ({s['stage']})"
+        ax.axvspan(s["from simulation"] + 0.5, end + 0.5, color="C2" if kind == "SQP polish" else "C0",
+                   alpha=0.12, lw=0, label=None if kind in named else kind)
+        named.add(kind)
+        ax.axvline(s["from simulation"] + 0.5, color="0.5", lw=0.5)
+        if end - s["from simulation"] >= 0.04 * n_rows:
+            ax.text(s["from simulation"] + 1, 0.98, s["stage"], transform=ax.get_xaxis_transform(), fontsize=6.5,
+                    va="top", rotation=90, color="0.25", clip_on=True)
+
+
+def _simulations_panel(ax, res, rows: list[dict], problem: Problem | None) -> None:
+    """F of every simulation of history.csv against its number, the best so far, the stages shaded."""
+    n = np.arange(1, len(rows) + 1)
+    f = np.array([float(r["f"]) if r["status"].startswith("ok") and r["f"] else np.nan for r in rows])
+    ax.semilogy(n, f, ".", ms=3, color="0.45", label="F of a simulation")
+    ax.semilogy(n, np.fmin.accumulate(np.where(np.isfinite(f), f, np.inf)), "-", color="C3", lw=1.2,
+                label="best F so far")
+    _shade_stages(ax, res.get("global", {}).get("stages", []), len(rows))
+    ax.set_xlabel("simulation (in the order run)")
+    ax.set_ylabel(f_label(problem), fontsize=8)
+    ax.set_title(f"{res.get('method', '')} identification: {len(rows)} simulations", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+
+
+def _iterations_panel(ax, res, problem: Problem | None) -> list:
+    """Seed 001 Fig. 9: F per iteration of the best start and, on a twin axis where there is one, the largest
+    constraint violation; the twin axes drawn (none or one)."""
     it = [r["iteration"] for r in res["iterations"]]
     ax.plot(it, [r["f"] for r in res["iterations"]], "o-", color="C0", ms=4,
             label=f"F per iteration, start {res['start']}")
@@ -83,6 +85,19 @@ def plot_history(res, path: Path, problem: Problem | None = None, history: Path 
     else:
         ax.text(0.99, 0.95, "no constraint violated at any iteration", transform=ax.transAxes, ha="right",
                 va="top", fontsize=7, color="0.3")
+    return twin
+
+
+def plot_history(res, path: Path, problem: Problem | None = None, history: Path | None = None) -> Path:
+    """F of every simulation against its number, the stages of the run (a global phase, the
+    polishes) shaded, with the best so far; below it seed 001 Fig. 9: F and the largest constraint
+    violation per iteration of the best start."""
+    rows = _history_rows(history)
+    fig = plot_page.figure(plot_page.WIDTH, 7.5 if rows else 4.5, layout="constrained")
+    axes = fig.subplots(2 if rows else 1, 1, squeeze=False)[:, 0]
+    if rows:
+        _simulations_panel(axes[0], res, rows, problem)
+    twin = _iterations_panel(axes[-1], res, problem)
     pairs = [hl for a in [*axes, *twin] for hl in zip(*a.get_legend_handles_labels())]
     fig.legend(*zip(*pairs), loc="outside lower center", ncol=2, fontsize=7)
     return plot_page.save(fig, path)

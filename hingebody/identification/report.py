@@ -103,80 +103,118 @@ def _parameter_table(params) -> list[str]:
     return lines
 
 
-def tables(res, problem: Problem) -> str:
-    """Markdown: errors initial/optimal (Tables 4/6), iterations (Table 3), starts (Table 7), identifiability."""
-    g = problem.groups
-    lines = [f"# Identification of {problem.vehicle.name} / {problem.scenario.name}", "",
-             (f"{res['message']} — success {res['success']}; F {res['fun0']:.5g} → {res['fun']:.5g} "
-              f"({100 * (1 - res['fun'] / res['fun0']) if res['fun0'] else 0:.1f} % lower), max violation "
-              f"{res['maxcv']:.3g}, {res['nit']} iterations, {res['nfev']} simulations, {res['wall_time']:.1f} s wall; "
-              f"forward-difference step {res['fd_step']:g} relative ({res['fd_source']}), noise "
-              f"{'not measured' if res['noise'] is None else format(res['noise'], 'g')}."), "",
-             *_parameter_table(res["params"]), "",
-             "## Errors per accelerometer (seed 001 Eq. 2.1, SI units)", "",
+def _summary(res) -> str:
+    """The run in one paragraph: message, F from start to end, violation, effort, FD step and noise."""
+    return (f"{res['message']} — success {res['success']}; F {res['fun0']:.5g} → {res['fun']:.5g} "
+            f"({100 * (1 - res['fun'] / res['fun0']) if res['fun0'] else 0:.1f} % lower), max violation "
+            f"{res['maxcv']:.3g}, {res['nit']} iterations, {res['nfev']} simulations, {res['wall_time']:.1f} s wall; "
+            f"forward-difference step {res['fd_step']:g} relative ({res['fd_source']}), noise "
+            f"{'not measured' if res['noise'] is None else format(res['noise'], 'g')}.")
+
+
+def _error_lines(res, problem: Problem) -> list[str]:
+    """Seed 001 Eq. 2.1's errors per accelerometer, initial and optimal (Tables 4/6)."""
+    lines = ["## Errors per accelerometer (seed 001 Eq. 2.1, SI units)", "",
              _sums_note(problem), "",
              table_row(["accelerometer", "f_acc initial [m/s²]", "f_acc optimal", "f_vel initial [m/s]",
-                        "f_vel optimal",
-                   "f_disp initial [m]", "f_disp optimal"]), table_row(["---"] * 7)]
+                        "f_vel optimal", "f_disp initial [m]", "f_disp optimal"]), table_row(["---"] * 7)]
     for a in problem.targets:
         i, o = res["errors"]["initial"][a], res["errors"]["optimal"][a]
         lines.append(table_row([a, f"{i['f_acc [m/s^2]']:.4g}", f"{o['f_acc [m/s^2]']:.4g}", f"{i['f_vel [m/s]']:.4g}",
-                           f"{o['f_vel [m/s]']:.4g}", f"{i['f_disp [m]']:.4g}", f"{o['f_disp [m]']:.4g}"]))
-    if "selection" in res:
-        sel = res["selection"]
-        lines += ["", f"## Variables chosen by the measurement ({len(sel['candidates'])} candidates, "
-                      f"{sel['simulations']} simulations)", "",
-                  table_row(["round", "tried", "predicted F (screen)", "F before", "F after", "kept", "simulations"]),
-                  table_row(["---"] * 7)]
-        for r in sel["rounds"]:
-            if "tried" not in r:
-                lines.append(table_row([r.get("round", ""), r.get("why", ""), "", "", "", "", ""]))
-                continue
-            predicted = r["screen"][r["tried"]]["predicted F"]
-            lines.append(table_row([r["round"], r["tried"], f"{predicted:.5g}", f"{r['F before']:.5g}",
-                                    f"{r['F after']:.5g}" if "F after" in r else "", r["kept"],
-                                    r.get("simulations", "")]))
-        lines += ["", f"Kept: {', '.join(sel['kept'])}."]
-    lines += ["", f"## Iterations of the best start ({res['start']})", "",
-              table_row(["iteration", *g, "f(x)", "max violation", "simulations"]), table_row(["---"] * (len(g) + 4))]
+                                f"{o['f_vel [m/s]']:.4g}", f"{i['f_disp [m]']:.4g}", f"{o['f_disp [m]']:.4g}"]))
+    return lines
+
+
+def _selection_lines(res) -> list[str]:
+    """The rounds of the variables' forward selection, where the measurement chose them."""
+    if "selection" not in res:
+        return []
+    sel = res["selection"]
+    lines = ["", f"## Variables chosen by the measurement ({len(sel['candidates'])} candidates, "
+                 f"{sel['simulations']} simulations)", "",
+             table_row(["round", "tried", "predicted F (screen)", "F before", "F after", "kept", "simulations"]),
+             table_row(["---"] * 7)]
+    for r in sel["rounds"]:
+        if "tried" not in r:
+            lines.append(table_row([r.get("round", ""), r.get("why", ""), "", "", "", "", ""]))
+            continue
+        predicted = r["screen"][r["tried"]]["predicted F"]
+        lines.append(table_row([r["round"], r["tried"], f"{predicted:.5g}", f"{r['F before']:.5g}",
+                                f"{r['F after']:.5g}" if "F after" in r else "", r["kept"],
+                                r.get("simulations", "")]))
+    return lines + ["", f"Kept: {', '.join(sel['kept'])}."]
+
+
+def _iteration_lines(res, g: list[str]) -> list[str]:
+    """The iterations of the best start (seed 001 Table 3)."""
+    lines = ["", f"## Iterations of the best start ({res['start']})", "",
+             table_row(["iteration", *g, "f(x)", "max violation", "simulations"]), table_row(["---"] * (len(g) + 4))]
     for r in res["iterations"]:
         lines.append(table_row([r["iteration"], *(f"{r['x'][k]:.5f}" for k in g), f"{r['f']:.5g}",
-                           f"{r['max violation']:.2g}", r["simulations"]]))
-    lines += ["", "## Starts (seed 001 Table 7)", "",
-              table_row(["start", "iterations", "f(x0)", "f(x)", "max violation", "success",
-                    *(f"x0:{k} → x:{k}" for k in g)]), table_row(["---"] * (6 + len(g)))]
+                                f"{r['max violation']:.2g}", r["simulations"]]))
+    return lines
+
+
+def _start_lines(res, g: list[str]) -> list[str]:
+    """Every start, from where to where (seed 001 Table 7)."""
+    lines = ["", "## Starts (seed 001 Table 7)", "",
+             table_row(["start", "iterations", "f(x0)", "f(x)", "max violation", "success",
+                        *(f"x0:{k} → x:{k}" for k in g)]), table_row(["---"] * (6 + len(g)))]
     for s in res["starts"]:
         lines.append(table_row([s["start"], s["nit"], f"{s['fun0']:.5g}", f"{s['fun']:.5g}", f"{s['maxcv']:.2g}",
-                           s["success"], *(f"{s['x0'][k]:.3f} → {s['x'][k]:.4f}" for k in g)]))
-    if "global" in res:
-        ph = res["global"]
-        lines += ["", f"## Global phase ({ph['strategy']})", "",
-                  f"{ph['message']}: best F {ph['fun']:.5g} (max violation {ph['maxcv']:.2g}) in "
-                  f"{ph['simulations']} simulations, {ph['wall [s]']:.1f} s wall. Polish starts, best first:", "",
-                  table_row(["candidate", "F", *g]), table_row(["---"] * (2 + len(g)))]
-        for i, c in enumerate(ph["candidates"]):
-            lines.append(table_row([f"basin {i + 1}", f"{c['fun']:.5g}", *(f"{c['x'][k]:.4f}" for k in g)]))
-    lines += ["", f"## Basins (distinct minima within {100 * BASIN_BAND:.0f} % of the best F)", "",
-              table_row(["start", "F", "max violation", *g]), table_row(["---"] * (3 + len(g)))]
+                                s["success"], *(f"{s['x0'][k]:.3f} → {s['x'][k]:.4f}" for k in g)]))
+    return lines
+
+
+def _global_lines(res, g: list[str]) -> list[str]:
+    """The global phase, where there was one: its outcome and the polish starts, best first."""
+    if "global" not in res:
+        return []
+    ph = res["global"]
+    lines = ["", f"## Global phase ({ph['strategy']})", "",
+             f"{ph['message']}: best F {ph['fun']:.5g} (max violation {ph['maxcv']:.2g}) in "
+             f"{ph['simulations']} simulations, {ph['wall [s]']:.1f} s wall. Polish starts, best first:", "",
+             table_row(["candidate", "F", *g]), table_row(["---"] * (2 + len(g)))]
+    for i, c in enumerate(ph["candidates"]):
+        lines.append(table_row([f"basin {i + 1}", f"{c['fun']:.5g}", *(f"{c['x'][k]:.4f}" for k in g)]))
+    return lines
+
+
+def _basin_lines(res, g: list[str]) -> list[str]:
+    """The distinct minima within the basin band of the best F, and a warning where there are several."""
+    lines = ["", f"## Basins (distinct minima within {100 * BASIN_BAND:.0f} % of the best F)", "",
+             table_row(["start", "F", "max violation", *g]), table_row(["---"] * (3 + len(g)))]
     for b in res["basins"]:
         lines.append(table_row([b["start"], f"{b['fun']:.5g}", f"{b['maxcv']:.2g}", *(f"{b['x'][k]:.4f}" for k in g)]))
     if len(res["basins"]) > 1:
         lines += ["", "More than one car fits almost equally well: the reference does not single one out."]
-    lines += _rating_lines(res)
+    return lines
+
+
+def _identifiability_lines(res, g: list[str]) -> list[str]:
+    """Singular values, condition numbers and standard errors at the optimum, and the groups left undetermined."""
     ident = res["identifiability"]
-    lines += ["", "## Identifiability at the optimum", ""]
+    lines = ["", "## Identifiability at the optimum", ""]
     if "error" in ident:
-        lines.append(ident["error"])
-    else:
-        lines += [table_row(["residuals", "singular values", "condition number", *(f"SE {k}" for k in g)]),
-                  table_row(["---"] * (3 + len(g)))]
-        for q in ("acceleration", "velocity", "displacement"):
-            d = ident[q]
-            cond = "∞" if d["condition number"] is None else f"{d['condition number']:.3g}"
-            lines.append(table_row([q, ", ".join(f"{s:.3g}" for s in d["singular values"]), cond,
-                               *(f"{d['standard error'][k]:.2g}" for k in g)]))
-        lines += ["", "Groups the reference cannot determine: "
-                  + (", ".join(ident["undeterminable groups"]) or "none")]
+        return lines + [ident["error"]]
+    lines += [table_row(["residuals", "singular values", "condition number", *(f"SE {k}" for k in g)]),
+              table_row(["---"] * (3 + len(g)))]
+    for q in ("acceleration", "velocity", "displacement"):
+        d = ident[q]
+        cond = "∞" if d["condition number"] is None else f"{d['condition number']:.3g}"
+        lines.append(table_row([q, ", ".join(f"{s:.3g}" for s in d["singular values"]), cond,
+                                *(f"{d['standard error'][k]:.2g}" for k in g)]))
+    return lines + ["", "Groups the reference cannot determine: "
+                    + (", ".join(ident["undeterminable groups"]) or "none")]
+
+
+def tables(res, problem: Problem) -> str:
+    """Markdown: errors initial/optimal (Tables 4/6), iterations (Table 3), starts (Table 7), identifiability."""
+    g = problem.groups
+    lines = [f"# Identification of {problem.vehicle.name} / {problem.scenario.name}", "", _summary(res), "",
+             *_parameter_table(res["params"]), "", *_error_lines(res, problem), *_selection_lines(res),
+             *_iteration_lines(res, g), *_start_lines(res, g), *_global_lines(res, g), *_basin_lines(res, g),
+             *_rating_lines(res), *_identifiability_lines(res, g)]
     return "\n".join(lines) + "\n"
 
 

@@ -145,27 +145,30 @@ def select(problem: Problem, fun, ev, options: Options, sel: SelectOptions, leve
     return [problem.groups[i] for i in kept], x, rounds
 
 
-def _screen(problem: Problem, fun, x: np.ndarray, centre, kept: list[int], passed: set[int],
-            sel: SelectOptions) -> dict[int, dict]:
-    """Per candidate not kept nor passed over: the lowest F of a parabola through F at the point and
-    at two probes ``probe`` of its bound range either side (one where a bound is near), and how far
-    its secant sensitivity lies outside the kept ones' span."""
-    todo = [i for i in range(problem.n) if i not in kept and i not in passed]
+def _probes(problem: Problem, x: np.ndarray, order: list[int], probe: float) -> tuple[dict[int, list[float]], list]:
+    """Per variable of ``order``: the probes ``probe`` of its bound range either side of ``x`` (those inside
+    the bounds, else the one clipped to them), and the points of all of them in that order."""
     probes: dict[int, list[float]] = {}
     pts = []
-    for i in kept + todo:
-        span = sel.probe * (problem.upper[i] - problem.lower[i])
+    for i in order:
+        span = probe * (problem.upper[i] - problem.lower[i])
         probes[i] = [u for u in (x[i] - span, x[i] + span) if problem.lower[i] <= u <= problem.upper[i]] or \
             [float(np.clip(x[i] + span, problem.lower[i], problem.upper[i]))]
         for u in probes[i]:
             p = x.copy()
             p[i] = u
             pts.append(p)
-    evaluated = iter(fun(pts, traces=True))
+    return probes, pts
+
+
+def _secants(x: np.ndarray, centre, order: list[int], probes: dict[int, list[float]],
+             evaluated) -> tuple[dict[int, np.ndarray], dict[int, tuple[float, float]]]:
+    """Per variable of ``order`` with a probe that ran: its secant sensitivity (the column J_k of the
+    residuals) and the parabola's least (F, where) along it."""
     r0 = centre.traces.r
     J: dict[int, np.ndarray] = {}
     best: dict[int, tuple[float, float]] = {}
-    for i in kept + todo:
+    for i in order:
         pairs = [(u, next(evaluated)) for u in probes[i]]
         ok = [(u, q) for u, q in pairs if not q.failed and q.traces is not None]
         if not ok:
@@ -173,16 +176,34 @@ def _screen(problem: Problem, fun, x: np.ndarray, centre, kept: list[int], passe
         (u1, q1), (u2, q2) = ok[0], ok[-1]
         J[i] = (q2.traces.r - q1.traces.r) / (u2 - u1) if len(ok) > 1 else (q1.traces.r - r0) / (u1 - x[i])
         best[i] = _parabola_min([x[i], *(u for u, _ in ok)], [centre.f, *(q.f for _, q in ok)])
-    base = np.column_stack([J[i] for i in kept if i in J]) if kept else np.zeros((r0.size, 0))
+    return J, best
+
+
+def _predictions(todo: list[int], kept: list[int], J: dict[int, np.ndarray], best: dict[int, tuple[float, float]],
+                 size: int, distinct: float) -> dict[int, dict]:
+    """Per candidate of ``todo``: its predicted F (infinite where its column lies within ``distinct`` of
+    the kept ones' span), where, and how distinct it is; those with a finite prediction."""
+    base = np.column_stack([J[i] for i in kept if i in J]) if kept else np.zeros((size, 0))
     out: dict[int, dict[str, float]] = {}
     for i in todo:
         if i not in J or not np.any(J[i]):
             continue
         outside = J[i] - base @ np.linalg.lstsq(base, J[i], rcond=None)[0] if base.shape[1] else J[i]
-        distinct = float(np.linalg.norm(outside) / np.linalg.norm(J[i]))
+        share = float(np.linalg.norm(outside) / np.linalg.norm(J[i]))
         low, at = best[i]
-        out[i] = {"predicted F": low if distinct >= sel.distinct else float("inf"), "at": at, "distinct": distinct}
+        out[i] = {"predicted F": low if share >= distinct else float("inf"), "at": at, "distinct": share}
     return {i: v for i, v in out.items() if np.isfinite(float(v["predicted F"]))}
+
+
+def _screen(problem: Problem, fun, x: np.ndarray, centre, kept: list[int], passed: set[int],
+            sel: SelectOptions) -> dict[int, dict]:
+    """Per candidate not kept nor passed over: the lowest F of a parabola through F at the point and
+    at two probes ``probe`` of its bound range either side (one where a bound is near), and how far
+    its secant sensitivity lies outside the kept ones' span."""
+    todo = [i for i in range(problem.n) if i not in kept and i not in passed]
+    probes, pts = _probes(problem, x, kept + todo, sel.probe)
+    J, best = _secants(x, centre, kept + todo, probes, iter(fun(pts, traces=True)))
+    return _predictions(todo, kept, J, best, centre.traces.r.size, sel.distinct)
 
 
 def _parabola_min(u: list[float], f: list[float]) -> tuple[float, float]:

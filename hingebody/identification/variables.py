@@ -106,6 +106,37 @@ def series_scenarios(vehicle: Vehicle) -> list[str]:
     return [n for n, sc in vehicle.scenarios.items() if barrier_of(sc).in_series]
 
 
+def _valid_varied(law: HingeLaw, var: Variation, series: list[str], contact: bool) -> None:
+    """Refuse (ValueError saying why) a law that ``var`` makes invalid: a stiffness out of range, or a
+    contact's law that is no contact law where ``series`` (scenarios) meet the contacts in series."""
+    new = varied(law, var)
+    top = RANGES["stiffness"]
+    for what, k in (("unloading", new.unloading_stiffness), ("rebound", new.rebound_stiffness or 0.0),
+                    ("densification", new.densification[1] if new.densification else 0.0)):
+        if k > top[1]:
+            raise ValueError(f"its {what} stiffness {k:.3g} is out of range ({top[2]})")
+    if series and contact:
+        try:
+            in_series(new)
+        except ValueError as e:
+            raise ValueError(f"{e}, which scenario {series[0]!r} needs (its barrier meets the contacts "
+                             "in series)") from None
+
+
+def _check_corner(vehicle: Vehicle, group: str, variables: list[Variable], idx: list[int], corner: tuple,
+                  series: list[str], contacts: set[str]) -> None:
+    """Every law of ``group`` at one corner of its box (the values ``corner`` of the variables ``idx``) a
+    valid law; an InputError naming the corner and the hinge if not."""
+    var = Variation(**{variables[i].kind: c for i, c in zip(idx, corner)})
+    for hinge, law, _ in group_laws(vehicle, group):
+        try:
+            _valid_varied(law, var, series, hinge in contacts)
+        except ValueError as e:
+            labels = ", ".join(f"{variables[i].label} = {c:g}" for i, c in zip(idx, corner))
+            raise InputError(f"at {labels} hinge {hinge!r} is not a valid law: {e}; narrow the bounds",
+                             key="bounds") from None
+
+
 def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float], upper: list[float]) -> None:
     """Refuse bounds inside which some point makes an invalid law (InputError naming the variable),
     in any scenario of the vehicle: a contact's law must stay a contact law where one meets a
@@ -117,25 +148,7 @@ def check_bounds(vehicle: Vehicle, variables: list[Variable], lower: list[float]
         if not idx:
             continue
         for corner in itertools.product(*[(lower[i], upper[i]) for i in idx]):
-            var = Variation(**{variables[i].kind: c for i, c in zip(idx, corner)})
-            for hinge, law, _ in group_laws(vehicle, g):
-                try:
-                    new = varied(law, var)
-                    top = RANGES["stiffness"]
-                    for what, k in (("unloading", new.unloading_stiffness), ("rebound", new.rebound_stiffness or 0.0),
-                                    ("densification", new.densification[1] if new.densification else 0.0)):
-                        if k > top[1]:
-                            raise ValueError(f"its {what} stiffness {k:.3g} is out of range ({top[2]})")
-                    if series and hinge in contacts:
-                        try:
-                            in_series(new)
-                        except ValueError as e:
-                            raise ValueError(f"{e}, which scenario {series[0]!r} needs (its barrier meets the contacts "
-                                             "in series)") from None
-                except ValueError as e:
-                    labels = ", ".join(f"{variables[i].label} = {c:g}" for i, c in zip(idx, corner))
-                    raise InputError(f"at {labels} hinge {hinge!r} is not a valid law: {e}; narrow the bounds",
-                                     key="bounds") from None
+            _check_corner(vehicle, g, variables, idx, corner, series, contacts)
 
 
 def inner(variables: list[Variable], values) -> np.ndarray:

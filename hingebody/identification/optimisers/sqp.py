@@ -446,71 +446,146 @@ def _violation(g: np.ndarray) -> float:
     return float(np.sum(np.maximum(-g, 0.0)))
 
 
+@dataclass
+class _Region:
+    """The trust region between iterations: its centre and model, radius, the penalty weight μ,
+    whether the traces are differenced centrally, the model corrections at this centre and the
+    poorly predicted steps in a row at the resolution."""
+
+    centre: Point
+    model: Model | QuasiNewton
+    radius: float
+    mu: float
+    central: bool = False
+    corrections: int = 0
+    poor: int = 0
+
+    def merit(self, box: _Box, p: Point) -> float:
+        """The exact-penalty merit φ = F + μ·Σ violations of ``p``."""
+        f, v = box.merit_parts(p)
+        return f + self.mu * v
+
+
+def _solve_model(box: _Box, s: _Region, options: Options) -> tuple[Step, float, np.ndarray]:
+    """The model's step within the region and the bounds, μ raised to twice its multiplier; (the step,
+    the model's F and constraints at the centre)."""
+    lower, upper, n = box.lower, box.upper, len(box.lower)
+    x = s.model.x
+    lo = np.maximum(lower, x - s.radius) - x
+    hi = np.minimum(upper, x + s.radius) - x
+    st = subproblem(s.model, lo, hi, options.method, options.tol_con)
+    s.mu = max(s.mu, 2.0 * st.multiplier)
+    return st, s.model.f(np.zeros(n))[0], s.model.g(np.zeros(n))[0]
+
+
+def _stop_before_step(x: np.ndarray, f_now: float, st: Step, feasible: bool, radius: float, options: Options,
+                      iterations: list[dict]) -> tuple[np.ndarray, bool, str] | None:
+    """(x, converged, message) where the model predicts less than TolFun from a feasible centre or the
+    iterations are spent; None to go on."""
+    if feasible and f_now - st.f < options.tol_fun:
+        return x, True, (f"the model predicts F to fall by {f_now - st.f:.3g} < TolFun {options.tol_fun:g} "
+                         f"(trust radius {radius:.3g})")
+    if len(iterations) - 1 >= options.max_iter:
+        return x, False, f"MaxIter ({options.max_iter}) reached"
+    return None
+
+
+def _ratio(box: _Box, s: _Region, st: Step, f_now: float, g_now: np.ndarray, trial: Point) -> tuple[float, float]:
+    """(the actual decrease of the merit, rho: its ratio to the model's prediction)."""
+    pred = f_now - st.f + s.mu * (_violation(g_now) - _violation(st.g))
+    actual = s.merit(box, s.centre) - s.merit(box, trial)
+    rho = actual / pred if pred > 0 else -np.inf
+    return actual, rho
+
+
+def _accept(s: _Region, trial: Point, better: Model | QuasiNewton, rho: float, step: float, width: float,
+            floor: float) -> str:
+    """Move the centre to the trial point and resize the region; the new centre's status."""
+    s.centre, s.model, s.corrections = trial, better, 0
+    s.radius = _new_radius(rho, step, s.radius, width, floor)
+    s.poor = s.poor + 1 if rho < 0.25 and s.radius <= floor else 0
+    return s.centre.status
+
+
+def _correctable(s: _Region, trial: Point, trial_model: Model | QuasiNewton | None, trial_violation: float,
+                 feasible: bool, options: Options) -> bool:
+    """Whether a refused step lowered F but crossed a constraint the model thought met, from a feasible
+    centre with corrections left."""
+    return (feasible and trial_violation > options.tol_con and trial_model is not None
+            and s.corrections < MAX_CORRECTIONS and trial.merit < s.centre.merit)
+
+
+def _correct(box: _Box, s: _Region, trial: Point, st: Step, trial_violation: float,
+             record: Callable[..., Any]) -> None:
+    """Lower F but over a constraint the model thought met: correct the model's constraints by the error
+    seen, to retry."""
+    s.model.shift = s.model.shift + constraint_values(box.bounds, trial.values) - s.model.g(st.d)[0]
+    s.corrections += 1
+    record(s.centre, f"step refused (violation {trial_violation:.2g}; model constraints corrected)", s.radius)
+
+
+def _refused(trial: Point, trial_model: Model | QuasiNewton | None, rho: float, trial_violation: float) -> str:
+    """The status of a refused step, saying why."""
+    why = "failed" if trial.failed else "a neighbour failed" if trial_model is None else \
+        f"rho {rho:.2g}, violation {trial_violation:.2g}"
+    return f"step refused ({why})"
+
+
+def _go_central(box: _Box, s: _Region) -> str:
+    """The end game: the forward differences' O(h) error is what the model gets wrong, so the centre is
+    linearised again with central differences; the note for its status."""
+    s.central = True
+    _, better_model = box.linearise(s.model.x, s.central, s.model)
+    s.model = better_model or s.model
+    return "; central differences from here"
+
+
+def _stop_after_step(s: _Region, accepted: bool, r_min: float) -> tuple[np.ndarray, bool, str] | None:
+    """(x, converged, message) where a refused step leaves the region below the finite-difference
+    resolution or steps at it keep being predicted poorly; None to go on."""
+    if not accepted and s.radius < (r_min / CENTRAL_BELOW if s.central else r_min):
+        return s.model.x, True, (f"trust radius {s.radius:.3g} below the finite-difference resolution: converged "
+                                 "to it")
+    if s.poor >= POOR_AT_RESOLUTION:
+        return s.model.x, True, (f"{s.poor} steps at the finite-difference resolution ({s.radius:.3g}) predicted "
+                                 "poorly (rho < 0.25): converged to it")
+    return None
+
+
 def _trust_region(box: _Box, centre: Point, model: Model | QuasiNewton | None, options: Options, record,
                   iterations: list[dict]) -> tuple[np.ndarray, bool, str]:
     """The iterations from a linearised start; (x, converged, message). Steps are taken on the
     exact-penalty merit φ = F + μ·Σ violations, μ at least twice the largest multiplier seen."""
     if model is None:
         return np.array(centre.x), False, f"the start cannot be linearised: {centre.status}"
-    lower, upper, n = box.lower, box.upper, len(box.lower)
-    radius = options.tol_x
-    r_min = float(np.max(box.fd_step * np.maximum(np.abs(model.x), lower)))
-    width = float(np.max(upper - lower))
-    central, corrections, poor = False, 0, 0
-    mu = centre.merit  # a 100 % violation costs the start's F
-
-    def merit(p: Point) -> float:
-        f, v = box.merit_parts(p)
-        return f + mu * v
+    r_min = float(np.max(box.fd_step * np.maximum(np.abs(model.x), box.lower)))
+    width = float(np.max(box.upper - box.lower))
+    s = _Region(centre, model, options.tol_x, centre.merit)  # a 100 % violation costs the start's F
     while True:
-        x = model.x
-        lo = np.maximum(lower, x - radius) - x
-        hi = np.minimum(upper, x + radius) - x
-        st = subproblem(model, lo, hi, options.method, options.tol_con)
-        mu = max(mu, 2.0 * st.multiplier)
-        f_now, g_now = model.f(np.zeros(n))[0], model.g(np.zeros(n))[0]
-        feasible = max_violation(box.bounds, centre.values) <= options.tol_con
-        if feasible and f_now - st.f < options.tol_fun:
-            return x, True, (f"the model predicts F to fall by {f_now - st.f:.3g} < TolFun {options.tol_fun:g} "
-                             f"(trust radius {radius:.3g})")
-        if len(iterations) - 1 >= options.max_iter:
-            return x, False, f"MaxIter ({options.max_iter}) reached"
+        x = s.model.x
+        st, f_now, g_now = _solve_model(box, s, options)
+        feasible = max_violation(box.bounds, s.centre.values) <= options.tol_con
+        stop = _stop_before_step(x, f_now, st, feasible, s.radius, options, iterations)
+        if stop is not None:
+            return stop
         step = float(np.max(np.abs(st.d)))
-        trial, trial_model = box.linearise(np.clip(x + st.d, lower, upper), central, model)
-        pred = f_now - st.f + mu * (_violation(g_now) - _violation(st.g))
-        actual = merit(centre) - merit(trial)
-        rho = actual / pred if pred > 0 else -np.inf
+        trial, trial_model = box.linearise(np.clip(x + st.d, box.lower, box.upper), s.central, s.model)
+        actual, rho = _ratio(box, s, st, f_now, g_now, trial)
         trial_violation = max_violation(box.bounds, trial.values)
-        floor = r_min / CENTRAL_BELOW if central else r_min
-        better = trial_model if actual > 1e-6 * abs(merit(centre)) else None
+        floor = r_min / CENTRAL_BELOW if s.central else r_min
+        better = trial_model if actual > 1e-6 * abs(s.merit(box, s.centre)) else None
         accepted = better is not None
         if better is not None:
-            centre, model, corrections = trial, better, 0
-            radius = _new_radius(rho, step, radius, width, floor)
-            poor = poor + 1 if rho < 0.25 and radius <= floor else 0
-            status = centre.status
-        elif (feasible and trial_violation > options.tol_con and trial_model is not None
-              and corrections < MAX_CORRECTIONS and trial.merit < centre.merit):
-            # lower F but over a constraint the model thought met: correct the model and retry
-            model.shift = model.shift + constraint_values(box.bounds, trial.values) - model.g(st.d)[0]
-            corrections += 1
-            record(centre, f"step refused (violation {trial_violation:.2g}; model constraints corrected)", radius)
+            status = _accept(s, trial, better, rho, step, width, floor)
+        elif _correctable(s, trial, trial_model, trial_violation, feasible, options):
+            _correct(box, s, trial, st, trial_violation, record)
             continue
         else:
-            radius = 0.5 * step
-            why = "failed" if trial.failed else "a neighbour failed" if trial_model is None else \
-                f"rho {rho:.2g}, violation {trial_violation:.2g}"
-            status = f"step refused ({why})"
-        if rho < 0.25 and not central and radius < CENTRAL_BELOW * r_min:
-            # the end game: the forward differences' O(h) error is what the model gets wrong
-            central = True
-            _, better_model = box.linearise(model.x, central, model)
-            model = better_model or model
-            status += "; central differences from here"
-        record(centre, status, radius)
-        if not accepted and radius < (r_min / CENTRAL_BELOW if central else r_min):
-            return model.x, True, (f"trust radius {radius:.3g} below the finite-difference resolution: converged "
-                                   "to it")
-        if poor >= POOR_AT_RESOLUTION:
-            return model.x, True, (f"{poor} steps at the finite-difference resolution ({radius:.3g}) predicted "
-                                   "poorly (rho < 0.25): converged to it")
+            s.radius = 0.5 * step
+            status = _refused(trial, trial_model, rho, trial_violation)
+        if rho < 0.25 and not s.central and s.radius < CENTRAL_BELOW * r_min:
+            status += _go_central(box, s)
+        record(s.centre, status, s.radius)
+        stop = _stop_after_step(s, accepted, r_min)
+        if stop is not None:
+            return stop
