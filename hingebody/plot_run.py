@@ -155,15 +155,7 @@ def _fork_all(vehicle: Vehicle, frames_ms, gif: bool) -> list:
     """A painter process per part (:data:`PARTS`), with its pipe end, or none at all. The painters share this process's
     memory as it was at the fork (the vehicle is not pickled); only the result goes through the pipe."""
     import multiprocessing
-    import os
-    import sys
-    import threading
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    if cores < 2 or not sys.platform.startswith("linux"):  # fork is safe with these libraries on Linux only
-        return []
-    if any(t is not threading.current_thread() and type(t).__name__ != "TMonitor" for t in threading.enumerate()):
-        return []  # another thread may hold a lock (the import lock, say) that the child would inherit locked
-    if multiprocessing.current_process().daemon:  # a pool worker: it may not have children
+    if not can_fork():
         return []
     ctx = multiprocessing.get_context("fork")
     jobs: list[tuple] = []
@@ -183,17 +175,66 @@ def _fork_all(vehicle: Vehicle, frames_ms, gif: bool) -> list:
     return jobs
 
 
-def _paint(conn, parent_ends: list, index: int, vehicle: Vehicle, frames_ms, gif: bool) -> None:
-    """A painter: load matplotlib, wait for a run, draw part ``index``; die with the parent (Linux)."""
+def can_fork() -> bool:
+    """Whether a drawing process may be forked from this one: Linux (fork is safe with these libraries
+    there only), two cores or more, no other thread (it may hold a lock, the import lock say, that the
+    child would inherit locked; tqdm's monitor excepted), not a daemonic pool worker (it may not have
+    children)."""
+    import multiprocessing
+    import os
+    import sys
+    import threading
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    if cores < 2 or not sys.platform.startswith("linux"):
+        return False
+    if any(t is not threading.current_thread() and type(t).__name__ != "TMonitor" for t in threading.enumerate()):
+        return False
+    return not multiprocessing.current_process().daemon
+
+
+def draw_beside(jobs: list[Callable[[], object]]) -> None:
+    """Run ``jobs`` (each draws and saves a picture): every second one in a process forked beside this
+    one where :func:`can_fork`, the others here; the forked part is drawn here again when its process
+    fails or hangs."""
+    import multiprocessing
+    theirs, ours = jobs[1::2], jobs[::2]
+    proc = None
+    if theirs and can_fork():
+        proc = multiprocessing.get_context("fork").Process(target=_draw_jobs, args=(theirs,), daemon=True)
+        try:
+            proc.start()
+        except OSError:  # no process to spare
+            proc = None
+    for job in ours if proc is not None else jobs:
+        job()
+    if proc is not None and not _joined(proc):
+        for job in theirs:
+            job()
+
+
+def _draw_jobs(jobs: list[Callable[[], object]]) -> None:
+    """A forked drawer's work: die with the parent (Linux), leave Ctrl-C to it, run ``jobs``."""
+    _child_of_this_process()
+    for job in jobs:
+        job()
+
+
+def _child_of_this_process() -> None:
+    """In a forked process: Ctrl-C is the parent's to handle, and the parent's death is this one's."""
     import ctypes
     import signal
-    for end in parent_ends:
-        end.close()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it closes the pipe
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+
+
+def _paint(conn, parent_ends: list, index: int, vehicle: Vehicle, frames_ms, gif: bool) -> None:
+    """A painter: load matplotlib, wait for a run, draw part ``index``; die with the parent (Linux)."""
+    for end in parent_ends:
+        end.close()
+    _child_of_this_process()  # Ctrl-C closes the pipe in the parent
     from . import plot_traces, plot_scenes  # noqa: F401  (loaded while the crash runs)
     try:
         result, folder = conn.recv()

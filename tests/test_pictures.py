@@ -176,6 +176,40 @@ def test_a_painter_that_died_has_its_part_drawn_here(tmp_path, vehicles_dir):
     assert {"hinges.png", "pulses.png", "energy.png", "barrier_force.png", "load_paths.png"} <= written
 
 
+BESIDE = """
+import os, sys
+from pathlib import Path
+from hingebody.plot_run import can_fork, draw_beside
+out, parent, fail = Path(sys.argv[1]), os.getpid(), sys.argv[2] == "fail"
+def job(i):
+    def draw():
+        if fail and i == 3 and os.getpid() != parent:
+            os._exit(3)  # the forked drawer dies in the middle of its part
+        (out / str(i)).write_text(str(os.getpid()))
+    return draw
+draw_beside([job(i) for i in range(6)])
+print(parent, can_fork())
+"""
+
+
+@pytest.mark.parametrize("how", ["ok", "fail"])
+def test_pictures_drawn_beside_are_shared_with_a_forked_process_and_redrawn_here_when_it_dies(tmp_path, how):
+    """Every second picture is drawn in a forked process; when that process dies, its part is drawn here."""
+    import os
+    import subprocess
+    import sys
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: nothing is forked")
+    done = subprocess.run([sys.executable, "-c", BESIDE, str(tmp_path), how], check=True, capture_output=True,
+                          text=True)
+    parent, forked = done.stdout.split()
+    assert forked == "True"
+    by = {int(p.name): p.read_text() for p in tmp_path.iterdir()}
+    assert sorted(by) == list(range(6))
+    here = {i for i, pid in by.items() if pid == parent}
+    assert here == ({0, 2, 4} if how == "ok" else set(range(6)))
+
+
 def test_unused_painters_end(frame3d):
     from hingebody import plot_run as painters_
     with painters_.Painters(frame3d[0]) as p:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -151,19 +153,21 @@ def write_calibration(res, cal: Calibration, problems: dict, folder: Path, detai
     write_whole(folder / "tables.md", tables(res, cal))
     if not figures:
         return
-    plot_scatter(res, folder / "predicted_vs_reference.png")
-    plot_generations(res, folder / "objective_history.png")
+    from ..plot_run import draw_beside
     nominal = problems[cal.single]
-    plot_curves(nominal, res.x_dict, folder / "hinge_curves.png")
+    jobs: list[Callable[[], object]] = [partial(plot_scatter, res, folder / "predicted_vs_reference.png"),
+                                        partial(plot_generations, res, folder / "objective_history.png"),
+                                        partial(plot_curves, nominal, res.x_dict, folder / "hinge_curves.png")]
     if details:
         initial, optimal = (d.get("result") for d in details)
         if optimal is not None:
             from ..run_writer import write_run
             write_run(optimal, nominal.vehicle, folder / "best", pictures=True)
         if initial is not None and optimal is not None:
-            for a, t in nominal.targets.items():
-                plot_accelerometer(a, t, initial, optimal, nominal, folder / f"model_vs_reference_{a}.png")
-            accelerometer_sheet(nominal, initial, optimal, folder / "model_vs_reference.png")
+            jobs += [partial(plot_accelerometer, a, t, initial, optimal, nominal,
+                             folder / f"model_vs_reference_{a}.png") for a, t in nominal.targets.items()]
+            jobs.append(partial(accelerometer_sheet, nominal, initial, optimal, folder / "model_vs_reference.png"))
+    draw_beside(jobs)
 
 
 def tables(res, cal: Calibration) -> str:

@@ -120,8 +120,12 @@ class Parameters(dict[str, Parameter]):
                     "fd step (relative)": p.fd_step, "stderr": p.stderr, "init value": p.init_value}
                 for n, p in self.items()}
 
+    def pretty_print(self) -> None:
+        """Print :meth:`pretty` (lmfit's name)."""
+        print(self.pretty())
+
     def pretty(self) -> str:
-        """A table for a person, as lmfit's ``pretty_print`` prints one."""
+        """A table for a person: name, value, min, max, stderr, init value and kind of each."""
         rows = [("name", "value", "min", "max", "stderr", "init value", "kind")]
         for n, p in self.items():
             rows.append((n, f"{p.value:.6g}", f"{p.min:g}", f"{p.max:g}",

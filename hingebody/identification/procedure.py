@@ -207,7 +207,9 @@ def identify(problem: Problem, *, method: str = "local", search: SearchOptions |
     -------
     NamedResult
         scipy's OptimizeResult: ``x`` the identified variables, an array in the order of ``names``
-        (``x_dict`` {name: value}); ``fun`` F at x (Eq. 3.1, or the problem's criterion); ``fun0`` F at
+        (``x_dict`` {name: value}); ``params`` the same as :class:`.parameters.Parameters` (value,
+        bounds, start, the standard error from the acceleration residuals); ``fun`` F at x (Eq. 3.1,
+        or the problem's criterion); ``fun0`` F at
         x₀; ``success`` and ``message`` (the verdict: local minimum, or global with its basins);
         ``nit`` iterations of the best start; ``nfev`` simulations the optimiser asked for;
         ``maxcv`` the largest relative constraint violation; ``x0`` (an array, ``x0_dict``); ``start`` (the best start's

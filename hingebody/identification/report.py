@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from ..files import json_ready
@@ -22,17 +24,20 @@ def write_report(res, problem: Problem, folder: Path, details: list[dict] | None
     if optimal is not None:
         from ..run_writer import write_run
         write_run(optimal, problem.vehicle, folder / "best", pictures=True)
+    from ..plot_run import draw_beside
     from .plots import accelerometer_sheet, plot_accelerometer, plot_candidates, plot_curves, plot_history
-    plot_history(res, folder / "objective_history.png", problem, folder / "history.csv")
-    plot_candidates(res, problem, folder / "history.csv", folder / "candidates.png")
+    history = folder / "history.csv"
+    jobs: list[Callable[[], object]] = [partial(plot_history, res, folder / "objective_history.png", problem, history),
+                                        partial(plot_candidates, res, problem, history, folder / "candidates.png")]
     if initial is not None and optimal is not None:
-        for a, t in problem.targets.items():
-            plot_accelerometer(a, t, initial, optimal, problem, folder / f"model_vs_reference_{a}.png",
-                               res.get("ratings"))
-        accelerometer_sheet(problem, initial, optimal, folder / "model_vs_reference.png", res.get("ratings"))
-        barrier_force_of(problem, {"identified model": optimal, "initial model (x₀)": initial},
-                         folder / "barrier_force.png")
-    plot_curves(problem, res.x_dict, folder / "hinge_curves.png")
+        jobs += [partial(plot_accelerometer, a, t, initial, optimal, problem, folder / f"model_vs_reference_{a}.png",
+                         res.get("ratings")) for a, t in problem.targets.items()]
+        jobs += [partial(accelerometer_sheet, problem, initial, optimal, folder / "model_vs_reference.png",
+                         res.get("ratings")),
+                 partial(barrier_force_of, problem, {"identified model": optimal, "initial model (x₀)": initial},
+                         folder / "barrier_force.png")]
+    jobs.append(partial(plot_curves, problem, res.x_dict, folder / "hinge_curves.png"))
+    draw_beside(jobs)  # on two cores, in about half the time
 
 
 def barrier_force_of(problem: Problem, runs: dict, path: Path) -> Path | None:
