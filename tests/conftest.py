@@ -9,6 +9,15 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+WARM = "import hingebody as hb; hb.simulate(hb.load_vehicle('vehicles/gcm'))"  # the three kernel modules compiled
+
+
+def pytest_sessionstart(session):
+    """Compile the numba kernels once, before the test processes (pytest-xdist) start: no test then
+    meets the first-use compile notice, and no two processes compile the same kernel at once."""
+    if hasattr(session.config, "workerinput"):  # a test process: the controller has done it
+        return
+    subprocess.run([sys.executable, "-c", WARM], cwd=ROOT, check=True, capture_output=True, timeout=900)
 VEHICLES = ROOT / "vehicles"
 REFERENCE_10146 = ROOT.parent / "shared" / "reference" / "nhtsa-10146"
 needs_10146 = pytest.mark.skipif(not (REFERENCE_10146 / "v10146.EV5").is_file(),
