@@ -82,17 +82,24 @@ def _n(value: float, fmt: str) -> str:
 KERNELS = ("_tree", "_lawkernel", "_kinematics")  # the numba modules, compiled on first use and cached
 
 
-def _say_if_compiling() -> None:
-    """One line, once, when the compiled kernels are missing or older than their sources."""
+def kernels_stale() -> bool:
+    """Whether a compiled kernel module is missing from the package's cache or older than its source
+    (False where that cache is not writable: numba caches elsewhere then, and nothing tells from here)."""
     pkg = Path(__file__).parent
-    if not os.access(pkg / "__pycache__", os.W_OK):  # numba caches elsewhere then; nothing to tell from here
-        return
+    if not os.access(pkg / "__pycache__", os.W_OK):
+        return False
     for mod in KERNELS:
         cached = list((pkg / "__pycache__").glob(f"{mod}.*.nbi"))
         if not cached or max(f.stat().st_mtime for f in cached) < (pkg / f"{mod}.py").stat().st_mtime:
-            print("hingebody: compiling the hinge and tree kernels (numba): once, about 40 s; later runs reuse them",
-                  file=sys.stderr, flush=True)
-            return
+            return True
+    return False
+
+
+def _say_if_compiling() -> None:
+    """One line, once, when the compiled kernels are missing or older than their sources."""
+    if kernels_stale():
+        print("hingebody: compiling the hinge and tree kernels (numba): once, about 40 s; later runs reuse them",
+              file=sys.stderr, flush=True)
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None) -> None:

@@ -5,7 +5,8 @@ while the crash is solved; ``draw(result, folder)`` hands them the result (throu
 waits. Each painter shares the pictures out as the others do (:func:`split`, from the result:
 the hinge sheets draw the hinges that did work) and draws its part. Where forking is not safe
 or not possible (not Linux, one core, a daemonic pool worker, another thread running) or a
-painter fails, the pictures are drawn in this process instead.
+painter fails, the pictures are drawn in this process instead. :func:`draw_beside` shares any list of
+pictures (an identification's report) with one forked process by the same rules.
 """
 
 from __future__ import annotations

@@ -13,9 +13,11 @@ WARM = "import hingebody as hb; hb.simulate(hb.load_vehicle('vehicles/gcm'))"  #
 
 
 def pytest_sessionstart(session):
-    """Compile the numba kernels once, before the test processes (pytest-xdist) start: no test then
-    meets the first-use compile notice, and no two processes compile the same kernel at once."""
-    if hasattr(session.config, "workerinput"):  # a test process: the controller has done it
+    """Compile the numba kernels once where they are stale, before the test processes (pytest-xdist)
+    start: no test then meets the first-use compile notice, and no two processes compile the same
+    kernel at once."""
+    from hingebody.cli import kernels_stale
+    if hasattr(session.config, "workerinput") or not kernels_stale():  # a test process, or nothing to compile
         return
     subprocess.run([sys.executable, "-c", WARM], cwd=ROOT, check=True, capture_output=True, timeout=900)
 VEHICLES = ROOT / "vehicles"

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..laws import Variation
 from .variables import Variable, inner, outer
 
 
@@ -71,8 +72,9 @@ class Parameters(dict[str, Parameter]):
     @classmethod
     def of(cls, variables: list[Variable], lower, upper, steps) -> Parameters:
         """The parameters of ``variables`` at the raw model's values, bounds in the user's units."""
-        return cls((v.label, Parameter(v.label, 0.0 if v.kind == "onset" else 1.0, float(lo), float(hi), v.group,
-                                       v.kind, float(s)))
+        neutral = Variation()  # the raw model's value of every kind
+        return cls((v.label, Parameter(v.label, getattr(neutral, v.kind), float(lo), float(hi), v.group, v.kind,
+                                       float(s)))
                    for v, lo, hi, s in zip(variables, lower, upper, steps))
 
     @property
