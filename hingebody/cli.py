@@ -84,9 +84,11 @@ KERNELS = ("_tree", "_lawkernel", "_kinematics")  # the numba modules, compiled 
 
 def kernels_stale() -> bool:
     """Whether a compiled kernel module is missing from the package's cache or older than its source
-    (False where that cache is not writable: numba caches elsewhere then, and nothing tells from here)."""
+    (False where that cache cannot be written: numba caches elsewhere then, and nothing tells from here).
+    The cache folder need not exist yet: numba makes it on the first compile."""
     pkg = Path(__file__).parent
-    if not os.access(pkg / "__pycache__", os.W_OK):
+    cache = pkg / "__pycache__"
+    if not os.access(cache if cache.is_dir() else pkg, os.W_OK):
         return False
     for mod in KERNELS:
         cached = list((pkg / "__pycache__").glob(f"{mod}.*.nbi"))
